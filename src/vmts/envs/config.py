@@ -1,0 +1,222 @@
+"""Configuration of the locomotion task: one dataclass tree, validated in one place.
+
+Defaults follow the paper (Tables "Parameters Setup" and "Domain Randomization") and, where the
+paper is silent, legged_gym / LimX's point-foot configs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from vmts.envs.rewards import REWARD_SETS, REWARD_TERMS, RewardParams
+
+
+@dataclass
+class CommandsCfg:
+    """Velocity commands, sampled uniformly and resampled during episodes."""
+
+    lin_vel_x: tuple[float, float] = (-0.5, 0.5)
+    """Forward velocity range (m/s)."""
+    lin_vel_y: tuple[float, float] = (-0.2, 0.2)
+    """Lateral velocity range (m/s)."""
+    ang_vel_yaw: tuple[float, float] = (-0.5, 0.5)
+    """Yaw rate range (rad/s)."""
+    resampling_time_s: float = 10.0
+    """Commands are resampled after this long (legged_gym: 10 s)."""
+
+
+@dataclass
+class NoiseCfg:
+    """Uniform observation noise, in the units of each quantity (before scaling)."""
+
+    enabled: bool = True
+    """Add noise to the actor's observations."""
+    ang_vel: float = 0.2
+    """rad/s."""
+    gravity: float = 0.05
+    """Projected gravity (unitless)."""
+    joint_pos: float = 0.01
+    """rad."""
+    joint_vel: float = 1.5
+    """rad/s."""
+
+
+@dataclass
+class ObsScalesCfg:
+    """Observation scales of the field (legged_gym)."""
+
+    lin_vel: float = 2.0
+    ang_vel: float = 0.25
+    joint_pos: float = 1.0
+    joint_vel: float = 0.05
+    commands: tuple[float, float, float] = (2.0, 2.0, 0.25)
+
+
+@dataclass
+class RandomizationCfg:
+    """Domain randomization (paper Table "Domain Randomization")."""
+
+    enabled: bool = True
+    """Randomize the physical parameters at every reset."""
+    payload_mass_kg: tuple[float, float] = (-1.0, 2.0)
+    """Mass added to the base."""
+    com_shift_m: tuple[tuple[float, float], tuple[float, float], tuple[float, float]] = (
+        (-0.03, 0.03),
+        (-0.02, 0.02),
+        (-0.03, 0.03),
+    )
+    """Base centre-of-mass shift per axis."""
+    kp_factor: tuple[float, float] = (0.8, 1.2)
+    """Multiplier of Kp."""
+    kd_factor: tuple[float, float] = (0.8, 1.2)
+    """Multiplier of Kd."""
+    friction: tuple[float, float] = (0.2, 1.6)
+    """Ground/foot friction coefficient. (Restitution is not modelled: MuJoCo's soft contacts
+    have no restitution coefficient.)"""
+    step_delay_s: tuple[float, float] = (0.0, 0.015)
+    """Actuation latency, applied in whole 5 ms physics substeps (0..3)."""
+    push_interval_s: float = 8.0
+    """Push every robot this often; <= 0 disables pushes."""
+    push_vel_xy_m_s: float = 0.5
+    """Maximum xy velocity change of a push."""
+
+
+@dataclass
+class TerminationCfg:
+    """When an episode ends early."""
+
+    contact_force_n: float = 1.0
+    """Base or abad contact above this force ends the episode."""
+    max_tilt_rad: float = 1.0
+    """Base tilt (from upright) above this ends the episode."""
+    min_base_height_m: float = 0.25
+    """Base lower than this over the ground ends the episode."""
+
+
+@dataclass
+class RewardsCfg:
+    """Which reward terms are active and how they are combined."""
+
+    reward_set: str = "cpu"
+    """Named weight set from ``vmts.envs.rewards.REWARD_SETS`` ("cpu" or "paper")."""
+    weights: dict[str, float] = field(default_factory=dict)
+    """Overrides of single weights on top of the set, e.g. {"feet_air_time": 1.0}."""
+    params: RewardParams = field(default_factory=RewardParams)
+    """Constants of the terms."""
+    scale_by_dt: bool = True
+    """Multiply weights by the policy dt (legged_gym)."""
+    only_positive: bool = True
+    """Clip the total reward at 0 from below (legged_gym's ``only_positive_rewards``)."""
+    contact_force_threshold_n: float = 5.0
+    """A foot is in contact above this normal force."""
+
+    def resolved_weights(self) -> dict[str, float]:
+        """The set's weights with overrides applied, zero weights dropped."""
+        merged = {**REWARD_SETS[self.reward_set], **self.weights}
+        return {k: float(v) for k, v in merged.items() if float(v) != 0.0}
+
+
+@dataclass
+class InitStateCfg:
+    """Randomized initial states."""
+
+    base_height_m: float = 0.66
+    """Spawn height of the base origin over the ground."""
+    xy_range_m: float = 0.5
+    """Spawn within +-this of the env origin."""
+    joint_pos_range_rad: float = 0.1
+    """Joint angles = default + U(-r, r)."""
+    base_vel_range: float = 0.2
+    """Base linear (m/s) and angular (rad/s) velocity U(-r, r)."""
+
+
+@dataclass
+class EnvCfg:
+    """The locomotion task."""
+
+    num_envs: int = 1024
+    """Parallel robots."""
+    robot: str = "p1"
+    """Robot name (``vmts.robots.ROBOTS``)."""
+    terrain: str = "flat"
+    """Terrain component."""
+    episode_length_s: float = 20.0
+    """Episode length; reaching it is a timeout, not a termination."""
+    sim_dt_s: float = 0.005
+    """Physics step."""
+    decimation: int = 4
+    """Physics steps per policy step (policy at 50 Hz)."""
+    gait_period_s: float = 0.5
+    """Period T of the gait clock (paper: 0.5 s)."""
+    nthread: int | None = None
+    """Physics threads; None = all cores."""
+    seed: int = 0
+    """Seed of every random draw of the env."""
+    commands: CommandsCfg = field(default_factory=CommandsCfg)
+    noise: NoiseCfg = field(default_factory=NoiseCfg)
+    obs_scales: ObsScalesCfg = field(default_factory=ObsScalesCfg)
+    randomization: RandomizationCfg = field(default_factory=RandomizationCfg)
+    termination: TerminationCfg = field(default_factory=TerminationCfg)
+    rewards: RewardsCfg = field(default_factory=RewardsCfg)
+    init_state: InitStateCfg = field(default_factory=InitStateCfg)
+
+    @property
+    def policy_dt_s(self) -> float:
+        """Policy time step (s)."""
+        return self.sim_dt_s * self.decimation
+
+
+def _check_range(name: str, value: tuple[float, float]) -> None:
+    if len(value) != 2 or not all(isinstance(v, int | float) and math.isfinite(v) for v in value):
+        raise ValueError(f"{name} must be a (low, high) pair of finite numbers, got {value!r}")
+    if value[0] > value[1]:
+        raise ValueError(f"{name} must have low <= high, got {value!r}")
+
+
+def validate_env_cfg(cfg: EnvCfg) -> EnvCfg:
+    """Check every value a user can set; raise ``ValueError`` naming the bad one.
+
+    Returns:
+        The same config, for chaining.
+
+    """
+    from vmts.robots.p1 import ROBOTS
+
+    if not isinstance(cfg.num_envs, int) or cfg.num_envs < 1:
+        raise ValueError(f"env.num_envs must be a positive integer, got {cfg.num_envs!r}")
+    if cfg.robot not in ROBOTS:
+        raise ValueError(f"unknown robot {cfg.robot!r}; expected one of {sorted(ROBOTS)}")
+    for name in ("episode_length_s", "sim_dt_s", "gait_period_s"):
+        v = getattr(cfg, name)
+        if not isinstance(v, int | float) or not v > 0:
+            raise ValueError(f"env.{name} must be a positive number, got {v!r}")
+    if not isinstance(cfg.decimation, int) or cfg.decimation < 1:
+        raise ValueError(f"env.decimation must be an integer >= 1, got {cfg.decimation!r}")
+    if cfg.nthread is not None and (not isinstance(cfg.nthread, int) or cfg.nthread < 1):
+        raise ValueError(f"env.nthread must be None or an integer >= 1, got {cfg.nthread!r}")
+    c = cfg.commands
+    _check_range("commands.lin_vel_x", c.lin_vel_x)
+    _check_range("commands.lin_vel_y", c.lin_vel_y)
+    _check_range("commands.ang_vel_yaw", c.ang_vel_yaw)
+    r = cfg.randomization
+    for name in ("payload_mass_kg", "kp_factor", "kd_factor", "friction", "step_delay_s"):
+        _check_range(f"randomization.{name}", getattr(r, name))
+    for axis, rng in zip("xyz", r.com_shift_m, strict=True):
+        _check_range(f"randomization.com_shift_m[{axis}]", rng)
+    if r.friction[0] < 0:
+        raise ValueError(f"randomization.friction must be >= 0, got {r.friction!r}")
+    if r.step_delay_s[1] >= cfg.sim_dt_s * cfg.decimation:
+        raise ValueError(
+            f"randomization.step_delay_s {r.step_delay_s!r} must stay below one policy step "
+            f"({cfg.sim_dt_s * cfg.decimation} s)"
+        )
+    rw = cfg.rewards
+    if rw.reward_set not in REWARD_SETS:
+        raise ValueError(f"unknown reward set {rw.reward_set!r}; expected one of {sorted(REWARD_SETS)}")
+    for name, weight in rw.weights.items():
+        if name not in REWARD_TERMS:
+            raise ValueError(f"unknown reward term {name!r}; expected one of {sorted(REWARD_TERMS)}")
+        if isinstance(weight, bool) or not isinstance(weight, int | float) or not math.isfinite(weight):
+            raise ValueError(f"reward weight {name!r} must be a finite number, got {weight!r}")
+    return cfg

@@ -1,0 +1,295 @@
+"""The velocity-tracking locomotion task as an rsl_rl ``VecEnv``.
+
+The class only wires the pieces together: the physics backend (``vmts.sim``), the terrain
+component, commands, gait clock, observation groups, reward terms, terminations, resets and
+randomization, each defined and tested in its own module.
+"""
+
+from __future__ import annotations
+
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from vmts.envs import observations as obs_lib
+from vmts.envs.commands import sample_commands
+from vmts.envs.config import EnvCfg, validate_env_cfg
+from vmts.envs.gait import gait_phase, gait_reference, phase_observation
+from vmts.envs.math import quat_rotate_inverse, yaw_quat
+from vmts.envs.randomization import sample_physics
+from vmts.envs.rewards import REWARD_TERMS, RewardInputs
+from vmts.robots.p1 import COLLISION_SENSORS as _LINKS
+from vmts.robots.p1 import FOOT_RADIUS_M, P1, TERMINATION_CONTACT_SENSORS
+from vmts.sim import MujocoCpuSim, SimState, build_scene
+from vmts.terrain import FlatTerrain
+
+_TERMINATION_LINKS = [_LINKS.index(n) for n in TERMINATION_CONTACT_SENSORS]
+_GRAVITY_W = torch.tensor([0.0, 0.0, -1.0])
+
+
+def make_terrain(name: str) -> FlatTerrain:
+    """The terrain component by name."""
+    if name == "flat":
+        return FlatTerrain()
+    raise ValueError(f"unknown terrain {name!r}; expected one of ['flat']")
+
+
+class LocomotionEnv(VecEnv):
+    """N P1 robots tracking random velocity commands.
+
+    Args:
+        cfg: Task configuration (validated here).
+        device: Torch device of all env tensors.
+
+    """
+
+    def __init__(self, cfg: EnvCfg, device: str = "cpu") -> None:
+        self.cfg = validate_env_cfg(cfg)
+        self.device = torch.device(device)
+        self.num_envs = cfg.num_envs
+        self.num_actions = len(P1.joint_names)
+        self.dt = cfg.policy_dt_s
+        self.max_episode_length = int(round(cfg.episode_length_s / self.dt))
+        self.generator = torch.Generator(device=self.device).manual_seed(cfg.seed)
+        n, dev = self.num_envs, self.device
+
+        self.terrain = make_terrain(cfg.terrain)
+        self.sim = MujocoCpuSim(
+            build_scene(self.terrain, cfg.robot), n, cfg.decimation, cfg.nthread, device=dev
+        )
+        model = self.sim.model
+        self.env_origins = self.terrain.env_origins(n, dev)
+        self.default_joint_pos = torch.tensor(P1.default_joint_pos_rad, device=dev)
+        ranges = torch.tensor(model.jnt_range[1:], dtype=torch.float32, device=dev)
+        mid, half = ranges.mean(dim=1), 0.5 * (ranges[:, 1] - ranges[:, 0])
+        soft = 0.95  # legged_gym's soft_dof_pos_limit
+        self.soft_joint_limits = torch.stack([mid - soft * half, mid + soft * half], dim=1)
+        self.commands_scale = torch.tensor(cfg.obs_scales.commands, device=dev)
+        self.reward_weights = cfg.rewards.resolved_weights()
+        self.reward_scale = self.dt if cfg.rewards.scale_by_dt else 1.0
+        self.obs_groups = obs_lib.default_groups()
+
+        z = lambda *shape: torch.zeros(*shape, device=dev)  # noqa: E731
+        self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=dev)
+        self.actions, self.last_actions = z(n, 6), z(n, 6)
+        self.commands = z(n, 3)
+        self.last_joint_vel = z(n, 6)
+        self.last_lin_vel_xy, self.last_lin_acc_xy = z(n, 2), z(n, 2)
+        self.air_time, self.swing_height = z(n, 2), z(n, 2)
+        self.last_air_time, self.last_swing_height = z(n, 2), z(n, 2)
+        self.last_contact = torch.zeros(n, 2, dtype=torch.bool, device=dev)
+        self.foot_contact = torch.zeros(n, 2, dtype=torch.bool, device=dev)
+        self.privileged_params = z(n, 8)
+        self.delay_substeps = torch.zeros(n, dtype=torch.long, device=dev)
+        self.episode_sums = {name: z(n) for name in self.reward_weights}
+        self.episode_start_xy = z(n, 2)
+        self.extras: dict = {}
+
+        self._reset_envs(torch.arange(n, device=dev))
+        self._refresh_base_state(self.sim.state())
+        self.phase_obs = phase_observation(self._phase())
+
+    # ------------------------------------------------------------------ VecEnv API
+    def get_observations(self) -> TensorDict:
+        """Observation groups of the current state."""
+        return TensorDict(
+            {k: obs_lib.compute_group(self, g, self.generator) for k, g in self.obs_groups.items()},
+            batch_size=[self.num_envs],
+            device=self.device,
+        )
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        """Apply [N, 6] actions for one policy step (4 physics steps of 5 ms)."""
+        if actions.shape != (self.num_envs, self.num_actions):
+            raise ValueError(
+                f"actions must have shape {(self.num_envs, self.num_actions)}, got {tuple(actions.shape)}"
+            )
+        self.last_actions = self.actions
+        self.actions = torch.clamp(actions.to(self.device), -100.0, 100.0)
+        targets = self.default_joint_pos + P1.action_scale * self.actions
+        state = self.sim.step(targets, self.delay_substeps)
+        self.episode_length_buf += 1
+
+        self._refresh_base_state(state)
+        inputs = self._reward_inputs(state)
+        terminated = self._terminated(state)
+        time_outs = self.episode_length_buf >= self.max_episode_length
+        inputs.terminated = terminated
+        rewards = self._rewards(inputs)
+
+        dones = terminated | time_outs
+        self.extras = {"time_outs": time_outs, "log": {}}
+        done_ids = dones.nonzero(as_tuple=False).flatten()
+        if len(done_ids) > 0:
+            self._log_episodes(done_ids)
+            self._reset_envs(done_ids)
+            self._refresh_base_state(self.sim.state())
+        self._resample_and_push()
+        self.phase_obs = phase_observation(self._phase())
+        self.last_joint_vel = self.joint_vel.clone()
+        return self.get_observations(), rewards, dones, self.extras
+
+    # ------------------------------------------------------------------ state
+    def _phase(self) -> torch.Tensor:
+        return gait_phase(self.episode_length_buf.float() * self.dt, self.cfg.gait_period_s)
+
+    def _refresh_base_state(self, state: SimState) -> None:
+        """Derive the base quantities every observation and reward reads."""
+        self.qpos, self.qvel = state.qpos, state.qvel
+        self.base_pos_w, self.base_quat = state.qpos[:, :3], state.qpos[:, 3:7]
+        self.base_lin_vel_b = quat_rotate_inverse(self.base_quat, state.qvel[:, :3])
+        self.base_ang_vel_b = state.qvel[:, 3:6]
+        self.projected_gravity_b = quat_rotate_inverse(
+            self.base_quat, _GRAVITY_W.to(self.device).expand(self.num_envs, 3)
+        )
+        self.joint_pos, self.joint_vel = state.qpos[:, 7:], state.qvel[:, 6:]
+        self.base_height = self.base_pos_w[:, 2] - self.terrain.height(self.base_pos_w[:, :2])
+
+    def _reward_inputs(self, state: SimState) -> RewardInputs:
+        """Contact bookkeeping and everything the reward terms read."""
+        thr = self.cfg.rewards.contact_force_threshold_n
+        contact = state.foot_force > thr
+        contact_filt = contact | self.last_contact
+        self.last_contact = contact
+        self.foot_contact = contact
+        foot_height = (
+            state.foot_pos_w[:, :, 2] - FOOT_RADIUS_M - self.terrain.height(state.foot_pos_w[:, :, :2])
+        )
+        first_contact = (self.air_time > 0.0) & contact_filt
+        self.air_time += self.dt
+        self.swing_height = torch.maximum(self.swing_height, foot_height)
+        air_time = self.air_time.clone()
+        self.last_air_time = torch.where(first_contact, air_time, self.last_air_time)
+        self.last_swing_height = torch.where(first_contact, self.swing_height, self.last_swing_height)
+        self.air_time = self.air_time * (~contact_filt)
+        self.swing_height = self.swing_height * (~contact_filt)
+
+        stance_ref, swing_shape = gait_reference(self._phase())
+        foot_rel_w = state.foot_pos_w - self.base_pos_w[:, None, :]
+        quat2 = self.base_quat[:, None, :].expand(-1, 2, -1)
+        lin_vel_xy = self.base_lin_vel_b[:, :2]
+        lin_acc_xy = (lin_vel_xy - self.last_lin_vel_xy) / self.dt
+        inputs = RewardInputs(
+            base_lin_vel_b=self.base_lin_vel_b,
+            base_ang_vel_b=self.base_ang_vel_b,
+            projected_gravity_b=self.projected_gravity_b,
+            base_height_m=self.base_height,
+            joint_pos_rad=self.joint_pos,
+            joint_vel=self.joint_vel,
+            joint_acc=(self.joint_vel - self.last_joint_vel) / self.dt,
+            joint_torque=state.joint_torque,
+            actions=self.actions,
+            last_actions=self.last_actions,
+            commands=self.commands,
+            foot_pos_b=quat_rotate_inverse(quat2, foot_rel_w),
+            foot_height_m=foot_height,
+            foot_vel_w=state.foot_vel_w,
+            foot_force=state.foot_force,
+            foot_contact=contact,
+            first_contact=first_contact,
+            air_time_s=air_time,
+            last_air_time_s=self.last_air_time,
+            last_swing_height_m=self.last_swing_height,
+            reference_stance=stance_ref,
+            foot_height_target_m=self.cfg.rewards.params.feet_height_max_m * swing_shape,
+            num_collisions=(state.link_contact_force > thr).sum(dim=1),
+            base_lin_acc_xy=lin_acc_xy,
+            last_base_lin_acc_xy=self.last_lin_acc_xy,
+            terminated=torch.zeros(self.num_envs, dtype=torch.bool, device=self.device),
+            joint_pos_limits=self.soft_joint_limits,
+        )
+        self.last_lin_vel_xy, self.last_lin_acc_xy = lin_vel_xy.clone(), lin_acc_xy
+        return inputs
+
+    def _terminated(self, state: SimState) -> torch.Tensor:
+        t = self.cfg.termination
+        contact = (state.link_contact_force[:, _TERMINATION_LINKS] > t.contact_force_n).any(dim=1)
+        tilt = torch.acos(torch.clamp(-self.projected_gravity_b[:, 2], -1.0, 1.0)) > t.max_tilt_rad
+        low = self.base_height < t.min_base_height_m
+        bad = ~torch.isfinite(self.qpos).all(dim=1)
+        return contact | tilt | low | bad
+
+    def _rewards(self, inputs: RewardInputs) -> torch.Tensor:
+        total = torch.zeros(self.num_envs, device=self.device)
+        params = self.cfg.rewards.params
+        for name, weight in self.reward_weights.items():
+            value = REWARD_TERMS[name](inputs, params) * (weight * self.reward_scale)
+            self.episode_sums[name] += value
+            total += value
+        if self.cfg.rewards.only_positive:
+            total = torch.clamp(total, min=0.0)
+        return total
+
+    # ------------------------------------------------------------------ resets and events
+    def _log_episodes(self, ids: torch.Tensor) -> None:
+        log = self.extras["log"]
+        for name, sums in self.episode_sums.items():
+            log[f"Episode_Reward/{name}"] = torch.mean(sums[ids]) / self.cfg.episode_length_s
+            sums[ids] = 0.0
+        walked = torch.linalg.norm(self.base_pos_w[ids, :2] - self.episode_start_xy[ids], dim=1)
+        log["Episode/distance_m"] = torch.mean(walked)
+        log["Episode/length_s"] = torch.mean(self.episode_length_buf[ids].float()) * self.dt
+
+    def _reset_envs(self, ids: torch.Tensor) -> None:
+        """Randomize physics, pose and velocity of some envs and clear their buffers."""
+        k, dev, g, c = len(ids), self.device, self.generator, self.cfg.init_state
+
+        def u(*shape: int) -> torch.Tensor:
+            return torch.rand(*shape, generator=g, device=dev) * 2.0 - 1.0
+
+        params = sample_physics(self.cfg.randomization, k, self.cfg.sim_dt_s, g, dev)
+        self.sim.set_physical_params(
+            ids.tolist(),
+            params.payload_kg.cpu().numpy(),
+            params.com_shift_m.cpu().numpy(),
+            params.friction.cpu().numpy(),
+            params.kp_factor.cpu().numpy(),
+            params.kd_factor.cpu().numpy(),
+        )
+        self.privileged_params[ids] = params.as_observation()
+        self.delay_substeps[ids] = params.delay_substeps
+
+        xy = self.env_origins[ids, :2] + c.xy_range_m * u(k, 2)
+        z = c.base_height_m + self.terrain.height(xy)
+        quat = yaw_quat(torch.pi * u(k))
+        joints = self.default_joint_pos + c.joint_pos_range_rad * u(k, 6)
+        qpos = torch.cat([xy, z[:, None], quat, joints], dim=1)
+        qvel = torch.cat([c.base_vel_range * u(k, 6), torch.zeros(k, 6, device=dev)], dim=1)
+        self.sim.set_root_and_joints(ids, qpos, qvel)
+
+        self.episode_length_buf[ids] = 0
+        self.episode_start_xy[ids] = xy
+        self.commands[ids] = sample_commands(self.cfg.commands, k, g, dev)
+        for buf in (
+            self.actions,
+            self.last_actions,
+            self.last_joint_vel,
+            self.air_time,
+            self.swing_height,
+            self.last_air_time,
+            self.last_swing_height,
+            self.last_lin_vel_xy,
+            self.last_lin_acc_xy,
+        ):
+            buf[ids] = 0.0
+        self.last_contact[ids] = False
+        self.foot_contact[ids] = False
+
+    def _resample_and_push(self) -> None:
+        steps = self.episode_length_buf
+        every = max(1, int(round(self.cfg.commands.resampling_time_s / self.dt)))
+        ids = ((steps % every == 0) & (steps > 0)).nonzero(as_tuple=False).flatten()
+        if len(ids) > 0:
+            self.commands[ids] = sample_commands(self.cfg.commands, len(ids), self.generator, self.device)
+        r = self.cfg.randomization
+        if r.enabled and r.push_interval_s > 0:
+            every = max(1, int(round(r.push_interval_s / self.dt)))
+            ids = ((steps % every == 0) & (steps > 0)).nonzero(as_tuple=False).flatten()
+            if len(ids) > 0:
+                dv = torch.rand(len(ids), 2, generator=self.generator, device=self.device) * 2 - 1
+                dv = torch.cat([dv * r.push_vel_xy_m_s, torch.zeros(len(ids), 1, device=self.device)], dim=1)
+                self.sim.add_base_velocity(ids, dv)
+
+    def close(self) -> None:
+        """Release the physics threads."""
+        self.sim.close()

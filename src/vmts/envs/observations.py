@@ -1,0 +1,122 @@
+"""Observation terms and groups; every size is derived from the terms, never kept by hand.
+
+A group is an ordered list of :class:`ObsTerm`. The env evaluates each term to a [N, k] tensor,
+scales it, adds noise where the group is noisy, and concatenates. ``group_layout`` reports the
+(name, size) list that the policy export and the tests read.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import torch
+
+if TYPE_CHECKING:
+    from vmts.envs.locomotion import LocomotionEnv
+
+
+@dataclass(frozen=True)
+class ObsTerm:
+    """One named observation quantity."""
+
+    name: str
+    """Name used in logs and exports."""
+    fn: Callable[[LocomotionEnv], torch.Tensor]
+    """env -> [N, k], already scaled."""
+    noise: Callable[[LocomotionEnv], float] | None = None
+    """Half-width of the uniform noise in the scaled units, or None."""
+
+
+def _ang_vel(env: LocomotionEnv) -> torch.Tensor:
+    return env.base_ang_vel_b * env.cfg.obs_scales.ang_vel
+
+
+def _gravity(env: LocomotionEnv) -> torch.Tensor:
+    return env.projected_gravity_b
+
+
+def _joint_pos(env: LocomotionEnv) -> torch.Tensor:
+    return (env.joint_pos - env.default_joint_pos) * env.cfg.obs_scales.joint_pos
+
+
+def _joint_vel(env: LocomotionEnv) -> torch.Tensor:
+    return env.joint_vel * env.cfg.obs_scales.joint_vel
+
+
+def _last_action(env: LocomotionEnv) -> torch.Tensor:
+    return env.actions
+
+
+def _commands(env: LocomotionEnv) -> torch.Tensor:
+    return env.commands * env.commands_scale
+
+
+def _gait_phase(env: LocomotionEnv) -> torch.Tensor:
+    return env.phase_obs
+
+
+def _lin_vel(env: LocomotionEnv) -> torch.Tensor:
+    return env.base_lin_vel_b * env.cfg.obs_scales.lin_vel
+
+
+def _physics_params(env: LocomotionEnv) -> torch.Tensor:
+    return env.privileged_params
+
+
+def _foot_contact(env: LocomotionEnv) -> torch.Tensor:
+    return env.foot_contact.float()
+
+
+PROPRIOCEPTION: tuple[ObsTerm, ...] = (
+    ObsTerm("base_ang_vel", _ang_vel, lambda e: e.cfg.noise.ang_vel * e.cfg.obs_scales.ang_vel),
+    ObsTerm("projected_gravity", _gravity, lambda e: e.cfg.noise.gravity),
+    ObsTerm("joint_pos", _joint_pos, lambda e: e.cfg.noise.joint_pos * e.cfg.obs_scales.joint_pos),
+    ObsTerm("joint_vel", _joint_vel, lambda e: e.cfg.noise.joint_vel * e.cfg.obs_scales.joint_vel),
+    ObsTerm("last_action", _last_action),
+    ObsTerm("commands", _commands),
+    ObsTerm("gait_phase", _gait_phase),
+)
+"""o_t of the paper: 3 + 3 + 6 + 6 + 6 + 3 + 2 = 29 dims."""
+
+PRIVILEGED: tuple[ObsTerm, ...] = (
+    ObsTerm("base_lin_vel", _lin_vel),
+    ObsTerm("physics_params", _physics_params),
+    ObsTerm("foot_contact", _foot_contact),
+)
+"""o_p: true base velocity, randomized physics (payload, CoM shift, friction, Kp/Kd factors,
+actuation delay) and foot contacts, seen by the critic (and later the teacher) only."""
+
+
+@dataclass(frozen=True)
+class ObsGroup:
+    """An ordered set of terms, noisy or clean."""
+
+    terms: tuple[ObsTerm, ...]
+    noisy: bool
+
+
+def default_groups() -> dict[str, ObsGroup]:
+    """The groups of the blind task: ``policy`` (o_t, noisy) and ``critic`` (o_t + o_p, clean)."""
+    return {
+        "policy": ObsGroup(PROPRIOCEPTION, noisy=True),
+        "critic": ObsGroup(PROPRIOCEPTION + PRIVILEGED, noisy=False),
+    }
+
+
+def compute_group(env: LocomotionEnv, group: ObsGroup, generator: torch.Generator) -> torch.Tensor:
+    """Evaluate a group to [N, D]."""
+    parts = []
+    for term in group.terms:
+        x = term.fn(env)
+        if group.noisy and env.cfg.noise.enabled and term.noise is not None:
+            u = torch.rand(x.shape, generator=generator, device=x.device) * 2.0 - 1.0
+            x = x + u * term.noise(env)
+        parts.append(x)
+    return torch.cat(parts, dim=1)
+
+
+def group_layout(env: LocomotionEnv, group: ObsGroup) -> list[tuple[str, int]]:
+    """(term name, size) of each term of a group, in order, measured on the env."""
+    return [(t.name, int(t.fn(env).shape[1])) for t in group.terms]

@@ -1,0 +1,66 @@
+"""Domain randomization: sampling per-env physical parameters (paper Table "Domain Randomization")."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from vmts.envs.config import RandomizationCfg
+
+
+@dataclass
+class PhysicsParams:
+    """Per-env physical parameters, [K] or [K, 3] tensors."""
+
+    payload_kg: torch.Tensor
+    com_shift_m: torch.Tensor
+    friction: torch.Tensor
+    kp_factor: torch.Tensor
+    kd_factor: torch.Tensor
+    delay_substeps: torch.Tensor
+    """[K] int, actuation latency in physics substeps."""
+
+    def as_observation(self) -> torch.Tensor:
+        """[K, 8] privileged encoding: payload, CoM shift (3), friction, Kp, Kd factors, delay."""
+        return torch.cat(
+            [
+                self.payload_kg[:, None],
+                self.com_shift_m * 10.0,
+                self.friction[:, None],
+                self.kp_factor[:, None],
+                self.kd_factor[:, None],
+                self.delay_substeps[:, None].float(),
+            ],
+            dim=1,
+        )
+
+
+def _uniform(rng: tuple[float, float], k: int, g: torch.Generator, device: torch.device) -> torch.Tensor:
+    return rng[0] + torch.rand(k, generator=g, device=device) * (rng[1] - rng[0])
+
+
+def sample_physics(
+    cfg: RandomizationCfg, k: int, sim_dt_s: float, g: torch.Generator, device: torch.device
+) -> PhysicsParams:
+    """Draw K parameter sets; with randomization disabled, the nominal ones."""
+    if not cfg.enabled:
+        ones, zeros = torch.ones(k, device=device), torch.zeros(k, device=device)
+        return PhysicsParams(
+            zeros,
+            torch.zeros(k, 3, device=device),
+            ones.clone(),
+            ones.clone(),
+            ones.clone(),
+            zeros.long(),
+        )
+    com = torch.stack([_uniform(r, k, g, device) for r in cfg.com_shift_m], dim=1)
+    delay_s = _uniform(cfg.step_delay_s, k, g, device)
+    return PhysicsParams(
+        payload_kg=_uniform(cfg.payload_mass_kg, k, g, device),
+        com_shift_m=com,
+        friction=_uniform(cfg.friction, k, g, device),
+        kp_factor=_uniform(cfg.kp_factor, k, g, device),
+        kd_factor=_uniform(cfg.kd_factor, k, g, device),
+        delay_substeps=torch.round(delay_s / sim_dt_s).long(),
+    )

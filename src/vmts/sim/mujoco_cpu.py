@@ -1,0 +1,200 @@
+"""Batched MuJoCo physics on the CPU: one ``MjModel`` per env stepped in native threads.
+
+``mujoco.rollout`` steps every env for ``decimation`` substeps inside C++ threads (the GIL is
+released), so a policy step costs one Python call for all envs. Each env owns a copy of the
+model, which makes per-env physical parameters (mass, centre of mass, friction, PD gains) real
+model parameters, exactly as the engine uses them.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+import torch
+from mujoco import rollout
+
+from vmts.robots.p1 import COLLISION_SENSORS, FOOT_NAMES
+from vmts.sim.state import SimState
+
+_STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+class MujocoCpuSim:
+    """``num_envs`` copies of one MuJoCo model stepped by ``mujoco.rollout`` in ``nthread`` threads.
+
+    Args:
+        model: Compiled scene (robot + ground). It is copied once per env.
+        num_envs: Number of parallel robots.
+        decimation: Physics steps per policy step.
+        nthread: Worker threads; ``None`` uses every core.
+        device: Torch device of the returned tensors.
+
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        num_envs: int,
+        decimation: int,
+        nthread: int | None = None,
+        device: str | torch.device = "cpu",
+    ) -> None:
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        if decimation < 1:
+            raise ValueError(f"decimation must be >= 1, got {decimation}")
+        self.model = model
+        self.num_envs = num_envs
+        self.decimation = decimation
+        self.device = torch.device(device)
+        self.nthread = nthread or os.cpu_count() or 1
+        self.models: list[mujoco.MjModel] = [_copy_model(model) for _ in range(num_envs)]
+        self._datas = [mujoco.MjData(model) for _ in range(self.nthread)]
+        self._pool = rollout.Rollout(nthread=self.nthread)
+        self.nstate = mujoco.mj_stateSize(model, _STATE_SPEC)
+        self._state = np.zeros((num_envs, self.nstate))
+        self._ctrl = np.zeros((num_envs, decimation, model.nu))
+        self._out_state = np.zeros((num_envs, decimation, self.nstate))
+        self._out_sens = np.zeros((num_envs, decimation, model.nsensordata))
+        self._qpos_slice = slice(1, 1 + model.nq)
+        self._qvel_slice = slice(1 + model.nq, 1 + model.nq + model.nv)
+        self._sens = {model.sensor(i).name: _sensor_slice(model, i) for i in range(model.nsensor)}
+        self._foot_force_idx = [self._sens[f"{f}_force"].start for f in FOOT_NAMES]
+        self._link_idx = [self._sens[s].start for s in COLLISION_SENSORS]
+        self._tau_idx = [self._sens[f"tau_{j}"].start for j in _joint_names(model)]
+        # Nominal parameters, the base of every randomization.
+        self._body_mass0 = model.body_mass.copy()
+        self._body_ipos0 = model.body_ipos.copy()
+        self._geom_friction0 = model.geom_friction.copy()
+        self._gainprm0 = model.actuator_gainprm.copy()
+        self._biasprm0 = model.actuator_biasprm.copy()
+        # Start every env from the model's keyframe-free default state.
+        data = self._datas[0]
+        mujoco.mj_resetData(model, data)
+        mujoco.mj_getState(model, data, self._state[0], _STATE_SPEC)
+        self._state[:] = self._state[0]
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, joint_targets: torch.Tensor, delay_substeps: torch.Tensor | None = None) -> SimState:
+        """Advance every env by one policy step.
+
+        Args:
+            joint_targets: [N, 6] PD position targets (rad).
+            delay_substeps: [N] int, substeps during which the previous targets still act
+                (actuation latency, 0..decimation-1); ``None`` means no latency.
+
+        """
+        new = joint_targets.detach().to("cpu", torch.float64).numpy()
+        if delay_substeps is None:
+            self._ctrl[:] = new[:, None, :]
+        else:
+            delay = delay_substeps.to("cpu").numpy()[:, None]
+            use_old = np.arange(self.decimation)[None, :] < delay
+            self._ctrl[:] = np.where(use_old[..., None], self._ctrl[:, -1:, :], new[:, None, :])
+        self._pool.rollout(
+            self.models,
+            self._datas,
+            self._state,
+            self._ctrl,
+            skip_checks=True,
+            nstep=self.decimation,
+            state=self._out_state,
+            sensordata=self._out_sens,
+        )
+        self._state[:] = self._out_state[:, -1]
+        return self.state()
+
+    def state(self) -> SimState:
+        """The current state (sensors from the last step; zeros before the first step)."""
+        last = self._out_sens[:, -1]
+        s = self._sens
+        t = self._to_torch
+        foot_pos = np.stack([last[:, s[f"{f}_pos"]] for f in FOOT_NAMES], axis=1)
+        foot_vel = np.stack([last[:, s[f"{f}_vel"]] for f in FOOT_NAMES], axis=1)
+        return SimState(
+            qpos=t(self._state[:, self._qpos_slice]),
+            qvel=t(self._state[:, self._qvel_slice]),
+            base_lin_vel_b=t(last[:, s["base_lin_vel"]]),
+            base_ang_vel_b=t(last[:, s["base_ang_vel"]]),
+            foot_pos_w=t(foot_pos),
+            foot_vel_w=t(foot_vel),
+            foot_force=t(self._out_sens[:, :, self._foot_force_idx].max(axis=1)),
+            link_contact_force=t(self._out_sens[:, :, self._link_idx].max(axis=1)),
+            joint_torque=t(last[:, self._tau_idx]),
+        )
+
+    def _to_torch(self, x: np.ndarray) -> torch.Tensor:
+        return torch.as_tensor(np.ascontiguousarray(x), dtype=torch.float32, device=self.device)
+
+    # ------------------------------------------------------------------ resets
+    def set_root_and_joints(self, env_ids: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
+        """Overwrite the state of some envs.
+
+        Args:
+            env_ids: [K] env indices.
+            qpos: [K, nq] positions (base position, quaternion wxyz, joints).
+            qvel: [K, nv] velocities (base linear world, angular base frame, joints).
+
+        """
+        ids = env_ids.to("cpu").numpy()
+        self._state[ids, self._qpos_slice] = qpos.to("cpu", torch.float64).numpy()
+        self._state[ids, self._qvel_slice] = qvel.to("cpu", torch.float64).numpy()
+        self._ctrl[ids] = 0.0
+        self._out_sens[ids] = 0.0
+
+    def add_base_velocity(self, env_ids: torch.Tensor, dv_w: torch.Tensor) -> None:
+        """Add [K, 3] world-frame linear velocity (m/s) to the bases of some envs (pushes)."""
+        ids = env_ids.to("cpu").numpy()
+        start = self._qvel_slice.start
+        self._state[ids, start : start + 3] += dv_w.to("cpu", torch.float64).numpy()
+
+    # ------------------------------------------------------------------ parameters
+    def set_physical_params(
+        self,
+        env_ids: Sequence[int],
+        payload_kg: np.ndarray,
+        com_shift_m: np.ndarray,
+        friction: np.ndarray,
+        kp_factor: np.ndarray,
+        kd_factor: np.ndarray,
+    ) -> None:
+        """Write per-env physical parameters into the envs' own models.
+
+        Args:
+            env_ids: K env indices.
+            payload_kg: [K] mass added to the base (kg).
+            com_shift_m: [K, 3] shift of the base's centre of mass (m, base frame).
+            friction: [K] sliding friction of every geom (MuJoCo uses the max of a pair).
+            kp_factor: [K] multiplier of the PD stiffness.
+            kd_factor: [K] multiplier of the PD damping.
+
+        """
+        base = 1
+        for k, i in enumerate(env_ids):
+            m = self.models[int(i)]
+            m.body_mass[base] = self._body_mass0[base] + payload_kg[k]
+            m.body_ipos[base] = self._body_ipos0[base] + com_shift_m[k]
+            m.geom_friction[:, 0] = friction[k]
+            m.actuator_gainprm[:, 0] = self._gainprm0[:, 0] * kp_factor[k]
+            m.actuator_biasprm[:, 1] = self._biasprm0[:, 1] * kp_factor[k]
+            m.actuator_biasprm[:, 2] = self._biasprm0[:, 2] * kd_factor[k]
+
+    def close(self) -> None:
+        """Stop the worker threads."""
+        self._pool.close()
+
+
+def _copy_model(model: mujoco.MjModel) -> mujoco.MjModel:
+    return model.__copy__()
+
+
+def _sensor_slice(model: mujoco.MjModel, i: int) -> slice:
+    adr = int(model.sensor_adr[i])
+    return slice(adr, adr + int(model.sensor_dim[i]))
+
+
+def _joint_names(model: mujoco.MjModel) -> list[str]:
+    return [model.joint(model.actuator_trnid[a, 0]).name for a in range(model.nu)]
