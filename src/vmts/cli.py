@@ -1,0 +1,68 @@
+"""The ``vmts`` command line: ``train``, ``eval``, ``play``.
+
+Each subcommand's options are its config dataclass, parsed by tyro (``vmts train --help``
+lists every field with its docstring). ``--preset`` picks the starting config of ``train``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import tyro
+
+
+def _train(argv: list[str]) -> int:
+    from vmts.training.config import PRESETS, preset
+    from vmts.training.runner import Trainer
+
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--preset", default="cpu")
+    known, rest = pre.parse_known_args(argv)
+    if known.preset not in PRESETS:
+        raise ValueError(f"unknown preset {known.preset!r}; expected one of {sorted(PRESETS)}")
+    cfg = tyro.cli(type(preset(known.preset)), default=preset(known.preset), args=rest,
+                   prog=f"vmts train --preset {known.preset}")
+    trainer = Trainer(cfg)
+    print(f"run folder: {trainer.run_dir}", flush=True)
+    try:
+        last = trainer.learn()
+    finally:
+        trainer.close()
+    print(f"last checkpoint: {last}")
+    return 0
+
+
+def _eval(argv: list[str]) -> int:
+    from vmts.evaluation.evaluate import EvalCfg, run_eval_cli
+
+    return run_eval_cli(tyro.cli(EvalCfg, args=argv, prog="vmts eval"))
+
+
+def _play(argv: list[str]) -> int:
+    from vmts.evaluation.play import PlayCfg, play
+
+    play(tyro.cli(PlayCfg, args=argv, prog="vmts play"))
+    return 0
+
+
+COMMANDS = {"train": _train, "eval": _eval, "play": _play}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``vmts`` console script."""
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
+        if argv and argv[0] not in ("-h", "--help"):
+            print(f"vmts: unknown command {argv[0]!r}; expected one of {sorted(COMMANDS)}", file=sys.stderr)
+        print("usage: vmts {train,eval,play} [options]   (vmts <command> --help)", file=sys.stderr)
+        return 0 if argv and argv[0] in ("-h", "--help") else 2
+    try:
+        return COMMANDS[argv[0]](argv[1:])
+    except ValueError as exc:  # bad config values, unknown names, bad checkpoints
+        print(f"vmts {argv[0]}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

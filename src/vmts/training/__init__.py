@@ -1,0 +1,1 @@
+"""Training: presets, the PPO runner and checkpoints."""
