@@ -1,0 +1,1 @@
+"""Evaluation protocol, policy loading and playback."""

@@ -1,0 +1,120 @@
+"""The paper's evaluation protocol: velocity error, base height error and survival time.
+
+N robots get random commands (resampled as in training) and run for a fixed duration without
+resets: a robot that falls stays dead, its survival time is the time of the fall, and its
+errors are averaged over the steps it was alive. The zero-action policy (PD targets at the
+default pose) is evaluated in the same call as a reference.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import torch
+
+from vmts.envs.config import EnvCfg
+from vmts.envs.locomotion import LocomotionEnv
+from vmts.evaluation.policy import Policy, load_policy, load_train_cfg, zero_policy
+
+
+@dataclass
+class EvalCfg:
+    """``vmts eval``: evaluate a checkpoint."""
+
+    checkpoint: str
+    """Checkpoint file (model_*.pt) written by ``vmts train``."""
+    num_envs: int = 64
+    """Robots evaluated in parallel."""
+    duration_s: float = 20.0
+    """Seconds each robot runs (paper: 100 s)."""
+    seed: int = 1
+    """Seed of commands, spawn states and physics randomization."""
+    randomize_physics: bool = True
+    """Keep the training's domain randomization of mass, friction, gains, delay."""
+    pushes: bool = False
+    """Keep the training's random pushes."""
+    zero_action_baseline: bool = True
+    """Also evaluate the zero-action policy."""
+    output: str = ""
+    """Write the JSON here as well as printing it."""
+
+
+def eval_env_cfg(base: EnvCfg, cfg: EvalCfg) -> EnvCfg:
+    """The training env config turned into the evaluation one."""
+    if cfg.num_envs < 1:
+        raise ValueError(f"num_envs must be >= 1, got {cfg.num_envs}")
+    if not cfg.duration_s > 0:
+        raise ValueError(f"duration_s must be > 0, got {cfg.duration_s}")
+    base.num_envs = cfg.num_envs
+    base.seed = cfg.seed
+    base.episode_length_s = cfg.duration_s + 1.0  # no timeout inside the window
+    base.randomization.enabled = cfg.randomize_physics
+    if not cfg.pushes:
+        base.randomization.push_interval_s = 0.0
+    return base
+
+
+def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> dict[str, float]:
+    """Run ``policy`` for ``duration_s`` and return the protocol's metrics (means over robots)."""
+    n, dev = env.num_envs, env.device
+    steps = int(round(duration_s / env.dt))
+    alive = torch.ones(n, dtype=torch.bool, device=dev)
+    survival = torch.full((n,), float(steps), device=dev)
+    sums = {k: torch.zeros(n, device=dev) for k in ("vel", "yaw", "height")}
+    alive_steps = torch.zeros(n, device=dev)
+    target = env.cfg.rewards.params.base_height_target_m
+    obs = env.get_observations()
+    for t in range(steps):
+        obs, _, dones, _ = env.step(policy(obs))
+        # Errors are read before the env resets a fallen robot: step() reports the pre-reset
+        # state through its done flags, so only still-alive, not-done robots are counted.
+        counted = alive & ~dones
+        v_err = torch.linalg.norm(env.commands[:, :2] - env.base_lin_vel_b[:, :2], dim=1)
+        sums["vel"] += torch.where(counted, v_err, 0.0)
+        sums["yaw"] += torch.where(counted, torch.abs(env.commands[:, 2] - env.base_ang_vel_b[:, 2]), 0.0)
+        sums["height"] += torch.where(counted, torch.abs(env.base_height - target), 0.0)
+        alive_steps += counted.float()
+        newly_dead = alive & dones
+        survival[newly_dead] = float(t + 1)
+        alive &= ~dones
+    denom = torch.clamp(alive_steps, min=1.0)
+    return {
+        "lin_vel_error_m_s": float(torch.mean(sums["vel"] / denom)),
+        "yaw_rate_error_rad_s": float(torch.mean(sums["yaw"] / denom)),
+        "base_height_error_m": float(torch.mean(sums["height"] / denom)),
+        "survival_time_s": float(torch.mean(survival) * env.dt),
+        "survival_fraction": float(torch.mean(alive.float())),
+    }
+
+
+def evaluate(cfg: EvalCfg) -> dict:
+    """Evaluate a checkpoint (and the zero-action baseline) under the protocol."""
+    train_cfg, data = load_train_cfg(cfg.checkpoint)
+    env = LocomotionEnv(eval_env_cfg(train_cfg.env, cfg), device="cpu")
+    try:
+        result: dict = {"checkpoint": cfg.checkpoint, "iteration": int(data["iter"])}
+        result["policy"] = rollout_metrics(env, load_policy(data, train_cfg, env), cfg.duration_s)
+        if cfg.zero_action_baseline:
+            env.close()
+            env = LocomotionEnv(eval_env_cfg(train_cfg.env, cfg), device="cpu")
+            result["zero_action"] = rollout_metrics(env, zero_policy(env), cfg.duration_s)
+    finally:
+        env.close()
+    result["settings"] = asdict(cfg)
+    result["terrain"] = train_cfg.env.terrain
+    result["machine"] = f"{platform.node()} {platform.processor() or platform.machine()}"
+    return result
+
+
+def run_eval_cli(cfg: EvalCfg) -> int:
+    """``vmts eval``: print (and optionally write) the JSON."""
+    result = evaluate(cfg)
+    text = json.dumps(result, indent=2)
+    print(text)
+    if cfg.output:
+        Path(cfg.output).parent.mkdir(parents=True, exist_ok=True)
+        Path(cfg.output).write_text(text + "\n")
+    return 0
