@@ -193,6 +193,7 @@ class Trainer:
             if self._csv_file.tell() == 0:
                 self._csv.writeheader()
         self._csv.writerow(row)
+        self._csv_file.flush()
         elapsed = time.time() - start_wall
         done = it - (end_it - self.cfg.max_iterations)
         eta = elapsed / max(done, 1) * (end_it - it)

@@ -1,0 +1,84 @@
+import numpy as np
+import torch
+
+from vmts.envs import EnvCfg, LocomotionEnv
+from vmts.sim import MujocoCpuSim, build_scene
+from vmts.terrain import FlatTerrain
+
+
+def _sim(n=2):
+    return MujocoCpuSim(build_scene(FlatTerrain()), n, decimation=4, nthread=1)
+
+
+def _drop(sim, ids=None):
+    n = sim.num_envs
+    qpos = torch.tensor([[0, 0, 0.7, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0.0]] * n)
+    sim.set_root_and_joints(torch.arange(n), qpos, torch.zeros(n, 12))
+
+
+def test_per_env_mass_takes_effect():
+    sim = _sim()
+    _drop(sim)
+    sim.set_physical_params([1], np.array([2.0]), np.zeros((1, 3)), np.array([1.0]), np.ones(1), np.ones(1))
+    force = torch.zeros(2)
+    for i in range(15):
+        s = sim.step(torch.zeros(2, 6))
+        if i >= 7:  # landed (dropped from 6 cm), still upright
+            force += s.foot_force.sum(dim=1) / 8
+    assert sim.models[1].body_mass[1] == sim.models[0].body_mass[1] + 2.0
+    # the ground carries (part of, the robot is still settling) the extra 19.6 N
+    assert force[1] - force[0] > 5.0
+    sim.close()
+
+
+def test_per_env_gains_take_effect():
+    sim = _sim()
+    _drop(sim)
+    sim.set_physical_params([0, 1], np.zeros(2), np.zeros((2, 3)), np.ones(2), np.array([1.0, 1.2]), np.ones(2))
+    s = sim.step(torch.full((2, 6), 0.3))
+    np.testing.assert_allclose(sim.models[1].actuator_gainprm[:, 0], 48.0)
+    # first substeps: same state, torque = kp (target - q) -> ratio 1.2
+    assert not torch.allclose(s.joint_torque[0], s.joint_torque[1])
+    sim.close()
+
+
+def test_friction_takes_effect():
+    sim = _sim()
+    qpos = torch.tensor([[0, 0, 0.66, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0.0]] * 2)
+    qvel = torch.zeros(2, 12)
+    qvel[:, 0] = 1.5  # sliding start
+    sim.set_root_and_joints(torch.arange(2), qpos, qvel)
+    sim.set_physical_params([0, 1], np.zeros(2), np.zeros((2, 3)), np.array([0.05, 1.5]), np.ones(2), np.ones(2))
+    for _ in range(10):
+        s = sim.step(torch.zeros(2, 6))
+    assert sim.models[0].geom_friction[0, 0] == 0.05
+    assert not torch.allclose(s.qpos[0, :2], s.qpos[1, :2], atol=1e-3)
+    sim.close()
+
+
+def test_delay_keeps_previous_targets():
+    sim = _sim(1)
+    _drop(sim)
+    sim.step(torch.zeros(1, 6))
+    sim.step(torch.ones(1, 6), delay_substeps=torch.tensor([3]))
+    np.testing.assert_allclose(sim._ctrl[0, :3], 0.0)
+    np.testing.assert_allclose(sim._ctrl[0, 3], 1.0)
+    sim.close()
+
+
+def _rollout(seed):
+    cfg = EnvCfg(num_envs=3, nthread=2, seed=seed)
+    env = LocomotionEnv(cfg)
+    g = torch.Generator().manual_seed(0)
+    traj = []
+    for _ in range(30):
+        obs, rew, done, _ = env.step(torch.randn(3, 6, generator=g) * 0.5)
+        traj.append(torch.cat([obs["critic"].flatten(), rew]))
+    env.close()
+    return torch.stack(traj)
+
+
+def test_same_seed_same_trajectory():
+    a, b, c = _rollout(5), _rollout(5), _rollout(6)
+    torch.testing.assert_close(a, b, rtol=0, atol=0)
+    assert not torch.allclose(a, c)

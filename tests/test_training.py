@@ -1,0 +1,98 @@
+import json
+
+import pytest
+import torch
+
+from vmts.cli import main
+from vmts.evaluation.evaluate import EvalCfg, evaluate
+from vmts.training.checkpoint import CheckpointError, load_checkpoint
+from vmts.training.config import preset, validate_train_cfg
+from vmts.training.runner import Trainer
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    run = tmp_path_factory.mktemp("run")
+    cfg = preset("smoke")
+    cfg.env.nthread = 1
+    t = Trainer(cfg, run_dir=run)
+    last = t.learn()
+    t.close()
+    return run, last
+
+
+def test_smoke_training_writes_run_folder(trained):
+    run, last = trained
+    assert last.name == "model_2.pt"
+    assert (run / "model_1.pt").is_file()
+    cfg = json.loads((run / "config.json").read_text())
+    assert cfg["env"]["num_envs"] == 16
+    rows = (run / "metrics.csv").read_text().strip().splitlines()
+    assert len(rows) == 3 and "samples_per_s" in rows[0]
+
+
+def test_checkpoint_round_trip_and_resume(trained, tmp_path):
+    run, last = trained
+    data = load_checkpoint(last)
+    assert data["iter"] == 2
+    for v in data["actor_state_dict"].values():
+        assert torch.isfinite(v).all()
+    cfg = preset("smoke")
+    cfg.env.nthread = 1
+    cfg.resume = str(last)
+    cfg.max_iterations = 1
+    t = Trainer(cfg, run_dir=tmp_path)
+    for k, v in t.alg.save()["actor_state_dict"].items():
+        torch.testing.assert_close(v, data["actor_state_dict"][k])
+    assert t.learn().name == "model_3.pt"
+    t.close()
+
+
+def test_eval_reports_protocol_metrics(trained):
+    _, last = trained
+    out = evaluate(EvalCfg(checkpoint=str(last), num_envs=4, duration_s=0.5))
+    for key in ("policy", "zero_action"):
+        m = out[key]
+        assert 0.0 <= m["survival_time_s"] <= 0.5 + 1e-6
+        assert m["lin_vel_error_m_s"] >= 0.0 and m["base_height_error_m"] >= 0.0
+
+
+def test_missing_and_corrupt_checkpoints(tmp_path):
+    with pytest.raises(CheckpointError, match="does not exist"):
+        load_checkpoint(tmp_path / "nope.pt")
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="corrupt"):
+        load_checkpoint(bad)
+    other = tmp_path / "other.pt"
+    torch.save({"weights": torch.zeros(2)}, other)
+    with pytest.raises(CheckpointError, match="not a vmts checkpoint"):
+        load_checkpoint(other)
+
+
+def test_checkpoints_refuse_arbitrary_objects(tmp_path):
+    evil = tmp_path / "evil.pt"
+    torch.save({"actor_state_dict": {}, "critic_state_dict": {}, "iter": 0, "train_cfg": object()}, evil)
+    with pytest.raises(CheckpointError, match="corrupt"):
+        load_checkpoint(evil)
+
+
+def test_cli_errors_name_the_value(capsys, tmp_path):
+    assert main(["train", "--preset", "turbo"]) == 2
+    assert "unknown preset 'turbo'" in capsys.readouterr().err
+    assert main(["train", "--preset", "smoke", "--env.num-envs", "-4", "--log-root", str(tmp_path)]) == 2
+    assert "num_envs must be a positive integer, got -4" in capsys.readouterr().err
+    assert main(["eval", "--checkpoint", str(tmp_path / "missing.pt")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert main(["fly"]) == 2
+
+
+def test_bad_train_values():
+    cfg = preset("smoke")
+    cfg.max_iterations = 0
+    with pytest.raises(ValueError, match="max_iterations must be an integer >= 1, got 0"):
+        validate_train_cfg(cfg)
+    cfg = preset("smoke")
+    cfg.device = "tpu"
+    with pytest.raises(ValueError, match="device must be 'cpu' or 'cuda"):
+        validate_train_cfg(cfg)
