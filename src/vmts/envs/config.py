@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass, field
 
 from vmts.envs.rewards import REWARD_SETS, REWARD_TERMS, RewardParams
+from vmts.terrain.config import TerrainCfg, validate_terrain_cfg
 
 
 @dataclass
@@ -139,8 +140,8 @@ class EnvCfg:
     """Parallel robots."""
     robot: str = "p1"
     """Robot name (``vmts.robots.ROBOTS``)."""
-    terrain: str = "flat"
-    """Terrain component."""
+    terrain: TerrainCfg = field(default_factory=TerrainCfg)
+    """Ground: ``kind="flat"`` or the ``"curriculum"`` tile grid."""
     episode_length_s: float = 20.0
     """Episode length; reaching it is a timeout, not a termination."""
     sim_dt_s: float = 0.005
@@ -211,6 +212,7 @@ def validate_env_cfg(cfg: EnvCfg) -> EnvCfg:
             f"randomization.step_delay_s {r.step_delay_s!r} must stay below one policy step "
             f"({cfg.sim_dt_s * cfg.decimation} s)"
         )
+    validate_terrain_cfg(cfg.terrain)
     rw = cfg.rewards
     if rw.reward_set not in REWARD_SETS:
         raise ValueError(f"unknown reward set {rw.reward_set!r}; expected one of {sorted(REWARD_SETS)}")

@@ -21,17 +21,10 @@ from vmts.envs.rewards import REWARD_TERMS, RewardInputs
 from vmts.robots.p1 import COLLISION_SENSORS as _LINKS
 from vmts.robots.p1 import FOOT_RADIUS_M, P1, TERMINATION_CONTACT_SENSORS
 from vmts.sim import MujocoCpuSim, SimState, build_scene
-from vmts.terrain import FlatTerrain
+from vmts.terrain import make_terrain
 
 _TERMINATION_LINKS = [_LINKS.index(n) for n in TERMINATION_CONTACT_SENSORS]
 _GRAVITY_W = torch.tensor([0.0, 0.0, -1.0])
-
-
-def make_terrain(name: str) -> FlatTerrain:
-    """The terrain component by name."""
-    if name == "flat":
-        return FlatTerrain()
-    raise ValueError(f"unknown terrain {name!r}; expected one of ['flat']")
 
 
 class LocomotionEnv(VecEnv):
@@ -53,10 +46,11 @@ class LocomotionEnv(VecEnv):
         self.generator = torch.Generator(device=self.device).manual_seed(cfg.seed)
         n, dev = self.num_envs, self.device
 
-        self.terrain = make_terrain(cfg.terrain)
+        self.terrain = make_terrain(cfg.terrain, n, dev, self.generator)
         self.sim = MujocoCpuSim(
             build_scene(self.terrain, cfg.robot), n, cfg.decimation, cfg.nthread, device=dev
         )
+        self.terrain.bind(self.sim.models)
         model = self.sim.model
         self.env_origins = self.terrain.env_origins(n, dev)
         self.default_joint_pos = torch.tensor(P1.default_joint_pos_rad, device=dev)
@@ -85,7 +79,8 @@ class LocomotionEnv(VecEnv):
         self.episode_start_xy = z(n, 2)
         self.extras: dict = {}
 
-        self._reset_envs(torch.arange(n, device=dev))
+        self.base_pos_w = torch.zeros(n, 3, device=dev)
+        self._reset_envs(torch.arange(n, device=dev), curriculum=False)
         self._refresh_base_state(self.sim.state())
         self.phase_obs = phase_observation(self._phase())
 
@@ -229,10 +224,16 @@ class LocomotionEnv(VecEnv):
         walked = torch.linalg.norm(self.base_pos_w[ids, :2] - self.episode_start_xy[ids], dim=1)
         log["Episode/distance_m"] = torch.mean(walked)
         log["Episode/length_s"] = torch.mean(self.episode_length_buf[ids].float()) * self.dt
+        for key, value in self.terrain.level_stats().items():
+            log[f"Curriculum/{key}"] = value
 
-    def _reset_envs(self, ids: torch.Tensor) -> None:
-        """Randomize physics, pose and velocity of some envs and clear their buffers."""
+    def _reset_envs(self, ids: torch.Tensor, curriculum: bool = True) -> None:
+        """Move robots on the curriculum, randomize physics, pose and velocity, clear buffers."""
         k, dev, g, c = len(ids), self.device, self.generator, self.cfg.init_state
+        if curriculum:
+            walked = torch.linalg.norm(self.base_pos_w[ids, :2] - self.episode_start_xy[ids], dim=1)
+            asked = torch.linalg.norm(self.commands[ids, :2], dim=1) * self.cfg.episode_length_s
+            self.terrain.reset(ids, walked, asked)
 
         def u(*shape: int) -> torch.Tensor:
             return torch.rand(*shape, generator=g, device=dev) * 2.0 - 1.0

@@ -1,0 +1,122 @@
+"""Configuration of the terrain curriculum (Rudin et al. 2022, legged_gym; LimX point-foot configs)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+TERRAIN_TYPES: tuple[str, ...] = (
+    "plane",
+    "slope_up",
+    "slope_down",
+    "rough",
+    "stairs_up",
+    "stairs_down",
+    "obstacles",
+)
+"""Known tile types. "up"/"down" are seen from the spawn point at the tile centre: on
+``slope_up`` / ``stairs_up`` the ground rises as the robot walks out (the centre is a pit), on
+``slope_down`` / ``stairs_down`` it falls (the centre is a hill or pyramid)."""
+
+
+def _default_proportions() -> dict[str, float]:
+    return {
+        "plane": 0.1,
+        "slope_up": 0.1,
+        "slope_down": 0.1,
+        "rough": 0.15,
+        "stairs_up": 0.2,
+        "stairs_down": 0.2,
+        "obstacles": 0.15,
+    }
+
+
+@dataclass
+class TerrainCfg:
+    """The world: a grid of tiles, rows = difficulty levels, columns = types by proportion.
+
+    Difficulty of row r is d = r / (num_levels - 1) in [0, 1] (d = 0 for a single level), so the
+    top row reaches the maxima below. Per type, as a function of d:
+
+    - slope_*: pyramid slope, rise/run = ``max_slope * d`` (0.6 -> 31 deg at the top level) from a
+      2 m central platform out to 0.5 m before the tile edge;
+    - rough: uniform height noise +-(``rough_min_m`` + (``rough_max_m`` - ``rough_min_m``) d) on the
+      0.1 m vertex grid, faded out over the 0.5 m next to the tile edge;
+    - stairs_*: concentric square steps of ``step_width_m`` and height
+      ``step_min_m`` + (``step_max_m`` - ``step_min_m``) d (0.05 -> 0.18 m), as boxes so that risers
+      are vertical;
+    - obstacles: ``num_obstacles`` boxes of height (0.5..1) x (0.05 + 0.15 d) m (up to 0.20 m),
+      outside the central platform.
+    """
+
+    kind: str = "flat"
+    """"flat" (a plane, no curriculum) or "curriculum" (the tile grid below)."""
+    num_levels: int = 10
+    """Rows of the grid (difficulty levels)."""
+    num_cols: int = 20
+    """Columns of the grid, assigned to types by ``proportions``."""
+    tile_size_m: float = 8.0
+    """Side of a square tile."""
+    proportions: dict[str, float] = field(default_factory=_default_proportions)
+    """Share of columns per type (normalised by their sum)."""
+    seed: int = 0
+    """Seed of the generator (independent of the env seed)."""
+    horizontal_res_m: float = 0.1
+    """Vertex spacing of the heightfield."""
+    box_res_m: float = 0.05
+    """Grid on which box edges are placed (stairs and obstacles)."""
+    platform_half_m: float = 1.0
+    """Half side of the flat central platform where robots spawn."""
+    max_slope: float = 0.6
+    """Rise/run of slopes at d = 1."""
+    rough_min_m: float = 0.02
+    rough_max_m: float = 0.10
+    step_min_m: float = 0.05
+    step_max_m: float = 0.18
+    step_width_m: float = 0.30
+    """Tread depth of stairs (legged_gym: 0.31 m, here on the 0.05 m box grid)."""
+    num_obstacles: int = 20
+    obstacle_max_m: float = 0.20
+    """Obstacle height at d = 1."""
+    curriculum: bool = True
+    """Move robots between levels at reset (promote > half a tile, demote < half the command)."""
+    max_init_level: int = 5
+    """Initial levels are drawn from 0 .. max_init_level."""
+
+    def difficulty(self, level: int) -> float:
+        """d of a row."""
+        return 0.0 if self.num_levels == 1 else level / (self.num_levels - 1)
+
+
+def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
+    """Check the terrain values; raise ``ValueError`` naming the bad one."""
+    if cfg.kind not in ("flat", "curriculum"):
+        raise ValueError(f"unknown terrain kind {cfg.kind!r}; expected 'flat' or 'curriculum'")
+    if not isinstance(cfg.num_levels, int) or cfg.num_levels < 1:
+        raise ValueError(f"terrain.num_levels must be an integer >= 1, got {cfg.num_levels!r}")
+    if not isinstance(cfg.num_cols, int) or cfg.num_cols < 1:
+        raise ValueError(f"terrain.num_cols must be an integer >= 1, got {cfg.num_cols!r}")
+    for name, share in cfg.proportions.items():
+        if name not in TERRAIN_TYPES:
+            raise ValueError(f"unknown terrain type {name!r}; expected one of {list(TERRAIN_TYPES)}")
+        if isinstance(share, bool) or not isinstance(share, int | float) or not math.isfinite(share) or share < 0:
+            raise ValueError(f"terrain proportion of {name!r} must be a number >= 0, got {share!r}")
+    total = sum(cfg.proportions.values())
+    if not total > 0:
+        raise ValueError(f"terrain.proportions must sum to a positive number, got {cfg.proportions!r}")
+    res, box = cfg.horizontal_res_m, cfg.box_res_m
+    cells = cfg.tile_size_m / res
+    if not cfg.tile_size_m > 0 or abs(cells - round(cells)) > 1e-6:
+        raise ValueError(f"terrain.tile_size_m {cfg.tile_size_m!r} must be a positive multiple of {res} m")
+    if abs(res / box - round(res / box)) > 1e-6:
+        raise ValueError(f"terrain.box_res_m {box!r} must divide horizontal_res_m {res!r}")
+    needs_stairs = any(cfg.proportions.get(t, 0) > 0 for t in ("stairs_up", "stairs_down"))
+    min_tile = 2 * (cfg.platform_half_m + 2 * cfg.step_width_m + 0.5)
+    if needs_stairs and cfg.tile_size_m < min_tile:
+        raise ValueError(
+            f"terrain.tile_size_m {cfg.tile_size_m} is too small for a staircase: it needs >= {min_tile} m "
+            f"(platform {2 * cfg.platform_half_m} m, two {cfg.step_width_m} m steps and a 0.5 m rim per side)"
+        )
+    if not 0 <= cfg.max_init_level:
+        raise ValueError(f"terrain.max_init_level must be >= 0, got {cfg.max_init_level!r}")
+    return cfg

@@ -1,0 +1,136 @@
+"""Seeded generation of the tile grid: one heightfield and a list of boxes per tile.
+
+A tile is described in its own frame: x, y in [-L/2, L/2] (L = tile side), its ground is the
+heightfield of vertex heights ``vertices_m`` [V, V] (row = y index, column = x index, V = L/res + 1)
+triangulated as MuJoCo does, raised by axis-aligned ``boxes`` (stairs, obstacles) whose edges lie
+on the ``box_res_m`` grid. Around the tile the ground is flat at z = 0, and every tile's rim is at
+z = 0, so tiles need no neighbours. This one description feeds the MuJoCo model, the exact height
+query and the triangle mesh of the depth camera.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vmts.terrain.config import TERRAIN_TYPES, TerrainCfg, validate_terrain_cfg
+
+
+@dataclass
+class Tile:
+    """One sub-terrain."""
+
+    type_index: int
+    """Index into ``TERRAIN_TYPES``."""
+    level: int
+    """Row (difficulty level)."""
+    vertices_m: np.ndarray
+    """[V, V] heightfield vertex heights (m); [j, i] is at x = -L/2 + i res, y = -L/2 + j res."""
+    boxes: np.ndarray
+    """[K, 6] boxes: centre x, y, z and half sizes x, y, z (m), tile frame."""
+
+    @property
+    def type_name(self) -> str:
+        """The tile's type."""
+        return TERRAIN_TYPES[self.type_index]
+
+
+def column_types(cfg: TerrainCfg) -> list[int]:
+    """Type index of each column: columns are split by the normalised proportions (legged_gym)."""
+    shares = np.array([cfg.proportions.get(t, 0.0) for t in TERRAIN_TYPES], dtype=np.float64)
+    cum = np.cumsum(shares / shares.sum())
+    types = []
+    for c in range(cfg.num_cols):
+        choice = (c + 0.5) / cfg.num_cols
+        types.append(int(np.searchsorted(cum, choice, side="right")))
+    return [min(t, len(TERRAIN_TYPES) - 1) for t in types]
+
+
+def generate_tiles(cfg: TerrainCfg) -> list[Tile]:
+    """All tiles, row-major (index = level * num_cols + column). Same cfg and seed -> same tiles."""
+    validate_terrain_cfg(cfg)
+    rng = np.random.default_rng(cfg.seed)
+    types = column_types(cfg)
+    tiles = []
+    for level in range(cfg.num_levels):
+        d = cfg.difficulty(level)
+        for col in range(cfg.num_cols):
+            tiles.append(make_tile(cfg, types[col], level, d, rng))
+    return tiles
+
+
+def _grid(cfg: TerrainCfg) -> tuple[np.ndarray, np.ndarray]:
+    n = int(round(cfg.tile_size_m / cfg.horizontal_res_m)) + 1
+    c = np.linspace(-cfg.tile_size_m / 2, cfg.tile_size_m / 2, n)
+    return np.meshgrid(c, c)  # x varies along columns, y along rows
+
+
+def make_tile(cfg: TerrainCfg, type_index: int, level: int, d: float, rng: np.random.Generator) -> Tile:
+    """Build one tile of a type at difficulty d."""
+    name = TERRAIN_TYPES[type_index]
+    x, y = _grid(cfg)
+    half = cfg.tile_size_m / 2
+    cheb = np.maximum(np.abs(x), np.abs(y))  # square rings around the centre
+    verts = np.zeros_like(x)
+    boxes = np.zeros((0, 6))
+    p = cfg.platform_half_m
+    if name in ("slope_up", "slope_down"):
+        outer = half - 0.5
+        rise = cfg.max_slope * d * (outer - np.clip(cheb, p, outer))
+        verts = -rise if name == "slope_up" else rise
+    elif name == "rough":
+        amp = cfg.rough_min_m + (cfg.rough_max_m - cfg.rough_min_m) * d
+        fade = np.clip((half - cheb) / 0.5, 0.0, 1.0)
+        verts = rng.uniform(-amp, amp, size=x.shape) * fade
+    elif name in ("stairs_up", "stairs_down"):
+        verts, boxes = _stairs(cfg, d, up=name == "stairs_up", shape=x.shape)
+    elif name == "obstacles":
+        boxes = _obstacles(cfg, d, rng)
+    return Tile(type_index, level, verts, boxes)
+
+
+def _stairs(cfg: TerrainCfg, d: float, up: bool, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Concentric square steps; ``up``: a pit (floor at -n h) whose rings rise outwards to 0."""
+    h = cfg.step_min_m + (cfg.step_max_m - cfg.step_min_m) * d
+    w, p, half = cfg.step_width_m, cfg.platform_half_m, cfg.tile_size_m / 2
+    n = int((half - 0.5 - p) // w)
+    boxes = []
+    if up:
+        floor = -n * h
+        for j in range(1, n + 1):  # ring j: between squares p + (j-1) w and p + j w (last: tile edge)
+            inner = p + (j - 1) * w
+            outer = half if j == n else p + j * w
+            boxes += _ring(inner, outer, top=floor + j * h, bottom=floor - 0.1)
+        return np.full(shape, floor), np.array(boxes)
+    for j in range(1, n + 1):  # slab j: square p + (n - j) w, top j h, stacked
+        a = p + (n - j) * w
+        boxes.append([0.0, 0.0, 0.5 * (j * h - 0.1), a, a, 0.5 * (j * h + 0.1)])
+    return np.zeros(shape), np.array(boxes)
+
+
+def _ring(inner: float, outer: float, top: float, bottom: float) -> list[list[float]]:
+    """Four boxes covering the square annulus inner < max(|x|, |y|) < outer."""
+    cz, hz = 0.5 * (top + bottom), 0.5 * (top - bottom)
+    mid, t = 0.5 * (inner + outer), 0.5 * (outer - inner)
+    return [
+        [0.0, mid, cz, outer, t, hz],
+        [0.0, -mid, cz, outer, t, hz],
+        [mid, 0.0, cz, t, inner, hz],
+        [-mid, 0.0, cz, t, inner, hz],
+    ]
+
+
+def _obstacles(cfg: TerrainCfg, d: float, rng: np.random.Generator) -> np.ndarray:
+    """Random boxes on the box grid, clear of the central platform."""
+    res, half, p = cfg.box_res_m, cfg.tile_size_m / 2, cfg.platform_half_m
+    top = 0.05 + (cfg.obstacle_max_m - 0.05) * d
+    boxes = []
+    while len(boxes) < cfg.num_obstacles:
+        hx, hy = (rng.integers(4, 11, size=2) * res).tolist()  # half sizes 0.2 .. 0.5 m
+        cx, cy = (np.round(rng.uniform(-half + 0.5 + hx, half - 0.5 - hx, size=2) / res) * res).tolist()
+        if abs(cx) < p + hx and abs(cy) < p + hy:
+            continue
+        hz = 0.5 * (rng.uniform(0.5, 1.0) * top + 0.1)
+        boxes.append([cx, cy, hz - 0.1, hx, hy, hz])
+    return np.array(boxes)
