@@ -53,12 +53,28 @@ def bench_raw(env: LocomotionEnv, steps: int) -> float:
     state = sim._state.copy()
     out_s, out_d = np.zeros_like(sim._out_state), np.zeros_like(sim._out_sens)
     with rollout.Rollout(nthread=sim.nthread) as pool:
-        pool.rollout(sim.models, sim._datas, state, ctrl, skip_checks=True, nstep=sim.decimation,
-                     state=out_s, sensordata=out_d)
+        pool.rollout(
+            sim.models,
+            sim._datas,
+            state,
+            ctrl,
+            skip_checks=True,
+            nstep=sim.decimation,
+            state=out_s,
+            sensordata=out_d,
+        )
         t0 = time.perf_counter()
         for _ in range(steps):
-            pool.rollout(sim.models, sim._datas, state, ctrl, skip_checks=True, nstep=sim.decimation,
-                         state=out_s, sensordata=out_d)
+            pool.rollout(
+                sim.models,
+                sim._datas,
+                state,
+                ctrl,
+                skip_checks=True,
+                nstep=sim.decimation,
+                state=out_s,
+                sensordata=out_d,
+            )
             state[:] = out_s[:, -1]
         dt = time.perf_counter() - t0
     return steps * env.num_envs / dt
@@ -149,8 +165,12 @@ def main() -> None:
             f"update {100 * t['update_fraction']:.0f}%)"
         )
     out = {
-        "settings": {"decimation": 4, "sim_dt_s": 0.005, "reward_terms": len(REWARD_TERMS),
-                     "train_iters": args.train_iters},
+        "settings": {
+            "decimation": 4,
+            "sim_dt_s": 0.005,
+            "reward_terms": len(REWARD_TERMS),
+            "train_iters": args.train_iters,
+        },
         "machine": machine,
         "env": results,
         "training": training,

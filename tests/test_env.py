@@ -16,7 +16,13 @@ def env():
 def test_observation_layout_is_derived(env):
     layout = group_layout(env, env.obs_groups["policy"])
     assert [n for n, _ in layout] == [
-        "base_ang_vel", "projected_gravity", "joint_pos", "joint_vel", "last_action", "commands", "gait_phase"
+        "base_ang_vel",
+        "projected_gravity",
+        "joint_pos",
+        "joint_vel",
+        "last_action",
+        "commands",
+        "gait_phase",
     ]
     assert sum(k for _, k in layout) == 29
     obs = env.get_observations()

@@ -7,10 +7,12 @@ from vmts.envs.math import quat_rotate, quat_rotate_inverse, yaw_from_quat, yaw_
 
 def test_yaw_rotation_by_hand():
     q = yaw_quat(torch.tensor([math.pi / 2]))
-    torch.testing.assert_close(quat_rotate(q, torch.tensor([[1.0, 0, 0]])), torch.tensor([[0.0, 1.0, 0]]),
-                               atol=1e-6, rtol=0)
-    torch.testing.assert_close(quat_rotate_inverse(q, torch.tensor([[0.0, 1.0, 0]])),
-                               torch.tensor([[1.0, 0, 0]]), atol=1e-6, rtol=0)
+    torch.testing.assert_close(
+        quat_rotate(q, torch.tensor([[1.0, 0, 0]])), torch.tensor([[0.0, 1.0, 0]]), atol=1e-6, rtol=0
+    )
+    torch.testing.assert_close(
+        quat_rotate_inverse(q, torch.tensor([[0.0, 1.0, 0]])), torch.tensor([[1.0, 0, 0]]), atol=1e-6, rtol=0
+    )
     assert abs(float(yaw_from_quat(q)[0]) - math.pi / 2) < 1e-6
 
 

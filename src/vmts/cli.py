@@ -1,4 +1,4 @@
-"""The ``vmts`` command line: ``train``, ``eval``, ``play``.
+"""The ``vmts`` command line: ``train``, ``eval``, ``play``, ``terrain``.
 
 Each subcommand's options are its config dataclass, parsed by tyro (``vmts train --help``
 lists every field with its docstring). ``--preset`` picks the starting config of ``train``.
@@ -21,8 +21,12 @@ def _train(argv: list[str]) -> int:
     known, rest = pre.parse_known_args(argv)
     if known.preset not in PRESETS:
         raise ValueError(f"unknown preset {known.preset!r}; expected one of {sorted(PRESETS)}")
-    cfg = tyro.cli(type(preset(known.preset)), default=preset(known.preset), args=rest,
-                   prog=f"vmts train --preset {known.preset}")
+    cfg = tyro.cli(
+        type(preset(known.preset)),
+        default=preset(known.preset),
+        args=rest,
+        prog=f"vmts train --preset {known.preset}",
+    )
     trainer = Trainer(cfg)
     print(f"run folder: {trainer.run_dir}", flush=True)
     try:
@@ -46,7 +50,14 @@ def _play(argv: list[str]) -> int:
     return 0
 
 
-COMMANDS = {"train": _train, "eval": _eval, "play": _play}
+def _terrain(argv: list[str]) -> int:
+    from vmts.terrain.picture import TerrainPictureCfg, draw_world
+
+    draw_world(tyro.cli(TerrainPictureCfg, args=argv, prog="vmts terrain"))
+    return 0
+
+
+COMMANDS = {"train": _train, "eval": _eval, "play": _play, "terrain": _terrain}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -55,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
         if argv and argv[0] not in ("-h", "--help"):
             print(f"vmts: unknown command {argv[0]!r}; expected one of {sorted(COMMANDS)}", file=sys.stderr)
-        print("usage: vmts {train,eval,play} [options]   (vmts <command> --help)", file=sys.stderr)
+        print("usage: vmts {train,eval,play,terrain} [options]   (vmts <command> --help)", file=sys.stderr)
         return 0 if argv and argv[0] in ("-h", "--help") else 2
     try:
         return COMMANDS[argv[0]](argv[1:])

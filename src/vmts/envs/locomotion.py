@@ -20,6 +20,7 @@ from vmts.envs.randomization import sample_physics
 from vmts.envs.rewards import REWARD_TERMS, RewardInputs
 from vmts.robots.p1 import COLLISION_SENSORS as _LINKS
 from vmts.robots.p1 import FOOT_RADIUS_M, P1, TERMINATION_CONTACT_SENSORS
+from vmts.sensors.height_map import grid_points, height_map
 from vmts.sim import MujocoCpuSim, SimState, build_scene
 from vmts.terrain import make_terrain
 
@@ -61,7 +62,10 @@ class LocomotionEnv(VecEnv):
         self.commands_scale = torch.tensor(cfg.obs_scales.commands, device=dev)
         self.reward_weights = cfg.rewards.resolved_weights()
         self.reward_scale = self.dt if cfg.rewards.scale_by_dt else 1.0
-        self.obs_groups = obs_lib.default_groups()
+        self.has_height_map = cfg.terrain.kind != "flat"
+        self.obs_groups = obs_lib.default_groups(self.has_height_map)
+        self.height_points_b = grid_points(cfg.height_map, dev)
+        self.height_map_obs = torch.zeros(n, self.height_points_b.shape[0], device=dev)
 
         z = lambda *shape: torch.zeros(*shape, device=dev)  # noqa: E731
         self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=dev)
@@ -139,6 +143,15 @@ class LocomotionEnv(VecEnv):
         )
         self.joint_pos, self.joint_vel = state.qpos[:, 7:], state.qvel[:, 6:]
         self.base_height = self.base_pos_w[:, 2] - self.terrain.height(self.base_pos_w[:, :2])
+        if self.has_height_map:
+            self.height_map_obs = height_map(
+                self.cfg.height_map,
+                self.base_pos_w,
+                self.base_quat,
+                self.terrain.height,
+                self.height_points_b,
+                self.generator,
+            )
 
     def _reward_inputs(self, state: SimState) -> RewardInputs:
         """Contact bookkeeping and everything the reward terms read."""
@@ -251,7 +264,7 @@ class LocomotionEnv(VecEnv):
         self.delay_substeps[ids] = params.delay_substeps
 
         xy = self.env_origins[ids, :2] + c.xy_range_m * u(k, 2)
-        z = c.base_height_m + self.terrain.height(xy)
+        z = c.base_height_m + self.terrain.height(xy, ids)
         quat = yaw_quat(torch.pi * u(k))
         joints = self.default_joint_pos + c.joint_pos_range_rad * u(k, 6)
         qpos = torch.cat([xy, z[:, None], quat, joints], dim=1)

@@ -69,6 +69,14 @@ def _foot_contact(env: LocomotionEnv) -> torch.Tensor:
     return env.foot_contact.float()
 
 
+def _height_map(env: LocomotionEnv) -> torch.Tensor:
+    return env.height_map_obs
+
+
+def _terrain_type(env: LocomotionEnv) -> torch.Tensor:
+    return torch.nn.functional.one_hot(env.terrain.terrain_type(), env.terrain.num_types).float()
+
+
 PROPRIOCEPTION: tuple[ObsTerm, ...] = (
     ObsTerm("base_ang_vel", _ang_vel, lambda e: e.cfg.noise.ang_vel * e.cfg.obs_scales.ang_vel),
     ObsTerm("projected_gravity", _gravity, lambda e: e.cfg.noise.gravity),
@@ -97,11 +105,25 @@ class ObsGroup:
     noisy: bool
 
 
-def default_groups() -> dict[str, ObsGroup]:
-    """The groups of the blind task: ``policy`` (o_t, noisy) and ``critic`` (o_t + o_p, clean)."""
+HEIGHT_MAP = ObsTerm("height_map", _height_map)
+"""m_t: the privileged height map around the base (terrain only)."""
+
+TERRAIN_TYPE = ObsTerm("terrain_type", _terrain_type)
+"""t_p: one-hot terrain category of the env's tile, the gate input of the teacher's experts."""
+
+
+def default_groups(with_height_map: bool) -> dict[str, ObsGroup]:
+    """The observation groups.
+
+    - ``policy``: o_t, noisy (the blind actor);
+    - ``critic``: o_t + o_p (+ m_t on terrain), clean;
+    - ``terrain_type``: t_p, one-hot.
+    """
+    privileged = PRIVILEGED + ((HEIGHT_MAP,) if with_height_map else ())
     return {
         "policy": ObsGroup(PROPRIOCEPTION, noisy=True),
-        "critic": ObsGroup(PROPRIOCEPTION + PRIVILEGED, noisy=False),
+        "critic": ObsGroup(PROPRIOCEPTION + privileged, noisy=False),
+        "terrain_type": ObsGroup((TERRAIN_TYPE,), noisy=False),
     }
 
 

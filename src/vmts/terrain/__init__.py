@@ -19,4 +19,11 @@ def make_terrain(
     return TileTerrain(cfg, num_envs, device, generator)
 
 
-__all__ = ["TERRAIN_TYPES", "FlatTerrain", "TerrainCfg", "TileTerrain", "make_terrain", "validate_terrain_cfg"]
+__all__ = [
+    "TERRAIN_TYPES",
+    "FlatTerrain",
+    "TerrainCfg",
+    "TileTerrain",
+    "make_terrain",
+    "validate_terrain_cfg",
+]

@@ -84,7 +84,7 @@ class TerrainCfg:
     """Initial levels are drawn from 0 .. max_init_level."""
 
     def difficulty(self, level: int) -> float:
-        """d of a row."""
+        """D of a row."""
         return 0.0 if self.num_levels == 1 else level / (self.num_levels - 1)
 
 
@@ -99,7 +99,12 @@ def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
     for name, share in cfg.proportions.items():
         if name not in TERRAIN_TYPES:
             raise ValueError(f"unknown terrain type {name!r}; expected one of {list(TERRAIN_TYPES)}")
-        if isinstance(share, bool) or not isinstance(share, int | float) or not math.isfinite(share) or share < 0:
+        if (
+            isinstance(share, bool)
+            or not isinstance(share, int | float)
+            or not math.isfinite(share)
+            or share < 0
+        ):
             raise ValueError(f"terrain proportion of {name!r} must be a number >= 0, got {share!r}")
     total = sum(cfg.proportions.values())
     if not total > 0:
@@ -117,6 +122,6 @@ def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
             f"terrain.tile_size_m {cfg.tile_size_m} is too small for a staircase: it needs >= {min_tile} m "
             f"(platform {2 * cfg.platform_half_m} m, two {cfg.step_width_m} m steps and a 0.5 m rim per side)"
         )
-    if not 0 <= cfg.max_init_level:
+    if not cfg.max_init_level >= 0:
         raise ValueError(f"terrain.max_init_level must be >= 0, got {cfg.max_init_level!r}")
     return cfg

@@ -26,6 +26,7 @@ def update_levels(
         tile_size_m: Tile side.
         num_levels: Number of levels.
         generator: RNG for the random level of top-level robots.
+
     """
     up = distance_m > 0.5 * tile_size_m
     down = (distance_m < 0.5 * command_distance_m) & ~up

@@ -35,15 +35,17 @@ class FlatTerrain:
         """[N, 3] spawn origins (zeros)."""
         return torch.zeros(num_envs, 3, device=device)
 
-    def height(self, xy: torch.Tensor) -> torch.Tensor:
-        """Ground height (m) under [N, ..., 2] points: zeros of shape [N, ...]."""
+    def height(self, xy: torch.Tensor, env_ids: torch.Tensor | None = None) -> torch.Tensor:
+        """Ground height (m) under [K, ..., 2] points: zeros of shape [K, ...]."""
         return torch.zeros(xy.shape[:-1], device=xy.device, dtype=xy.dtype)
 
     def terrain_type(self) -> torch.Tensor:
         """[N] terrain category index of each env (always 0, "plane")."""
         return torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
 
-    def reset(self, env_ids: torch.Tensor, distance_m: torch.Tensor, command_distance_m: torch.Tensor) -> None:
+    def reset(
+        self, env_ids: torch.Tensor, distance_m: torch.Tensor, command_distance_m: torch.Tensor
+    ) -> None:
         """No curriculum on flat ground."""
 
     def level_stats(self) -> dict[str, float]:

@@ -33,10 +33,16 @@ class TileHeights:
         vertices_m: [T, V, V] heightfield vertex heights (as MuJoCo stores them).
         rasters_m: [T, R, R] box rasters (-inf where no box).
         tile_size_m: Tile side L.
+
     """
 
-    def __init__(self, vertices_m: np.ndarray, rasters_m: np.ndarray, tile_size_m: float,
-                 device: torch.device | str = "cpu") -> None:
+    def __init__(
+        self,
+        vertices_m: np.ndarray,
+        rasters_m: np.ndarray,
+        tile_size_m: float,
+        device: torch.device | str = "cpu",
+    ) -> None:
         self.vertices = torch.as_tensor(vertices_m, dtype=torch.float32, device=device)
         self.rasters = torch.as_tensor(rasters_m, dtype=torch.float32, device=device)
         self.tile_size_m = tile_size_m
@@ -52,6 +58,7 @@ class TileHeights:
 
         Returns:
             [N, P] heights.
+
         """
         half = 0.5 * self.tile_size_m
         x, y = xy[..., 0], xy[..., 1]

@@ -41,14 +41,16 @@ class TileTerrain:
         num_envs: Number of envs.
         device: Device of the per-env tensors.
         generator: RNG of the initial and random levels.
+
     """
 
     name = "curriculum"
     type_names = TERRAIN_TYPES
     num_types = len(TERRAIN_TYPES)
 
-    def __init__(self, cfg: TerrainCfg, num_envs: int, device: torch.device | str,
-                 generator: torch.Generator) -> None:
+    def __init__(
+        self, cfg: TerrainCfg, num_envs: int, device: torch.device | str, generator: torch.Generator
+    ) -> None:
         self.cfg = validate_terrain_cfg(cfg)
         self.device = torch.device(device)
         self.generator = generator
@@ -70,14 +72,34 @@ class TileTerrain:
     def add_to_spec(self, spec: mujoco.MjSpec) -> None:
         """Heightfield, framing ground boxes and the box pool (collide with the robot only)."""
         half, v = self.cfg.tile_size_m / 2, self.num_vertices
-        spec.add_hfield(name="terrain", nrow=v, ncol=v, size=[half, half, Z_RANGE_M, 0.1], userdata=[0.5] * (v * v))
-        _ground(spec, "terrain_hfield", mujoco.mjtGeom.mjGEOM_HFIELD, [0, 0, Z_BASE_M], [0, 0, 0], hfield="terrain")
+        spec.add_hfield(
+            name="terrain", nrow=v, ncol=v, size=[half, half, Z_RANGE_M, 0.1], userdata=[0.5] * (v * v)
+        )
+        _ground(
+            spec,
+            "terrain_hfield",
+            mujoco.mjtGeom.mjGEOM_HFIELD,
+            [0, 0, Z_BASE_M],
+            [0, 0, 0],
+            hfield="terrain",
+        )
         w = 0.5 * (GROUND_HALF_M - half)
         c = half + w
         for k, (pos, size) in enumerate(
-            [([0, c], [GROUND_HALF_M, w]), ([0, -c], [GROUND_HALF_M, w]), ([c, 0], [w, half]), ([-c, 0], [w, half])]
+            [
+                ([0, c], [GROUND_HALF_M, w]),
+                ([0, -c], [GROUND_HALF_M, w]),
+                ([c, 0], [w, half]),
+                ([-c, 0], [w, half]),
+            ]
         ):
-            _ground(spec, f"ground_{k}", mujoco.mjtGeom.mjGEOM_BOX, [pos[0], pos[1], -0.5], [size[0], size[1], 0.5])
+            _ground(
+                spec,
+                f"ground_{k}",
+                mujoco.mjtGeom.mjGEOM_BOX,
+                [pos[0], pos[1], -0.5],
+                [size[0], size[1], 0.5],
+            )
         for k in range(self.max_boxes):
             _ground(spec, f"terrain_box_{k}", mujoco.mjtGeom.mjGEOM_BOX, _PARK.tolist(), [0.01, 0.01, 0.01])
 
@@ -116,11 +138,11 @@ class TileTerrain:
         """[N] terrain type index of each env (into ``TERRAIN_TYPES``)."""
         return self.col_types[self.cols]
 
-    def height(self, xy: torch.Tensor) -> torch.Tensor:
-        """Ground height (m) under [N, ..., 2] points of each env's world -> [N, ...]."""
-        n = xy.shape[0]
-        flat = xy.reshape(n, -1, 2)
-        return self.heights(self.tile_ids, flat).reshape(xy.shape[:-1])
+    def height(self, xy: torch.Tensor, env_ids: torch.Tensor | None = None) -> torch.Tensor:
+        """Ground height (m) under [K, ..., 2] points of the worlds of envs ``env_ids`` (default all)."""
+        tiles = self.tile_ids if env_ids is None else self.tile_ids[env_ids]
+        flat = xy.reshape(xy.shape[0], -1, 2)
+        return self.heights(tiles, flat).reshape(xy.shape[:-1])
 
     def env_origins(self, num_envs: int, device: torch.device | str = "cpu") -> torch.Tensor:
         """[N, 3] spawn origins: the tile centre, on its platform."""
@@ -133,12 +155,18 @@ class TileTerrain:
         return torch.stack([(self.levels + 0.5) * size, (self.cols + 0.5) * size], dim=1)
 
     # ------------------------------------------------------------------ curriculum
-    def reset(self, env_ids: torch.Tensor, distance_m: torch.Tensor, command_distance_m: torch.Tensor) -> None:
+    def reset(
+        self, env_ids: torch.Tensor, distance_m: torch.Tensor, command_distance_m: torch.Tensor
+    ) -> None:
         """Apply the curriculum to envs being reset and write their (possibly new) tiles."""
         if self.cfg.curriculum:
             self.levels[env_ids] = update_levels(
-                self.levels[env_ids], distance_m, command_distance_m, self.cfg.tile_size_m,
-                self.cfg.num_levels, self.generator,
+                self.levels[env_ids],
+                distance_m,
+                command_distance_m,
+                self.cfg.tile_size_m,
+                self.cfg.num_levels,
+                self.generator,
             )
         if self._models:
             for i in env_ids.tolist():
@@ -155,7 +183,9 @@ class TileTerrain:
         return out
 
 
-def _ground(spec: mujoco.MjSpec, name: str, kind: mujoco.mjtGeom, pos: list, size: list, hfield: str = "") -> None:
+def _ground(
+    spec: mujoco.MjSpec, name: str, kind: mujoco.mjtGeom, pos: list, size: list, hfield: str = ""
+) -> None:
     g = spec.worldbody.add_geom()
     g.name, g.type, g.pos, g.contype, g.conaffinity = name, kind, pos, 1, 2
     if hfield:

@@ -28,6 +28,7 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
 
     Raises:
         CheckpointError: the file is missing, corrupt, or lacks the vmts keys.
+
     """
     path = Path(path)
     if not path.is_file():
@@ -35,8 +36,12 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     try:
         data = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as exc:  # torch raises several types for corrupt files
-        raise CheckpointError(f"checkpoint {str(path)!r} is corrupt, not a torch file, or holds objects other than tensors and plain data: {exc}") from exc
+        raise CheckpointError(
+            f"checkpoint {str(path)!r} is corrupt, not a torch file, or holds objects other than tensors and plain data: {exc}"
+        ) from exc
     if not isinstance(data, dict) or any(k not in data for k in REQUIRED_KEYS):
         keys = sorted(data) if isinstance(data, dict) else type(data).__name__
-        raise CheckpointError(f"checkpoint {str(path)!r} is not a vmts checkpoint (expected keys {REQUIRED_KEYS}, got {keys})")
+        raise CheckpointError(
+            f"checkpoint {str(path)!r} is not a vmts checkpoint (expected keys {REQUIRED_KEYS}, got {keys})"
+        )
     return data

@@ -112,6 +112,7 @@ def preset(name: str) -> TrainCfg:
 
     Raises:
         ValueError: the preset is unknown.
+
     """
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; expected one of {sorted(PRESETS)}")

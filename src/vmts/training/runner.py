@@ -145,8 +145,9 @@ class Trainer:
                 self.iteration += 1
                 finished_returns = finished_returns[-200:]
                 finished_lengths = finished_lengths[-200:]
-                self._log(t1 - t0, t2 - t1, losses, logs, finished_returns, finished_lengths,
-                          start_wall, end_it)
+                self._log(
+                    t1 - t0, t2 - t1, losses, logs, finished_returns, finished_lengths, start_wall, end_it
+                )
                 if self.iteration % cfg.save_interval == 0:
                     self.save()
                 if cfg.max_minutes > 0 and time.time() - start_wall > 60.0 * cfg.max_minutes:

@@ -1,0 +1,1 @@
+"""Sensors: the height map (grid lookup) and the ray-cast depth camera."""

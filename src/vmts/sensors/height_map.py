@@ -1,0 +1,81 @@
+"""The teacher's privileged height map: ground heights on a yaw-aligned grid around the base.
+
+As the field does (legged_gym, LimX point-foot critic), the heights are read from the terrain
+description directly rather than ray cast, and each value is
+``clip(base_z - offset - h, -clip, clip) * scale``: positive where the ground is below the usual
+standing height.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+
+from vmts.envs.math import quat_rotate, yaw_from_quat, yaw_quat
+
+
+@dataclass
+class HeightMapCfg:
+    """Height-map layout (default: 11 x 11 points at 0.1 m, "within 1 m" of the base)."""
+
+    size_x: int = 11
+    """Points along the base's heading."""
+    size_y: int = 11
+    """Points across."""
+    resolution_m: float = 0.1
+    """Spacing of the points."""
+    offset_m: float = 0.5
+    """Subtracted from base_z - h (LimX: 0.5 m)."""
+    clip_m: float = 1.0
+    """Clip of base_z - offset - h."""
+    scale: float = 5.0
+    """Multiplier after clipping."""
+    noise_m: float = 0.0
+    """Uniform noise on the heights (m) before the transform; 0 = none."""
+
+
+def grid_points(cfg: HeightMapCfg, device: torch.device | str = "cpu") -> torch.Tensor:
+    """[P, 3] point offsets in the yaw frame (x forward, y left), x-major, z = 0.
+
+    Point k is (x_i, y_j) with k = i * size_y + j, x_i and y_j centred on the base.
+    """
+    if cfg.size_x < 1 or cfg.size_y < 1 or not cfg.resolution_m > 0:
+        raise ValueError(
+            f"height map needs size_x, size_y >= 1 and resolution_m > 0, "
+            f"got {cfg.size_x}, {cfg.size_y}, {cfg.resolution_m}"
+        )
+    xs = (torch.arange(cfg.size_x, device=device) - (cfg.size_x - 1) / 2) * cfg.resolution_m
+    ys = (torch.arange(cfg.size_y, device=device) - (cfg.size_y - 1) / 2) * cfg.resolution_m
+    gx, gy = torch.meshgrid(xs, ys, indexing="ij")
+    return torch.stack([gx.flatten(), gy.flatten(), torch.zeros(gx.numel(), device=device)], dim=1)
+
+
+def height_map(
+    cfg: HeightMapCfg,
+    base_pos_w: torch.Tensor,
+    base_quat_w: torch.Tensor,
+    height_fn: Callable[[torch.Tensor], torch.Tensor],
+    points_b: torch.Tensor,
+    generator: torch.Generator | None = None,
+) -> torch.Tensor:
+    """[N, P] the height-map observation.
+
+    Args:
+        cfg: Layout and transform.
+        base_pos_w: [N, 3] base positions.
+        base_quat_w: [N, 4] base orientations; only their yaw rotates the grid.
+        height_fn: [N, P, 2] world points -> [N, P] ground heights.
+        points_b: [P, 3] grid offsets from ``grid_points``.
+        generator: RNG of the optional noise.
+
+    """
+    n, p = base_pos_w.shape[0], points_b.shape[0]
+    yaw = yaw_quat(yaw_from_quat(base_quat_w))[:, None, :].expand(n, p, 4)
+    pts = quat_rotate(yaw, points_b[None].expand(n, p, 3)) + base_pos_w[:, None, :]
+    h = height_fn(pts[..., :2])
+    if cfg.noise_m > 0:
+        h = h + (torch.rand(h.shape, generator=generator, device=h.device) * 2 - 1) * cfg.noise_m
+    rel = base_pos_w[:, 2:3] - cfg.offset_m - h
+    return torch.clamp(rel, -cfg.clip_m, cfg.clip_m) * cfg.scale

@@ -1,0 +1,153 @@
+import math
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+from vmts.envs.math import yaw_quat
+from vmts.sensors.height_map import HeightMapCfg, grid_points, height_map
+from vmts.sim import build_scene
+from vmts.terrain import TERRAIN_TYPES, TerrainCfg, TileTerrain, validate_terrain_cfg
+from vmts.terrain.curriculum import update_levels
+from vmts.terrain.generator import column_types, generate_tiles
+
+
+def small_cfg(**kw):
+    cfg = TerrainCfg(kind="curriculum", num_levels=3, num_cols=7, **kw)
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def world():
+    """One env per tile of a 3 x 7 grid (one column per type), each with its own model."""
+    cfg = small_cfg(proportions={t: 1.0 for t in TERRAIN_TYPES})
+    n = cfg.num_levels * cfg.num_cols
+    terrain = TileTerrain(cfg, n, "cpu", torch.Generator().manual_seed(0))
+    terrain.levels[:] = torch.arange(n) // cfg.num_cols
+    terrain.cols[:] = torch.arange(n) % cfg.num_cols
+    model = build_scene(terrain)
+    models = [model.__copy__() for _ in range(n)]
+    terrain.bind(models)
+    return terrain, models
+
+
+def ray_down(model, data, x, y):
+    geom = np.zeros(1, np.int32)
+    d = mujoco.mj_ray(model, data, np.array([x, y, 5.0]), np.array([0.0, 0.0, -1.0]), None, 1, 1, geom)
+    return 5.0 - d, model.geom_bodyid[geom[0]]
+
+
+def test_same_seed_same_world_other_seed_other_world():
+    a, b = generate_tiles(small_cfg(seed=1)), generate_tiles(small_cfg(seed=1))
+    c = generate_tiles(small_cfg(seed=2))
+    for ta, tb in zip(a, b, strict=True):
+        np.testing.assert_array_equal(ta.vertices_m, tb.vertices_m)
+        np.testing.assert_array_equal(ta.boxes, tb.boxes)
+    rough = [i for i, t in enumerate(a) if t.type_name in ("rough", "obstacles")]
+    assert rough and any(
+        not np.array_equal(a[i].vertices_m, c[i].vertices_m) or not np.array_equal(a[i].boxes, c[i].boxes)
+        for i in rough
+    )
+
+
+def test_height_query_matches_mj_ray(world):
+    terrain, models = world
+    rng = np.random.default_rng(0)
+    checked = 0
+    for env, model in enumerate(models):
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        pts = rng.uniform(-4.3, 4.3, size=(150, 2))
+        tile = terrain.tiles[int(terrain.tile_ids[env])]
+        if len(tile.boxes):  # add points within 2 mm of box edges (stair risers, obstacle borders)
+            b = tile.boxes[rng.integers(0, len(tile.boxes), 100)]
+            side = rng.choice([-1.0, 1.0], size=(100, 1))
+            eps = rng.uniform(-0.002, 0.002, size=(100, 1))
+            along = rng.uniform(-1, 1, size=(100, 1)) * b[:, 4:5]
+            pts = np.concatenate([pts, np.hstack([b[:, :1] + side * b[:, 3:4] + eps, b[:, 1:2] + along])])
+        q = terrain.height(torch.tensor(pts, dtype=torch.float32)[None], torch.tensor([env]))[0].numpy()
+        for (x, y), hq in zip(pts, q, strict=True):
+            h, body = ray_down(model, data, x, y)
+            if body != 0:  # the robot itself
+                continue
+            assert abs(h - hq) < 1e-3, (env, tile.type_name, x, y, h, hq)
+            checked += 1
+    assert checked > 3000
+
+
+def test_stair_risers_are_vertical(world):
+    terrain, models = world
+    env = next(
+        i
+        for i in range(len(models))
+        if terrain.tiles[int(terrain.tile_ids[i])].type_name == "stairs_down"
+        and terrain.tiles[int(terrain.tile_ids[i])].level == 2
+    )
+    model = models[env]
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    cfg = terrain.cfg
+    h = cfg.step_min_m + (cfg.step_max_m - cfg.step_min_m) * cfg.difficulty(2)
+    n = int((cfg.tile_size_m / 2 - 0.5 - cfg.platform_half_m) // cfg.step_width_m)
+    outer = cfg.platform_half_m + (n - 1) * cfg.step_width_m  # lowest step's edge
+    geom = np.zeros(1, np.int32)
+    for z in (0.2 * h, 0.5 * h, 0.8 * h):  # horizontal rays along -x into the first riser
+        dist = mujoco.mj_ray(
+            model, data, np.array([3.9, 0.3, z]), np.array([-1.0, 0.0, 0.0]), None, 1, 1, geom
+        )
+        assert abs((3.9 - dist) - outer) < 1e-6
+
+
+def test_column_types_follow_proportions():
+    cfg = TerrainCfg(kind="curriculum", num_cols=10, proportions={"plane": 0.5, "stairs_up": 0.5})
+    names = [TERRAIN_TYPES[t] for t in column_types(cfg)]
+    assert names == ["plane"] * 5 + ["stairs_up"] * 5
+
+
+def test_top_level_reaches_paper_claims():
+    cfg = TerrainCfg(kind="curriculum")
+    d = cfg.difficulty(cfg.num_levels - 1)
+    assert cfg.step_min_m + (cfg.step_max_m - cfg.step_min_m) * d >= 0.15
+    assert math.degrees(math.atan(cfg.max_slope * d)) >= 30.0
+
+
+def test_curriculum_promote_demote():
+    levels = torch.tensor([3, 3, 3, 0, 9])
+    walked = torch.tensor([4.5, 1.0, 3.0, 0.0, 5.0])
+    asked = torch.tensor([10.0, 10.0, 4.0, 10.0, 10.0])
+    new = update_levels(
+        levels, walked, asked, tile_size_m=8.0, num_levels=10, generator=torch.Generator().manual_seed(0)
+    )
+    assert new[:4].tolist() == [4, 2, 3, 0]  # up, down, stay (3 >= 2), clipped at 0
+    assert 0 <= int(new[4]) < 10  # solved the top level -> a random level
+
+
+def test_height_map_layout_and_yaw_on_a_hand_built_slope():
+    cfg = HeightMapCfg(size_x=3, size_y=2, resolution_m=0.1, offset_m=0.0, clip_m=10.0, scale=1.0)
+    pts = grid_points(cfg)
+    torch.testing.assert_close(
+        pts[:, :2],
+        torch.tensor([[-0.1, -0.05], [-0.1, 0.05], [0.0, -0.05], [0.0, 0.05], [0.1, -0.05], [0.1, 0.05]]),
+    )
+    slope = lambda xy: 0.5 * xy[..., 0]  # noqa: E731  h = 0.5 x (world)
+    base = torch.tensor([[1.0, 2.0, 0.8], [1.0, 2.0, 0.8]])
+    quat = yaw_quat(torch.tensor([0.0, math.pi / 2]))
+    m = height_map(cfg, base, quat, slope, pts)
+    # yaw 0: forward = world +x, so heights rise with the grid's x index: 0.8 - 0.5 (1 + dx)
+    torch.testing.assert_close(m[0], torch.tensor([0.35, 0.35, 0.3, 0.3, 0.25, 0.25]))
+    # yaw 90 deg: forward = world +y, left = world -x: heights vary with the grid's y index only
+    torch.testing.assert_close(m[1], torch.tensor([0.275, 0.325, 0.275, 0.325, 0.275, 0.325]))
+
+
+def test_bad_terrain_values():
+    with pytest.raises(ValueError, match="must sum to a positive number"):
+        validate_terrain_cfg(TerrainCfg(proportions={"plane": 0.0}))
+    with pytest.raises(ValueError, match="unknown terrain type 'lava'"):
+        validate_terrain_cfg(TerrainCfg(proportions={"lava": 1.0}))
+    with pytest.raises(ValueError, match="tile_size_m 3.0 is too small for a staircase"):
+        validate_terrain_cfg(TerrainCfg(tile_size_m=3.0))
+    with pytest.raises(ValueError, match="num_levels must be an integer >= 1, got 0"):
+        validate_terrain_cfg(TerrainCfg(num_levels=0))
+    with pytest.raises(ValueError, match="unknown terrain kind 'moon'"):
+        validate_terrain_cfg(TerrainCfg(kind="moon"))
