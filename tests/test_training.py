@@ -96,3 +96,23 @@ def test_bad_train_values():
     cfg.device = "tpu"
     with pytest.raises(ValueError, match="device must be 'cpu' or 'cuda"):
         validate_train_cfg(cfg)
+
+
+def test_terrain_training_and_per_type_eval(tmp_path):
+    cfg = preset("smoke")
+    cfg.env.nthread = 1
+    cfg.env.num_envs = 14
+    cfg.env.terrain.kind = "curriculum"
+    cfg.env.terrain.num_levels = 2
+    cfg.env.terrain.num_cols = 7
+    cfg.env.terrain.proportions = dict.fromkeys(cfg.env.terrain.proportions, 1.0)
+    t = Trainer(cfg, run_dir=tmp_path)
+    last = t.learn()
+    t.close()
+    header = (tmp_path / "metrics.csv").read_text().splitlines()[0]
+    assert "Curriculum/terrain_level" in header or "mean_reward" in header
+    out = evaluate(EvalCfg(checkpoint=str(last), num_envs=14, duration_s=0.3, terrain_level=1,
+                           zero_action_baseline=False))
+    per_type = out["policy"]["per_terrain_type"]
+    assert set(per_type) == {"plane", "slope_up", "slope_down", "rough", "stairs_up", "stairs_down", "obstacles"}
+    assert sum(v["num_robots"] for v in per_type.values()) == 14

@@ -8,6 +8,7 @@ default pose) is evaluated in the same call as a reference.
 
 from __future__ import annotations
 
+import copy
 import json
 import platform
 from dataclasses import asdict, dataclass
@@ -38,6 +39,8 @@ class EvalCfg:
     """Keep the training's random pushes."""
     zero_action_baseline: bool = True
     """Also evaluate the zero-action policy."""
+    terrain_level: int = -1
+    """On terrain: put every robot on this level (-1: the random initial levels of training)."""
     output: str = ""
     """Write the JSON here as well as printing it."""
 
@@ -54,11 +57,26 @@ def eval_env_cfg(base: EnvCfg, cfg: EvalCfg) -> EnvCfg:
     base.randomization.enabled = cfg.randomize_physics
     if not cfg.pushes:
         base.randomization.push_interval_s = 0.0
+    base.terrain.curriculum = False
+    if cfg.terrain_level >= base.terrain.num_levels:
+        raise ValueError(f"terrain_level {cfg.terrain_level} must be < num_levels {base.terrain.num_levels}")
     return base
 
 
-def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> dict[str, float]:
-    """Run ``policy`` for ``duration_s`` and return the protocol's metrics (means over robots)."""
+def make_eval_env(base: EnvCfg, cfg: EvalCfg) -> LocomotionEnv:
+    """The evaluation env, with robots moved to ``cfg.terrain_level`` where one is given."""
+    env = LocomotionEnv(eval_env_cfg(base, cfg), device="cpu")
+    if cfg.terrain_level >= 0 and hasattr(env.terrain, "levels"):
+        env.terrain.levels[:] = cfg.terrain_level
+        ids = torch.arange(env.num_envs)
+        env.terrain.reset(ids, torch.zeros(env.num_envs), torch.zeros(env.num_envs))
+        env._reset_envs(ids, curriculum=False)
+        env._refresh_base_state(env.sim.state())
+    return env
+
+
+def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> dict:
+    """Run ``policy`` for ``duration_s``; the protocol's metrics over all robots and per terrain type."""
     n, dev = env.num_envs, env.device
     steps = int(round(duration_s / env.dt))
     alive = torch.ones(n, dtype=torch.bool, device=dev)
@@ -81,30 +99,39 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
         survival[newly_dead] = float(t + 1)
         alive &= ~dones
     denom = torch.clamp(alive_steps, min=1.0)
-    return {
-        "lin_vel_error_m_s": float(torch.mean(sums["vel"] / denom)),
-        "yaw_rate_error_rad_s": float(torch.mean(sums["yaw"] / denom)),
-        "base_height_error_m": float(torch.mean(sums["height"] / denom)),
-        "survival_time_s": float(torch.mean(survival) * env.dt),
-        "survival_fraction": float(torch.mean(alive.float())),
+    per_env = {
+        "lin_vel_error_m_s": sums["vel"] / denom,
+        "yaw_rate_error_rad_s": sums["yaw"] / denom,
+        "base_height_error_m": sums["height"] / denom,
+        "survival_time_s": survival * env.dt,
+        "survival_fraction": alive.float(),
     }
+    out: dict = {k: float(v.mean()) for k, v in per_env.items()}
+    types = env.terrain.terrain_type()
+    if env.terrain.num_types > 1:
+        out["per_terrain_type"] = {
+            name: {"num_robots": int((types == k).sum()), **{m: float(v[types == k].mean()) for m, v in per_env.items()}}
+            for k, name in enumerate(env.terrain.type_names)
+            if (types == k).any()
+        }
+    return out
 
 
 def evaluate(cfg: EvalCfg) -> dict:
     """Evaluate a checkpoint (and the zero-action baseline) under the protocol."""
     train_cfg, data = load_train_cfg(cfg.checkpoint)
-    env = LocomotionEnv(eval_env_cfg(train_cfg.env, cfg), device="cpu")
+    env = make_eval_env(copy.deepcopy(train_cfg.env), cfg)
     try:
         result: dict = {"checkpoint": cfg.checkpoint, "iteration": int(data["iter"])}
         result["policy"] = rollout_metrics(env, load_policy(data, train_cfg, env), cfg.duration_s)
         if cfg.zero_action_baseline:
             env.close()
-            env = LocomotionEnv(eval_env_cfg(train_cfg.env, cfg), device="cpu")
+            env = make_eval_env(copy.deepcopy(train_cfg.env), cfg)
             result["zero_action"] = rollout_metrics(env, zero_policy(env), cfg.duration_s)
     finally:
         env.close()
     result["settings"] = asdict(cfg)
-    result["terrain"] = train_cfg.env.terrain
+    result["terrain"] = asdict(train_cfg.env.terrain)
     result["machine"] = f"{platform.node()} {platform.processor() or platform.machine()}"
     return result
 

@@ -81,6 +81,14 @@ def _cpu() -> TrainCfg:
     return cfg
 
 
+def _cpu_terrain() -> TrainCfg:
+    """2-core CPU, blind policy on the terrain curriculum (critic sees the height map)."""
+    cfg = _cpu()
+    cfg.env.terrain.kind = "curriculum"
+    cfg.experiment = "p1_terrain_blind"
+    return cfg
+
+
 def _gpu() -> TrainCfg:
     """GPU machine: 4096 envs, the field's [512, 256, 128] networks, the paper's 4000 iterations."""
     cfg = TrainCfg()
@@ -103,7 +111,7 @@ def _smoke() -> TrainCfg:
     return cfg
 
 
-PRESETS = {"cpu": _cpu, "gpu": _gpu, "smoke": _smoke}
+PRESETS = {"cpu": _cpu, "cpu_terrain": _cpu_terrain, "gpu": _gpu, "smoke": _smoke}
 """Named starting points of ``vmts train --preset``."""
 
 
