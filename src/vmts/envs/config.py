@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass, field
 
 from vmts.envs.rewards import REWARD_SETS, REWARD_TERMS, RewardParams
+from vmts.sensors.depth_camera import DepthCameraCfg
 from vmts.sensors.height_map import HeightMapCfg
 from vmts.terrain.config import TerrainCfg, validate_terrain_cfg
 
@@ -155,6 +156,8 @@ class EnvCfg:
     """Physics threads; None = all cores."""
     seed: int = 0
     """Seed of every random draw of the env."""
+    depth_camera: DepthCameraCfg = field(default_factory=DepthCameraCfg)
+    """The student's ray-cast depth camera (off for teacher and blind training)."""
     height_map: HeightMapCfg = field(default_factory=HeightMapCfg)
     """Privileged height map of the critic and teacher (computed only on terrain)."""
     commands: CommandsCfg = field(default_factory=CommandsCfg)

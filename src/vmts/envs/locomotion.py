@@ -20,12 +20,26 @@ from vmts.envs.randomization import sample_physics
 from vmts.envs.rewards import REWARD_TERMS, RewardInputs
 from vmts.robots.p1 import COLLISION_SENSORS as _LINKS
 from vmts.robots.p1 import FOOT_RADIUS_M, P1, TERMINATION_CONTACT_SENSORS
+from vmts.sensors.depth_camera import DepthCamera, DepthCameraCfg, validate_depth_cfg
 from vmts.sensors.height_map import grid_points, height_map
+from vmts.sensors.raycaster import MeshRaycaster
 from vmts.sim import MujocoCpuSim, SimState, build_scene
-from vmts.terrain import make_terrain
+from vmts.terrain import FlatTerrain, TileTerrain, make_terrain
 
 _TERMINATION_LINKS = [_LINKS.index(n) for n in TERMINATION_CONTACT_SENSORS]
 _GRAVITY_W = torch.tensor([0.0, 0.0, -1.0])
+
+
+def make_depth_camera(
+    cfg: DepthCameraCfg, terrain: FlatTerrain | TileTerrain, num_envs: int, device: torch.device,
+    generator: torch.Generator,
+) -> DepthCamera | None:
+    """The student's depth camera over the terrain's meshes, or None when disabled."""
+    if not cfg.enabled:
+        return None
+    validate_depth_cfg(cfg)
+    raycaster = MeshRaycaster(terrain.meshes(), cfg.device or str(device))
+    return DepthCamera(cfg, raycaster, num_envs, device, generator)
 
 
 class LocomotionEnv(VecEnv):
@@ -83,6 +97,9 @@ class LocomotionEnv(VecEnv):
         self.episode_start_xy = z(n, 2)
         self.extras: dict = {}
 
+        self.camera = make_depth_camera(cfg.depth_camera, self.terrain, n, dev, self.generator)
+        if self.camera is not None:
+            self.proprio_history = z(n, cfg.depth_camera.history_length, 29)
         self.base_pos_w = torch.zeros(n, 3, device=dev)
         self._reset_envs(torch.arange(n, device=dev), curriculum=False)
         self._refresh_base_state(self.sim.state())
@@ -91,11 +108,18 @@ class LocomotionEnv(VecEnv):
     # ------------------------------------------------------------------ VecEnv API
     def get_observations(self) -> TensorDict:
         """Observation groups of the current state."""
-        return TensorDict(
-            {k: obs_lib.compute_group(self, g, self.generator) for k, g in self.obs_groups.items()},
-            batch_size=[self.num_envs],
-            device=self.device,
-        )
+        return self._observe(update_history=False)
+
+    def _observe(self, update_history: bool) -> TensorDict:
+        groups = {k: obs_lib.compute_group(self, g, self.generator) for k, g in self.obs_groups.items()}
+        if self.camera is not None:
+            if update_history:
+                self.proprio_history = torch.cat([self.proprio_history[:, 1:], groups["policy"][:, None]], dim=1)
+            groups["student"] = TensorDict(
+                {"depth": self.camera.observation(), "proprio_history": self.proprio_history},
+                batch_size=[self.num_envs],
+            )
+        return TensorDict(groups, batch_size=[self.num_envs], device=self.device)
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         """Apply [N, 6] actions for one policy step (4 physics steps of 5 ms)."""
@@ -126,7 +150,10 @@ class LocomotionEnv(VecEnv):
         self._resample_and_push()
         self.phase_obs = phase_observation(self._phase())
         self.last_joint_vel = self.joint_vel.clone()
-        return self.get_observations(), rewards, dones, self.extras
+        if self.camera is not None:  # just-reset envs were captured by the reset
+            count = torch.where(dones, -1, self.episode_length_buf)
+            self.camera.step(count, self.terrain.mesh_index(), self.base_pos_w, self.base_quat)
+        return self._observe(update_history=True), rewards, dones, self.extras
 
     # ------------------------------------------------------------------ state
     def _phase(self) -> torch.Tensor:
@@ -270,6 +297,9 @@ class LocomotionEnv(VecEnv):
         qpos = torch.cat([xy, z[:, None], quat, joints], dim=1)
         qvel = torch.cat([c.base_vel_range * u(k, 6), torch.zeros(k, 6, device=dev)], dim=1)
         self.sim.set_root_and_joints(ids, qpos, qvel)
+        if self.camera is not None:
+            self.camera.reset(ids, self.terrain.mesh_index()[ids], qpos[:, :3], quat)
+            self.proprio_history[ids] = 0.0
 
         self.episode_length_buf[ids] = 0
         self.episode_start_xy[ids] = xy

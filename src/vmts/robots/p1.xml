@@ -3,6 +3,7 @@
   shared/reference/robot-p1.md (masses, inertias, joint origins, axes, ranges and limits).
   Joint order everywhere: abad_L, hip_L, knee_L, abad_R, hip_R, knee_R.
 
+  Robot geoms are in geom group 1 (terrain: group 0), so ray casts can select the terrain.
   Collision filtering: robot geoms have contype=2 / conaffinity=1 and the ground has
   contype=1 / conaffinity=2, so the robot touches the ground but never itself.
   Actuators are MuJoCo position servos with kp=40, kv=2 and a force range of +-80 N m: this is
@@ -15,7 +16,7 @@
 
   <default>
     <joint armature="0.01" damping="0.01" frictionloss="0"/>
-    <geom contype="2" conaffinity="1" condim="3" friction="1.0 0.005 0.0001" rgba="0.35 0.38 0.42 1"/>
+    <geom group="1" contype="2" conaffinity="1" condim="3" friction="1.0 0.005 0.0001" rgba="0.35 0.38 0.42 1"/>
     <position kp="40" kv="2" forcerange="-80 80" inheritrange="0"/>
     <site rgba="1 0 0 0.2" group="4"/>
   </default>

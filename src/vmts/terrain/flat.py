@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import mujoco
+import numpy as np
 import torch
 
 
@@ -25,6 +26,7 @@ class FlatTerrain:
         g.size = [0.0, 0.0, 0.05]
         g.contype = 1
         g.conaffinity = 2
+        g.group = 0
         g.friction = [1.0, 0.005, 0.0001]
         g.rgba = [0.55, 0.6, 0.55, 1.0]
 
@@ -38,6 +40,16 @@ class FlatTerrain:
     def height(self, xy: torch.Tensor, env_ids: torch.Tensor | None = None) -> torch.Tensor:
         """Ground height (m) under [K, ..., 2] points: zeros of shape [K, ...]."""
         return torch.zeros(xy.shape[:-1], device=xy.device, dtype=xy.dtype)
+
+    def mesh_index(self) -> torch.Tensor:
+        """[N] index of each env's mesh in ``meshes()`` (all 0)."""
+        return torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
+
+    def meshes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """One mesh: a 100 m square of the plane z = 0 (two triangles)."""
+        h = 50.0
+        verts = np.array([[-h, -h, 0], [h, -h, 0], [h, h, 0], [-h, h, 0]], dtype=np.float32)
+        return [(verts, np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int32))]
 
     def terrain_type(self) -> torch.Tensor:
         """[N] terrain category index of each env (always 0, "plane")."""

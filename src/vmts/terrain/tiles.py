@@ -134,6 +134,16 @@ class TileTerrain:
         """[N] tile index of each env (level x num_cols + column)."""
         return self.levels * self.cfg.num_cols + self.cols
 
+    def mesh_index(self) -> torch.Tensor:
+        """[N] index of each env's mesh in ``meshes()`` (its tile)."""
+        return self.tile_ids
+
+    def meshes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Triangle mesh (vertices, faces) of every tile's world, for ray casting."""
+        from vmts.terrain.mesh import tile_mesh
+
+        return [tile_mesh(t, self.cfg.tile_size_m) for t in self.tiles]
+
     def terrain_type(self) -> torch.Tensor:
         """[N] terrain type index of each env (into ``TERRAIN_TYPES``)."""
         return self.col_types[self.cols]
@@ -187,7 +197,7 @@ def _ground(
     spec: mujoco.MjSpec, name: str, kind: mujoco.mjtGeom, pos: list, size: list, hfield: str = ""
 ) -> None:
     g = spec.worldbody.add_geom()
-    g.name, g.type, g.pos, g.contype, g.conaffinity = name, kind, pos, 1, 2
+    g.name, g.type, g.pos, g.contype, g.conaffinity, g.group = name, kind, pos, 1, 2, 0
     if hfield:
         g.hfieldname = hfield
     else:

@@ -1,0 +1,203 @@
+"""The student's D435i-like depth camera: pose, intrinsics, randomization and the image pipeline.
+
+The camera sits at the P1's D435i mount (base frame (0.11567, 0.0267, -0.09531) m, pitched down
+1.0638 rad). Images are **z-depth** (distance along the optical axis, as a real depth camera
+reports), made by ray casting each env's terrain mesh with Warp (``MeshRaycaster``).
+
+Default resolution 64 x 40 at 87 deg horizontal FOV (vertical FOV 58 deg, the D435i's aspect).
+The field feeds students small images: extreme-parkour renders 106 x 60 and resizes to 87 x 58;
+64 x 40 keeps about half of its pixels, enough to resolve a 0.3 m stair tread at 1.5 m
+(about 11 pixels), at half the ray cost, which on a 2-core CPU is what keeps a 256-env
+student env above 3k policy steps/s (``benchmarks/depth.py``).
+
+The pipeline of a real student: refresh every ``update_period_steps`` policy steps (5 -> 10 Hz at
+50 Hz control), a latency of ``latency_frames`` frames (the policy sees the previous frame),
+Gaussian noise, clipping to [near, far] (misses read as far), and normalisation to [-0.5, 0.5].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from vmts.envs.math import quat_rotate
+from vmts.robots.p1 import P1
+from vmts.sensors.raycaster import MeshRaycaster
+
+
+@dataclass
+class DepthCameraCfg:
+    """Depth camera of the student."""
+
+    enabled: bool = False
+    """Compute depth images (the ``student`` observation group)."""
+    width: int = 64
+    """Pixels across."""
+    height: int = 40
+    """Pixels down."""
+    hfov_deg: float = 87.0
+    """Horizontal field of view (D435i depth: 87 deg)."""
+    near_m: float = 0.0
+    """Clip and normalisation range: depth in [near, far] maps to [-0.5, 0.5]."""
+    far_m: float = 2.0
+    """Far clip (extreme-parkour: 2 m); rays are cast up to ``far_m / cos`` of the corner ray."""
+    noise_std_m: float = 0.01
+    """Gaussian depth noise (m)."""
+    update_period_steps: int = 5
+    """Refresh every this many policy steps (5 -> 10 Hz)."""
+    latency_frames: int = 1
+    """Frames between capture and use (0 or 1)."""
+    randomize: bool = True
+    """Per-env camera randomization (paper Table "Domain Randomization")."""
+    pos_range_mm: tuple[float, float] = (5.0, 10.0)
+    """Mount offset U(-a, a) along the base x and y axes (mm)."""
+    pitch_range_deg: float = 1.0
+    """Mount pitch U(-a, a) (deg)."""
+    hfov_range_deg: tuple[float, float] = (86.0, 88.0)
+    """Horizontal FOV range when randomized."""
+    history_length: int = 10
+    """Proprioceptive frames in the student's history buffer."""
+    device: str = ""
+    """Ray-casting device; empty = the env's device."""
+
+
+def validate_depth_cfg(cfg: DepthCameraCfg) -> DepthCameraCfg:
+    """Check the camera values; raise ``ValueError`` naming the bad one."""
+    for name, lo, hi in (("width", 4, 1024), ("height", 4, 1024)):
+        v = getattr(cfg, name)
+        if not isinstance(v, int) or not lo <= v <= hi:
+            raise ValueError(f"depth camera {name} must be an integer in [{lo}, {hi}], got {v!r}")
+    fovs = [cfg.hfov_deg, *(cfg.hfov_range_deg if cfg.randomize else ())]
+    for fov in fovs:
+        if not 10.0 <= fov <= 170.0:
+            raise ValueError(f"depth camera horizontal FOV must be in [10, 170] deg, got {fov!r}")
+    if not 0 <= cfg.near_m < cfg.far_m:
+        raise ValueError(f"depth camera needs 0 <= near_m < far_m, got {cfg.near_m!r}, {cfg.far_m!r}")
+    if cfg.update_period_steps < 1:
+        raise ValueError(f"depth camera update_period_steps must be >= 1, got {cfg.update_period_steps!r}")
+    if cfg.latency_frames not in (0, 1):
+        raise ValueError(f"depth camera latency_frames must be 0 or 1, got {cfg.latency_frames!r}")
+    if cfg.history_length < 1:
+        raise ValueError(f"depth camera history_length must be >= 1, got {cfg.history_length!r}")
+    return cfg
+
+
+def focal_from_hfov(width: int, hfov_deg: float) -> float:
+    """Focal length in pixels of a pinhole with this horizontal FOV (pixel centres span the FOV)."""
+    return 0.5 * width / math.tan(math.radians(hfov_deg) / 2)
+
+
+def pitch_matrix(pitch_rad: torch.Tensor) -> torch.Tensor:
+    """[N, 3, 3] rotations about y; positive pitch turns the x axis downwards."""
+    c, s = torch.cos(pitch_rad), torch.sin(pitch_rad)
+    z, o = torch.zeros_like(c), torch.ones_like(c)
+    return torch.stack([torch.stack([c, z, s], -1), torch.stack([z, o, z], -1), torch.stack([-s, z, c], -1)], -2)
+
+
+def quat_to_matrix(q: torch.Tensor) -> torch.Tensor:
+    """[N, 3, 3] rotation matrices of (w, x, y, z) quaternions."""
+    eye = torch.eye(3, device=q.device).expand(q.shape[0], 3, 3)
+    return torch.stack([quat_rotate(q, eye[:, :, i]) for i in range(3)], dim=-1)
+
+
+class DepthCamera:
+    """Per-env cameras, their randomization and the image pipeline.
+
+    Args:
+        cfg: Camera configuration.
+        raycaster: Ray caster over the terrain meshes.
+        num_envs: Number of envs.
+        device: Device of the output images.
+        generator: RNG of randomization and noise.
+    """
+
+    def __init__(self, cfg: DepthCameraCfg, raycaster: MeshRaycaster, num_envs: int, device: torch.device,
+                 generator: torch.Generator) -> None:
+        self.cfg = validate_depth_cfg(cfg)
+        self.raycaster = raycaster
+        self.device = device
+        self.generator = generator
+        n = num_envs
+        self.mount_pos_b = torch.tensor(P1.camera_pos_m, device=device).repeat(n, 1)
+        self.mount_pitch = torch.full((n,), P1.camera_pitch_rad, device=device)
+        self.focal_px = torch.full((n,), focal_from_hfov(cfg.width, cfg.hfov_deg), device=device)
+        corner = math.hypot(1.0, math.hypot(0.5 * cfg.width, 0.5 * cfg.height) / min(self.focal_px).item())
+        self.max_range_m = cfg.far_m * corner * 1.1
+        shape = (n, cfg.height, cfg.width)
+        self.latest = torch.full(shape, cfg.far_m, device=device)
+        """[N, H, W] last captured z-depth (m), before noise."""
+        self.output = torch.full(shape, cfg.far_m, device=device)
+        """[N, H, W] z-depth (m) the policy sees now (after latency)."""
+        self.randomize(torch.arange(n, device=device))
+
+    def randomize(self, env_ids: torch.Tensor) -> None:
+        """Draw mount offset, pitch and FOV of some envs (nominal ones with randomization off)."""
+        c, k, g, dev = self.cfg, len(env_ids), self.generator, self.device
+        nominal = torch.tensor(P1.camera_pos_m, device=dev)
+        if not c.randomize:
+            self.mount_pos_b[env_ids] = nominal
+            self.mount_pitch[env_ids] = P1.camera_pitch_rad
+            self.focal_px[env_ids] = focal_from_hfov(c.width, c.hfov_deg)
+            return
+
+        def u(*shape: int) -> torch.Tensor:
+            return torch.rand(*shape, generator=g, device=dev) * 2 - 1
+
+        offset = torch.zeros(k, 3, device=dev)
+        offset[:, 0] = u(k) * c.pos_range_mm[0] * 1e-3
+        offset[:, 1] = u(k) * c.pos_range_mm[1] * 1e-3
+        self.mount_pos_b[env_ids] = nominal + offset
+        self.mount_pitch[env_ids] = P1.camera_pitch_rad + u(k) * math.radians(c.pitch_range_deg)
+        lo, hi = c.hfov_range_deg
+        fov = lo + (u(k) + 1) * 0.5 * (hi - lo)
+        self.focal_px[env_ids] = 0.5 * c.width / torch.tan(torch.deg2rad(fov) / 2)
+
+    def pose(self, base_pos_w: torch.Tensor, base_quat_w: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Camera positions [N, 3] and camera-to-world rotations [N, 3, 3]."""
+        pos = base_pos_w + quat_rotate(base_quat_w, self.mount_pos_b)
+        rot = quat_to_matrix(base_quat_w) @ pitch_matrix(self.mount_pitch)
+        return pos, rot
+
+    def capture(self, env_mesh: torch.Tensor, base_pos_w: torch.Tensor, base_quat_w: torch.Tensor) -> torch.Tensor:
+        """[N, H, W] raw z-depth (m) of all cameras now; misses read as ``far_m``."""
+        pos, rot = self.pose(base_pos_w, base_quat_w)
+        d = self.raycaster.render(env_mesh, pos, rot, self.focal_px, self.cfg.width, self.cfg.height,
+                                  self.max_range_m).to(self.device)
+        return torch.where(d < 0, torch.full_like(d, self.cfg.far_m), d)
+
+    def step(self, step_count: torch.Tensor, env_mesh: torch.Tensor, base_pos_w: torch.Tensor,
+             base_quat_w: torch.Tensor) -> None:
+        """Refresh the envs whose step count is a multiple of the period (with the configured latency).
+
+        Args:
+            step_count: [N] policy steps since each env's reset.
+        """
+        due = (step_count % self.cfg.update_period_steps) == 0
+        ids = due.nonzero(as_tuple=False).flatten()
+        if len(ids) == 0:
+            return
+        if self.cfg.latency_frames == 1:
+            self.output[ids] = self.latest[ids]
+        frame = self.capture(env_mesh[ids], base_pos_w[ids], base_quat_w[ids])
+        self.latest[ids] = frame
+        if self.cfg.latency_frames == 0:
+            self.output[ids] = frame
+
+    def reset(self, env_ids: torch.Tensor, env_mesh: torch.Tensor, base_pos_w: torch.Tensor,
+              base_quat_w: torch.Tensor) -> None:
+        """Re-randomize some cameras and fill their buffers with a fresh frame."""
+        self.randomize(env_ids)
+        frame = self.capture(env_mesh, base_pos_w, base_quat_w)
+        self.latest[env_ids] = frame
+        self.output[env_ids] = frame
+
+    def observation(self) -> torch.Tensor:
+        """[N, 1, H, W] the policy's image: noisy, clipped to [near, far], normalised to [-0.5, 0.5]."""
+        c = self.cfg
+        d = self.output
+        if c.noise_std_m > 0:
+            d = d + torch.randn(d.shape, generator=self.generator, device=d.device) * c.noise_std_m
+        d = torch.clamp(d, c.near_m, c.far_m)
+        return ((d - c.near_m) / (c.far_m - c.near_m) - 0.5).unsqueeze(1)

@@ -1,0 +1,126 @@
+"""Batched pinhole ray casting against the tile meshes with NVIDIA Warp (one kernel, CPU or CUDA).
+
+Each env casts its camera's rays into the BVH of its own tile's mesh (``vmts.terrain.mesh``). On
+the CPU device Warp runs a kernel on one thread, so the env batch is split into chunks launched
+from a small thread pool; Warp's CPU launches release the GIL, so the chunks run on all cores.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import torch
+import warp as wp
+
+wp.config.quiet = True
+
+
+@wp.kernel
+def _depth_kernel(
+    mesh_ids: wp.array(dtype=wp.uint64),
+    env_mesh: wp.array(dtype=wp.int32),
+    cam_pos: wp.array(dtype=wp.vec3),
+    cam_rot: wp.array(dtype=wp.mat33),
+    focal_px: wp.array(dtype=wp.float32),
+    width: int,
+    height: int,
+    max_range: float,
+    env_offset: int,
+    depth: wp.array2d(dtype=wp.float32),
+):
+    k, p = wp.tid()
+    e = k + env_offset
+    u = float(p % width) - 0.5 * float(width - 1)
+    v = float(p / width) - 0.5 * float(height - 1)
+    f = focal_px[e]
+    d_cam = wp.normalize(wp.vec3(1.0, -u / f, -v / f))  # camera frame: x optical axis, y left, z up
+    d = cam_rot[e] * d_cam
+    q = wp.mesh_query_ray(mesh_ids[env_mesh[e]], cam_pos[e], d, max_range)
+    if q.result:
+        depth[e, p] = q.t * d_cam[0]  # z-depth: distance along the optical axis
+    else:
+        depth[e, p] = -1.0
+
+
+def resolve_device(device: str | torch.device) -> str:
+    """The Warp device for a torch device; warns and falls back to the CPU if CUDA is absent."""
+    device = str(device)
+    if device.startswith("cuda") and not wp.is_cuda_available():
+        warnings.warn(f"depth camera: device {device!r} asked for but no CUDA device exists; using the CPU",
+                      stacklevel=2)
+        return "cpu"
+    return device
+
+
+class MeshRaycaster:
+    """Depth images of N pinhole cameras, each looking at one of a set of meshes.
+
+    Args:
+        meshes: (vertices [V, 3] float32, faces [F, 3] int32) per mesh.
+        device: "cpu" or "cuda[:i]".
+        num_threads: CPU launches in parallel (default: all cores).
+    """
+
+    def __init__(self, meshes: list[tuple[np.ndarray, np.ndarray]], device: str = "cpu",
+                 num_threads: int | None = None) -> None:
+        wp.init()
+        self.device = resolve_device(device)
+        self._meshes = [
+            wp.Mesh(points=wp.array(v, dtype=wp.vec3, device=self.device),
+                    indices=wp.array(f.reshape(-1), dtype=wp.int32, device=self.device))
+            for v, f in meshes
+        ]
+        self.mesh_ids = wp.array([m.id for m in self._meshes], dtype=wp.uint64, device=self.device)
+        self.num_threads = num_threads or os.cpu_count() or 1
+        self._pool = ThreadPoolExecutor(self.num_threads) if self.device == "cpu" and self.num_threads > 1 else None
+
+    def render(
+        self,
+        env_mesh: torch.Tensor,
+        cam_pos_w: torch.Tensor,
+        cam_rot_w: torch.Tensor,
+        focal_px: torch.Tensor,
+        width: int,
+        height: int,
+        max_range_m: float,
+    ) -> torch.Tensor:
+        """[N, H, W] z-depth (m) per pixel, -1 where no surface lies within ``max_range_m`` along the ray.
+
+        Args:
+            env_mesh: [N] int, mesh index of each camera.
+            cam_pos_w: [N, 3] camera positions.
+            cam_rot_w: [N, 3, 3] camera-to-world rotations (columns: optical axis, left, up).
+            focal_px: [N] focal length in pixels.
+        """
+        n = cam_pos_w.shape[0]
+        dev = self.device
+        tdev = torch.device(dev)
+        args = [
+            self.mesh_ids,
+            wp.from_torch(env_mesh.to(tdev, torch.int32).contiguous(), dtype=wp.int32),
+            wp.from_torch(cam_pos_w.to(tdev, torch.float32).contiguous(), dtype=wp.vec3),
+            wp.from_torch(cam_rot_w.to(tdev, torch.float32).contiguous(), dtype=wp.mat33),
+            wp.from_torch(focal_px.to(tdev, torch.float32).contiguous(), dtype=wp.float32),
+            width,
+            height,
+            float(max_range_m),
+        ]
+        out = torch.empty(n, height * width, dtype=torch.float32, device=tdev)
+        out_wp = wp.from_torch(out)
+        if self._pool is None or n < 2 * self.num_threads:
+            wp.launch(_depth_kernel, dim=(n, height * width), inputs=[*args, 0, out_wp], device=dev)
+        else:
+            bounds = np.linspace(0, n, self.num_threads + 1).astype(int)
+            jobs = [
+                self._pool.submit(wp.launch, _depth_kernel, dim=(int(b - a), height * width),
+                                  inputs=[*args, int(a), out_wp], device=dev)
+                for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a
+            ]
+            for j in jobs:
+                j.result()
+        if dev != "cpu":
+            wp.synchronize_device(dev)
+        return out.view(n, height, width)

@@ -1,0 +1,68 @@
+"""Triangle meshes of the tiles, for ray casting (the depth camera).
+
+The mesh of a tile is exactly the ground of an env's MuJoCo world: the heightfield triangulated
+as MuJoCo does (diagonal from vertex (i, j) to (i + 1, j + 1)), the six faces of every box, and
+the four boxes of flat ground framing the tile.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vmts.terrain.generator import Tile
+from vmts.terrain.tiles import GROUND_HALF_M, stored_vertices
+
+_BOX_FACES = np.array(
+    [
+        [0, 2, 1], [1, 2, 3],  # -z
+        [4, 5, 6], [5, 7, 6],  # +z
+        [0, 1, 4], [1, 5, 4],  # -y
+        [2, 6, 3], [3, 6, 7],  # +y
+        [0, 4, 2], [2, 4, 6],  # -x
+        [1, 3, 5], [3, 7, 5],  # +x
+    ],
+    dtype=np.int32,
+)
+
+
+def box_triangles(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices [8K, 3] and faces [12K, 3] of K boxes given as (centre, half sizes) rows."""
+    if len(boxes) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int32)
+    signs = np.array([[sx, sy, sz] for sz in (-1, 1) for sy in (-1, 1) for sx in (-1, 1)], dtype=np.float64)
+    verts = boxes[:, None, :3] + signs[None] * boxes[:, None, 3:]
+    faces = _BOX_FACES[None] + 8 * np.arange(len(boxes), dtype=np.int32)[:, None, None]
+    return verts.reshape(-1, 3), faces.reshape(-1, 3)
+
+
+def frame_boxes(tile_size_m: float) -> np.ndarray:
+    """[4, 6] the flat ground around a tile (top at z = 0), as in ``TileTerrain.add_to_spec``."""
+    half = tile_size_m / 2
+    w = 0.5 * (GROUND_HALF_M - half)
+    c = half + w
+    return np.array(
+        [
+            [0, c, -0.5, GROUND_HALF_M, w, 0.5],
+            [0, -c, -0.5, GROUND_HALF_M, w, 0.5],
+            [c, 0, -0.5, w, half, 0.5],
+            [-c, 0, -0.5, w, half, 0.5],
+        ],
+        dtype=np.float64,
+    )
+
+
+def tile_mesh(tile: Tile, tile_size_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices [V, 3] (float32, m) and triangles [F, 3] (int32) of a tile's world."""
+    z = stored_vertices(tile)
+    n = z.shape[0]
+    c = np.linspace(-tile_size_m / 2, tile_size_m / 2, n)
+    gx, gy = np.meshgrid(c, c)  # [j, i] -> x = c[i], y = c[j]
+    hf_verts = np.stack([gx, gy, z], axis=-1).reshape(-1, 3)
+    j, i = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
+    v00 = (j * n + i).ravel()
+    v10, v01, v11 = v00 + 1, v00 + n, v00 + n + 1  # +x, +y, +x+y
+    hf_faces = np.concatenate([np.stack([v00, v10, v11], 1), np.stack([v00, v11, v01], 1)]).astype(np.int32)
+    bv, bf = box_triangles(np.concatenate([tile.boxes.reshape(-1, 6), frame_boxes(tile_size_m)]))
+    verts = np.concatenate([hf_verts, bv]).astype(np.float32)
+    faces = np.concatenate([hf_faces, bf + len(hf_verts)]).astype(np.int32)
+    return verts, faces
