@@ -18,6 +18,7 @@ Gaussian noise, clipping to [near, far] (misses read as far), and normalisation 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import torch
@@ -57,6 +58,8 @@ class DepthCameraCfg:
     """Mount pitch U(-a, a) (deg)."""
     hfov_range_deg: tuple[float, float] = (86.0, 88.0)
     """Horizontal FOV range when randomized."""
+    mount_pos_m: tuple[float, float, float] | None = None
+    """Camera position in the base frame; None = the P1's D435i mount."""
     history_length: int = 10
     """Proprioceptive frames in the student's history buffer."""
     device: str = ""
@@ -81,7 +84,21 @@ def validate_depth_cfg(cfg: DepthCameraCfg) -> DepthCameraCfg:
         raise ValueError(f"depth camera latency_frames must be 0 or 1, got {cfg.latency_frames!r}")
     if cfg.history_length < 1:
         raise ValueError(f"depth camera history_length must be >= 1, got {cfg.history_length!r}")
+    if cfg.mount_pos_m is not None:
+        lo, hi = BASE_BOX_M
+        if all(a < x < b for a, x, b in zip(lo, cfg.mount_pos_m, hi, strict=True)):
+            raise ValueError(
+                f"depth camera mount_pos_m {cfg.mount_pos_m!r} lies inside the robot's base "
+                f"(box {lo} .. {hi} m in the base frame): every pixel would read ~0 m"
+            )
     return cfg
+
+
+BASE_BOX_M = ((-0.115, -0.13, 0.01), (0.135, 0.13, 0.19))
+"""The P1 base's collision box in the base frame (p1.xml), lower and upper corners."""
+
+BLIND_FRACTION = 0.95
+"""A camera whose first frame has this fraction of pixels closer than 5 cm is reported as blocked."""
 
 
 def focal_from_hfov(width: int, hfov_deg: float) -> float:
@@ -120,7 +137,8 @@ class DepthCamera:
         self.device = device
         self.generator = generator
         n = num_envs
-        self.mount_pos_b = torch.tensor(P1.camera_pos_m, device=device).repeat(n, 1)
+        self.nominal_pos_b = torch.tensor(cfg.mount_pos_m or P1.camera_pos_m, device=device)
+        self.mount_pos_b = self.nominal_pos_b.repeat(n, 1)
         self.mount_pitch = torch.full((n,), P1.camera_pitch_rad, device=device)
         self.focal_px = torch.full((n,), focal_from_hfov(cfg.width, cfg.hfov_deg), device=device)
         corner = math.hypot(1.0, math.hypot(0.5 * cfg.width, 0.5 * cfg.height) / min(self.focal_px).item())
@@ -135,7 +153,7 @@ class DepthCamera:
     def randomize(self, env_ids: torch.Tensor) -> None:
         """Draw mount offset, pitch and FOV of some envs (nominal ones with randomization off)."""
         c, k, g, dev = self.cfg, len(env_ids), self.generator, self.device
-        nominal = torch.tensor(P1.camera_pos_m, device=dev)
+        nominal = self.nominal_pos_b
         if not c.randomize:
             self.mount_pos_b[env_ids] = nominal
             self.mount_pitch[env_ids] = P1.camera_pitch_rad
@@ -190,6 +208,14 @@ class DepthCamera:
         """Re-randomize some cameras and fill their buffers with a fresh frame."""
         self.randomize(env_ids)
         frame = self.capture(env_mesh, base_pos_w, base_quat_w)
+        blocked = (frame < 0.05).float().mean(dim=(1, 2)) > BLIND_FRACTION
+        if blocked.any():
+            warnings.warn(
+                f"depth camera of env(s) {env_ids[blocked].tolist()[:8]} sees {BLIND_FRACTION:.0%}+ of its pixels "
+                f"at ~0 m: the camera (mount {tuple(self.nominal_pos_b.tolist())} m) is inside a body or the ground",
+                RuntimeWarning,
+                stacklevel=2,
+            )
         self.latest[env_ids] = frame
         self.output[env_ids] = frame
 

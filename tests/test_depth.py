@@ -1,0 +1,165 @@
+import math
+import warnings
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+from vmts.envs import EnvCfg, LocomotionEnv
+from vmts.sensors.depth_camera import DepthCamera, DepthCameraCfg, focal_from_hfov, validate_depth_cfg
+from vmts.sensors.raycaster import MeshRaycaster, resolve_device
+
+
+def wall_and_floor():
+    """A wall x = 2 and a floor z = -1, as one mesh."""
+    v = np.array([[2, -9, -9], [2, 9, -9], [2, 9, 9], [2, -9, 9],
+                  [-9, -9, -1], [9, -9, -1], [9, 9, -1], [-9, 9, -1]], dtype=np.float32)
+    f = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]], dtype=np.int32)
+    return v, f
+
+
+def test_intrinsics_against_hand_computed_rays():
+    rc = MeshRaycaster([wall_and_floor()], "cpu", num_threads=1)
+    f = focal_from_hfov(5, 90.0)
+    assert abs(f - 2.5) < 1e-9  # 0.5 W / tan(45 deg)
+    eye = torch.eye(3)[None]
+    d = rc.render(torch.tensor([0]), torch.zeros(1, 3), eye, torch.tensor([f]), 5, 3, 20.0)[0]
+    # row 1 (v = 0) looks at the wall: z-depth 2 m for every column, although the range grows sideways
+    torch.testing.assert_close(d[1], torch.full((5,), 2.0))
+    # a camera pitched 60 deg down looks at the floor z = -1
+    pitch = math.radians(60)  # optical axis 60 deg down
+    rot = torch.tensor([[math.cos(pitch), 0, math.sin(pitch)], [0, 1, 0], [-math.sin(pitch), 0, math.cos(pitch)]],
+                       dtype=torch.float32)[None]
+    d = rc.render(torch.tensor([0]), torch.zeros(1, 3), rot, torch.tensor([f]), 5, 3, 20.0)[0]
+    # centre pixel: range 1 / sin 60 to the floor, z-depth = range (on the axis)
+    assert abs(float(d[1, 2]) - 1 / math.sin(pitch)) < 1e-5
+    # top row (v = -1): ray (1, 0, 1/f) in the camera, its angle below horizontal is 60 - atan(1/f)
+    ang = pitch - math.atan(1 / f)
+    rng = 1 / math.sin(ang)
+    assert abs(float(d[0, 2]) - rng * math.cos(math.atan(1 / f))) < 1e-5
+
+
+def _student_env(n=4, **kw):
+    cfg = EnvCfg(num_envs=n, nthread=1, seed=2)
+    cfg.terrain.kind = "curriculum"
+    cfg.terrain.num_levels = 4
+    cfg.terrain.num_cols = 7
+    cfg.terrain.proportions = {"stairs_up": 1.0, "stairs_down": 1.0, "obstacles": 1.0, "rough": 1.0}
+    cfg.depth_camera.enabled = True
+    cfg.depth_camera.width, cfg.depth_camera.height = 24, 16
+    cfg.depth_camera.noise_std_m = 0.0
+    for k, v in kw.items():
+        setattr(cfg.depth_camera, k, v)
+    return LocomotionEnv(cfg)
+
+
+def test_every_pixel_matches_mj_ray():
+    env = _student_env(n=6)
+    for _ in range(3):
+        env.step(torch.zeros(6, 6))
+    cam, cfg = env.camera, env.camera.cfg
+    depth = cam.capture(env.terrain.mesh_index(), env.base_pos_w, env.base_quat)
+    pos, rot = cam.pose(env.base_pos_w, env.base_quat)
+    only_terrain = np.array([1, 0, 0, 0, 0, 0], np.uint8)
+    geom = np.zeros(1, np.int32)
+    for e in range(6):
+        m = env.sim.models[e]
+        data = mujoco.MjData(m)
+        mujoco.mj_setState(m, data, env.sim._state[e], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        mujoco.mj_forward(m, data)
+        f = float(cam.focal_px[e])
+        for p in range(cfg.width * cfg.height):
+            u, v = p % cfg.width - 0.5 * (cfg.width - 1), p // cfg.width - 0.5 * (cfg.height - 1)
+            dc = np.array([1.0, -u / f, -v / f])
+            dc /= np.linalg.norm(dc)
+            t = mujoco.mj_ray(m, data, pos[e].double().numpy(), rot[e].double().numpy() @ dc, only_terrain, 1, -1,
+                              geom)
+            ref = cfg.far_m if (t < 0 or t > cam.max_range_m) else t * dc[0]
+            assert abs(ref - float(depth[e].flatten()[p])) < 1e-3, (e, p)
+    env.close()
+
+
+def test_randomization_ranges():
+    env = _student_env(n=200)
+    cam = env.camera
+    off = (cam.mount_pos_b - cam.nominal_pos_b) * 1000
+    assert off[:, 0].abs().max() <= 5.0 and off[:, 1].abs().max() <= 10.0 and off[:, 2].abs().max() == 0
+    assert off[:, 0].abs().max() > 3.0  # actually randomized
+    pitch = torch.rad2deg(cam.mount_pitch) - math.degrees(1.0638)
+    assert pitch.abs().max() <= 1.0 + 1e-4
+    fov = torch.rad2deg(2 * torch.atan(0.5 * cam.cfg.width / cam.focal_px))
+    assert fov.min() >= 86.0 - 1e-3 and fov.max() <= 88.0 + 1e-3
+    env.close()
+
+
+class CountingCaster:
+    """Returns frame k (all pixels = k) on its k-th render."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def render(self, env_mesh, pos, rot, focal, w, h, max_range):
+        self.calls += 1
+        return torch.full((pos.shape[0], h, w), float(self.calls))
+
+
+@pytest.mark.parametrize("latency", [0, 1])
+def test_refresh_period_and_latency(latency):
+    cfg = DepthCameraCfg(enabled=True, width=4, height=4, update_period_steps=5, latency_frames=latency, far_m=100.0)
+    cam = DepthCamera(cfg, CountingCaster(), 1, torch.device("cpu"), torch.Generator())
+    ids, z3, q = torch.tensor([0]), torch.zeros(1, 3), torch.tensor([[1.0, 0, 0, 0]])
+    cam.reset(ids, ids, z3, q)  # frame 1
+    seen = []
+    for step in range(1, 16):
+        cam.step(torch.tensor([step]), ids, z3, q)
+        seen.append(float(cam.output[0, 0, 0]))
+    # refresh at steps 5, 10, 15 -> frames 2, 3, 4; with latency the previous frame is shown
+    expect = [1] * 4 + [2] * 5 + [3] * 5 + [4] if latency == 0 else [1] * 4 + [1] * 5 + [2] * 5 + [3]
+    assert seen == expect
+
+
+def test_student_group_and_history():
+    env = _student_env(n=2, history_length=3)
+    obs = env.get_observations()
+    assert obs["student", "depth"].shape == (2, 1, 16, 24)
+    assert obs["student", "depth"].min() >= -0.5 and obs["student", "depth"].max() <= 0.5
+    first = env.step(torch.zeros(2, 6))[0]
+    second = env.step(torch.zeros(2, 6))[0]
+    h = second["student", "proprio_history"]
+    assert h.shape == (2, 3, 29)
+    torch.testing.assert_close(h[:, -1], second["policy"])
+    torch.testing.assert_close(h[:, -2], first["policy"])
+    env.close()
+
+
+def test_bad_camera_values():
+    with pytest.raises(ValueError, match="width must be an integer in \\[4, 1024\\], got 2"):
+        validate_depth_cfg(DepthCameraCfg(width=2))
+    with pytest.raises(ValueError, match="FOV must be in \\[10, 170\\] deg, got 200"):
+        validate_depth_cfg(DepthCameraCfg(hfov_deg=200.0, randomize=False))
+    with pytest.raises(ValueError, match="mount_pos_m \\(0.0, 0.0, 0.1\\) lies inside the robot's base"):
+        validate_depth_cfg(DepthCameraCfg(mount_pos_m=(0.0, 0.0, 0.1)))
+
+
+def test_camera_inside_a_body_warns():
+    from vmts.terrain.mesh import box_triangles
+
+    box = box_triangles(np.array([[0.1, 0.0, 0.6, 0.01, 0.01, 0.01]]))  # a 2 cm cube around the camera
+    caster = MeshRaycaster([(box[0].astype(np.float32), box[1])], "cpu", num_threads=1)
+    cfg = DepthCameraCfg(enabled=True, width=8, height=6, randomize=False, mount_pos_m=(0.1, 0.0, -0.06))
+    cam = DepthCamera(cfg, caster, 1, torch.device("cpu"), torch.Generator())
+    ids = torch.tensor([0])
+    with pytest.warns(RuntimeWarning, match="at ~0 m: the camera \\(mount \\(0.1"):
+        cam.reset(ids, ids, torch.tensor([[0.0, 0.0, 0.66]]), torch.tensor([[1.0, 0, 0, 0]]))
+
+
+def test_cuda_requested_without_cuda_warns():
+    import warp as wp
+
+    if wp.is_cuda_available():
+        pytest.skip("a CUDA device exists here")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert resolve_device("cuda:0") == "cpu"
+    assert any("'cuda:0' asked for but no CUDA device exists" in str(w.message) for w in caught)
