@@ -1,4 +1,4 @@
-"""The ``vmts`` command line: ``train``, ``eval``, ``play``, ``terrain``.
+"""The ``vmts`` command line: ``train``, ``eval``, ``play``, ``terrain``, ``depth``.
 
 Each subcommand's options are its config dataclass, parsed by tyro (``vmts train --help``
 lists every field with its docstring). ``--preset`` picks the starting config of ``train``.
@@ -57,7 +57,14 @@ def _terrain(argv: list[str]) -> int:
     return 0
 
 
-COMMANDS = {"train": _train, "eval": _eval, "play": _play, "terrain": _terrain}
+def _depth(argv: list[str]) -> int:
+    from vmts.evaluation.depth_video import DepthVideoCfg, record_depth
+
+    record_depth(tyro.cli(DepthVideoCfg, args=argv, prog="vmts depth"))
+    return 0
+
+
+COMMANDS = {"train": _train, "eval": _eval, "play": _play, "terrain": _terrain, "depth": _depth}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -66,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
         if argv and argv[0] not in ("-h", "--help"):
             print(f"vmts: unknown command {argv[0]!r}; expected one of {sorted(COMMANDS)}", file=sys.stderr)
-        print("usage: vmts {train,eval,play,terrain} [options]   (vmts <command> --help)", file=sys.stderr)
+        print("usage: vmts {train,eval,play,terrain,depth} [options]   (vmts <command> --help)", file=sys.stderr)
         return 0 if argv and argv[0] in ("-h", "--help") else 2
     try:
         return COMMANDS[argv[0]](argv[1:])

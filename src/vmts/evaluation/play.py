@@ -1,26 +1,22 @@
 """``vmts play``: run a policy and record a video (offscreen MuJoCo) plus a PNG strip.
 
-Rendering needs an OpenGL context without a display: ``MUJOCO_GL=egl`` (default here) or
+Rendering needs an OpenGL context without a display: ``MUJOCO_GL=egl`` (set by ``vmts/__init__.py`` unless the user chose one) or
 ``osmesa``. Where no renderer can be created, the command falls back to trajectory plots
 (base height, velocity against command, foot heights) so a headless CI box still shows a gait.
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import mujoco
 import numpy as np
+import torch
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import mujoco  # noqa: E402
-import torch  # noqa: E402
-
-from vmts.envs.config import EnvCfg  # noqa: E402
-from vmts.envs.locomotion import LocomotionEnv  # noqa: E402
-from vmts.evaluation.policy import load_policy, load_train_cfg, zero_policy  # noqa: E402
+from vmts.envs.config import EnvCfg
+from vmts.envs.locomotion import LocomotionEnv
+from vmts.evaluation.policy import load_policy, load_train_cfg, zero_policy
 
 
 @dataclass

@@ -24,6 +24,8 @@ def build_scene(terrain: TerrainGeometry, robot: str = "p1") -> mujoco.MjModel:
     light.pos = [0.0, 0.0, 5.0]
     light.dir = [0.0, 0.2, -1.0]
     light.castshadow = False
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.headlight.diffuse = [0.6, 0.6, 0.6]
     spec.visual.global_.offwidth = 640
     spec.visual.global_.offheight = 480
     return spec.compile()
