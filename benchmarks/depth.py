@@ -83,8 +83,11 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=10)
     ap.add_argument("--out", default="results/depth_bench.json")
     args = ap.parse_args()
-    machine = {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
-               "torch_threads": torch.get_num_threads()}
+    machine = {
+        "cpu": platform.processor() or platform.machine(),
+        "cores": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+    }
     print(f"machine: {machine}")
     rows = []
     for n in args.envs:
@@ -94,9 +97,18 @@ def main() -> None:
         w = warp_rays_per_s(env, args.reps)
         m = multiray_rays_per_s(env, max(1, args.reps // 3))
         c = env.camera.cfg
-        rows.append({"num_envs": n, "image": [c.width, c.height], "warp_rays_per_s": round(w),
-                     "mj_multiray_rays_per_s": round(m), "warp_over_multiray": round(w / m, 2)})
-        print(f"{n:5d} envs, {c.width} x {c.height}: Warp {w / 1e6:6.2f} M rays/s | mj_multiRay {m / 1e6:5.2f} M rays/s")
+        rows.append(
+            {
+                "num_envs": n,
+                "image": [c.width, c.height],
+                "warp_rays_per_s": round(w),
+                "mj_multiray_rays_per_s": round(m),
+                "warp_over_multiray": round(w / m, 2),
+            }
+        )
+        print(
+            f"{n:5d} envs, {c.width} x {c.height}: Warp {w / 1e6:6.2f} M rays/s | mj_multiRay {m / 1e6:5.2f} M rays/s"
+        )
         env.close()
     n = args.student_envs
     env = LocomotionEnv(student_cfg(n))

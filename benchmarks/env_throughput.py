@@ -100,7 +100,8 @@ def bench_training(hidden: tuple[int, ...], iters: int) -> dict:
     trainer.close()
     import csv
 
-    rows = list(csv.DictReader(open(trainer.run_dir / "metrics.csv")))[2:]  # skip warm-up
+    with open(trainer.run_dir / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))[2:]  # skip warm-up
     collect = float(np.mean([float(r["collect_s"]) for r in rows]))
     learn = float(np.mean([float(r["learn_s"]) for r in rows]))
     n = cfg.env.num_envs * cfg.num_steps_per_env

@@ -39,8 +39,11 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--out", default="results/terrain_bench.json")
     args = ap.parse_args()
-    machine = {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
-               "torch_threads": torch.get_num_threads()}
+    machine = {
+        "cpu": platform.processor() or platform.machine(),
+        "cores": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+    }
     print(f"machine: {machine}")
     cfg = TerrainCfg(kind="curriculum")
     t0 = time.perf_counter()
@@ -62,23 +65,36 @@ def main() -> None:
         g = torch.Generator().manual_seed(0)
         actions = torch.randn(args.envs, 6, generator=g) * 0.5
         zeros = torch.zeros(args.envs, 6)
-        raw = steps_per_s(lambda e=env: e.sim.step(zeros), args.envs, args.seconds)
-        full = steps_per_s(lambda e=env: e.step(actions), args.envs, args.seconds)
-        rows[kind] = {"env_build_s": round(build_s, 2), "raw_physics_policy_steps_per_s": round(raw),
-                      "env_policy_steps_per_s": round(full)}
+        raw = steps_per_s(lambda e=env, a=zeros: e.sim.step(a), args.envs, args.seconds)
+        full = steps_per_s(lambda e=env, a=actions: e.step(a), args.envs, args.seconds)
+        rows[kind] = {
+            "env_build_s": round(build_s, 2),
+            "raw_physics_policy_steps_per_s": round(raw),
+            "env_policy_steps_per_s": round(full),
+        }
         print(f"{kind:10s}: build {build_s:5.2f} s | raw physics {raw:8.0f} | full env {full:8.0f} policy steps/s")
         if kind == "curriculum":
             pts = torch.rand(args.envs, 121, 2) * 8 - 4
-            hq = steps_per_s(lambda e=env: e.terrain.height(pts), args.envs * 121, args.seconds)
+            hq = steps_per_s(lambda e=env, p=pts: e.terrain.height(p), args.envs * 121, args.seconds)
             rows["height_query_points_per_s"] = round(hq)
             print(f"height query: {hq / 1e6:.1f} M points/s ({args.envs} envs x 121 points per call)")
         env.close()
     ratio = rows["curriculum"]["env_policy_steps_per_s"] / rows["flat"]["env_policy_steps_per_s"]
     raw_ratio = rows["curriculum"]["raw_physics_policy_steps_per_s"] / rows["flat"]["raw_physics_policy_steps_per_s"]
     print(f"terrain env keeps {100 * ratio:.1f}% of the flat env's throughput (raw physics: {100 * raw_ratio:.1f}%)")
-    out = {"settings": {"num_envs": args.envs, "world": [cfg.num_levels, cfg.num_cols], "tile_m": cfg.tile_size_m},
-           "machine": machine, "generation_s": round(gen_s, 3), "compile_s": round(compile_s, 4), **rows,
-           "terrain_over_flat_env": round(ratio, 3), "terrain_over_flat_physics": round(raw_ratio, 3)}
+    out = {
+        "settings": {
+            "num_envs": args.envs,
+            "world": [cfg.num_levels, cfg.num_cols],
+            "tile_m": cfg.tile_size_m,
+        },
+        "machine": machine,
+        "generation_s": round(gen_s, 3),
+        "compile_s": round(compile_s, 4),
+        **rows,
+        "terrain_over_flat_env": round(ratio, 3),
+        "terrain_over_flat_physics": round(raw_ratio, 3),
+    }
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
     print(f"wrote {args.out}")

@@ -13,8 +13,10 @@ from vmts.sensors.raycaster import MeshRaycaster, resolve_device
 
 def wall_and_floor():
     """A wall x = 2 and a floor z = -1, as one mesh."""
-    v = np.array([[2, -9, -9], [2, 9, -9], [2, 9, 9], [2, -9, 9],
-                  [-9, -9, -1], [9, -9, -1], [9, 9, -1], [-9, 9, -1]], dtype=np.float32)
+    v = np.array(
+        [[2, -9, -9], [2, 9, -9], [2, 9, 9], [2, -9, 9], [-9, -9, -1], [9, -9, -1], [9, 9, -1], [-9, 9, -1]],
+        dtype=np.float32,
+    )
     f = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]], dtype=np.int32)
     return v, f
 
@@ -29,8 +31,10 @@ def test_intrinsics_against_hand_computed_rays():
     torch.testing.assert_close(d[1], torch.full((5,), 2.0))
     # a camera pitched 60 deg down looks at the floor z = -1
     pitch = math.radians(60)  # optical axis 60 deg down
-    rot = torch.tensor([[math.cos(pitch), 0, math.sin(pitch)], [0, 1, 0], [-math.sin(pitch), 0, math.cos(pitch)]],
-                       dtype=torch.float32)[None]
+    rot = torch.tensor(
+        [[math.cos(pitch), 0, math.sin(pitch)], [0, 1, 0], [-math.sin(pitch), 0, math.cos(pitch)]],
+        dtype=torch.float32,
+    )[None]
     d = rc.render(torch.tensor([0]), torch.zeros(1, 3), rot, torch.tensor([f]), 5, 3, 20.0)[0]
     # centre pixel: range 1 / sin 60 to the floor, z-depth = range (on the axis)
     assert abs(float(d[1, 2]) - 1 / math.sin(pitch)) < 1e-5
@@ -73,8 +77,7 @@ def test_every_pixel_matches_mj_ray():
             u, v = p % cfg.width - 0.5 * (cfg.width - 1), p // cfg.width - 0.5 * (cfg.height - 1)
             dc = np.array([1.0, -u / f, -v / f])
             dc /= np.linalg.norm(dc)
-            t = mujoco.mj_ray(m, data, pos[e].double().numpy(), rot[e].double().numpy() @ dc, only_terrain, 1, -1,
-                              geom)
+            t = mujoco.mj_ray(m, data, pos[e].double().numpy(), rot[e].double().numpy() @ dc, only_terrain, 1, -1, geom)
             ref = cfg.far_m if (t < 0 or t > cam.max_range_m) else t * dc[0]
             assert abs(ref - float(depth[e].flatten()[p])) < 1e-3, (e, p)
     env.close()

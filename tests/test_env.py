@@ -37,7 +37,7 @@ def test_step_shapes_and_timeouts():
     cfg.termination.min_base_height_m = -1.0
     cfg.termination.contact_force_n = 1e9
     e = LocomotionEnv(cfg)
-    for i in range(5):
+    for _ in range(5):
         obs, rew, done, extras = e.step(torch.zeros(2, 6))
         assert rew.shape == (2,) and done.shape == (2,)
     assert done.all() and extras["time_outs"].all()  # 5 steps x 0.02 s = 0.1 s

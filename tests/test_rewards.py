@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from vmts.envs import rewards as R
+from vmts.envs import rewards as rw
 from vmts.envs.rewards import PAPER_WEIGHTS, REWARD_TERMS, RewardInputs, RewardParams
 
 
@@ -63,7 +63,7 @@ def test_tracking_lin_vel():
         commands=torch.tensor([[0.5, 0.0, 0.0], [0.0, 0.0, 0.0]]),
         base_lin_vel_b=torch.tensor([[0.3, 0.1, 0.0], [0.0, 0.0, 0.0]]),
     )
-    close(R.tracking_lin_vel(s, P), [math.exp(-4 * (0.04 + 0.01)), 1.0])
+    close(rw.tracking_lin_vel(s, P), [math.exp(-4 * (0.04 + 0.01)), 1.0])
 
 
 def test_tracking_ang_vel():
@@ -71,7 +71,7 @@ def test_tracking_ang_vel():
         commands=torch.tensor([[0, 0, 0.5], [0, 0, 0.0]]),
         base_ang_vel_b=torch.tensor([[0, 0, 0.0], [0, 0, 1.0]]),
     )
-    close(R.tracking_ang_vel(s, P), [math.exp(-4 * 0.25), math.exp(-4)])
+    close(rw.tracking_ang_vel(s, P), [math.exp(-4 * 0.25), math.exp(-4)])
 
 
 def test_lin_vel_z_and_ang_vel_xy():
@@ -79,8 +79,8 @@ def test_lin_vel_z_and_ang_vel_xy():
         base_lin_vel_b=torch.tensor([[0, 0, 0.3], [1, 1, -2.0]]),
         base_ang_vel_b=torch.tensor([[0.1, 0.2, 9], [0, -1, 0]]),
     )
-    close(R.lin_vel_z(s, P), [0.09, 4.0])
-    close(R.ang_vel_xy(s, P), [0.05, 1.0])
+    close(rw.lin_vel_z(s, P), [0.09, 4.0])
+    close(rw.ang_vel_xy(s, P), [0.05, 1.0])
 
 
 def test_orientation_and_base_height():
@@ -88,14 +88,14 @@ def test_orientation_and_base_height():
         projected_gravity_b=torch.tensor([[0.6, 0.0, -0.8], [0, 0, -1.0]]),
         base_height_m=torch.tensor([0.60, 0.70]),
     )
-    close(R.orientation(s, P), [0.36, 0.0])
-    close(R.base_height(s, P), [0.06, 0.04])
-    close(R.base_height_sq(s, P), [0.0036, 0.0016])
+    close(rw.orientation(s, P), [0.36, 0.0])
+    close(rw.base_height(s, P), [0.06, 0.04])
+    close(rw.base_height_sq(s, P), [0.0036, 0.0016])
 
 
 def test_hip_position_uses_abad_joints():
     q = torch.tensor([[0.1, 0.5, 0.5, -0.2, 0.5, 0.5], [0, 0, 0, 0, 0, 0.0]])
-    close(R.hip_position(make_inputs(joint_pos_rad=q), P), [0.3, 0.0])
+    close(rw.hip_position(make_inputs(joint_pos_rad=q), P), [0.3, 0.0])
 
 
 def test_effort_terms():
@@ -106,15 +106,15 @@ def test_effort_terms():
         actions=torch.ones(2, 6),
         last_actions=torch.tensor([[0.5] * 6, [1.0] * 6]),
     )
-    close(R.joint_torque(s, P), [6500.0, 5625.0])
-    close(R.torque_limits(s, P), [8.0, 3.0])  # soft limit 0.9 x 80 = 72 N m
-    close(R.joint_acc(s, P), [600.0, 600.0])
-    close(R.action_rate(s, P), [1.5, 0.0])
+    close(rw.joint_torque(s, P), [6500.0, 5625.0])
+    close(rw.torque_limits(s, P), [8.0, 3.0])  # soft limit 0.9 x 80 = 72 N m
+    close(rw.joint_acc(s, P), [600.0, 600.0])
+    close(rw.action_rate(s, P), [1.5, 0.0])
 
 
 def test_joint_pos_limits():
     q = torch.tensor([[1.2, -1.5, 0, 0, 0, 0], [0.0] * 6])
-    close(R.joint_pos_limits(make_inputs(joint_pos_rad=q), P), [0.7, 0.0])
+    close(rw.joint_pos_limits(make_inputs(joint_pos_rad=q), P), [0.7, 0.0])
 
 
 def test_feet_air_time_pays_at_touchdown_only_when_moving():
@@ -124,21 +124,21 @@ def test_feet_air_time_pays_at_touchdown_only_when_moving():
         commands=torch.tensor([[0.5, 0, 0], [0.5, 0, 0]]),
     )
     # env0: left 0.2 - 0.1 = 0.1; env1: (0.05 - 0.1) + (min(0.4, 0.25) - 0.1) = -0.05 + 0.15
-    close(R.feet_air_time(s, P), [0.1, 0.1])
+    close(rw.feet_air_time(s, P), [0.1, 0.1])
     s.commands = torch.zeros(2, 3)
-    close(R.feet_air_time(s, P), [0.0, 0.0])
+    close(rw.feet_air_time(s, P), [0.0, 0.0])
 
 
 def test_feet_contact_forces():
     s = make_inputs(foot_force=torch.tensor([[260.0, 100.0], [0.0, 300.0]]))
-    close(R.feet_contact_forces(s, P), [100.0, 2500.0])
+    close(rw.feet_contact_forces(s, P), [100.0, 2500.0])
 
 
 def test_feet_distance_and_position_x():
     fp = torch.tensor([[[0.1, 0.05, -0.6], [-0.1, -0.05, -0.6]], [[0.0, 0.11, -0.6], [0.0, -0.11, -0.6]]])
     s = make_inputs(foot_pos_b=fp)
-    close(R.feet_distance(s, P), [(0.115 - 0.1) ** 2, 0.0])
-    close(R.feet_position_x(s, P), [0.2, 0.0])
+    close(rw.feet_distance(s, P), [(0.115 - 0.1) ** 2, 0.0])
+    close(rw.feet_position_x(s, P), [0.2, 0.0])
 
 
 def test_unbalance_terms_at_touchdown():
@@ -147,8 +147,8 @@ def test_unbalance_terms_at_touchdown():
         last_swing_height_m=torch.tensor([[0.05, 0.03], [0.09, 0.0]]),
         last_air_time_s=torch.tensor([[0.25, 0.2], [0.3, 0.0]]),
     )
-    close(R.unbalance_feet_height(s, P), [0.02, 0.0])
-    close(R.unbalance_feet_air_time(s, P), [0.05, 0.0])
+    close(rw.unbalance_feet_height(s, P), [0.02, 0.0])
+    close(rw.unbalance_feet_air_time(s, P), [0.05, 0.0])
 
 
 def test_target_feet_height_and_feet_velocity():
@@ -157,8 +157,8 @@ def test_target_feet_height_and_feet_velocity():
         foot_height_m=torch.tensor([[0.01, 0.02], [0.10, 0.04]]),
         foot_vel_w=torch.tensor([[[0, 0, -0.5], [0, 0, 0.2]], [[0, 0, 1.0], [0, 0, -0.3]]]),
     )
-    close(R.target_feet_height(s, P), [0.04, 0.14])
-    close(R.feet_velocity(s, P), [0.7, 0.3])  # env1 left foot is above 5 cm
+    close(rw.target_feet_height(s, P), [0.04, 0.14])
+    close(rw.feet_velocity(s, P), [0.7, 0.3])  # env1 left foot is above 5 cm
 
 
 def test_feet_contact_number():
@@ -166,7 +166,7 @@ def test_feet_contact_number():
         reference_stance=torch.tensor([[True, False], [True, False]]),
         foot_contact=torch.tensor([[True, False], [False, False]]),
     )
-    close(R.feet_contact_number(s, P), [2.0, 0.0])
+    close(rw.feet_contact_number(s, P), [2.0, 0.0])
 
 
 def test_collision_survival_termination_smooth():
@@ -176,10 +176,10 @@ def test_collision_survival_termination_smooth():
         base_lin_acc_xy=torch.tensor([[3.0, 4.0], [1.0, 1.0]]),
         last_base_lin_acc_xy=torch.tensor([[0.0, 0.0], [1.0, 1.0]]),
     )
-    close(R.collision(s, P), [3.0, 0.0])
-    close(R.survival(s, P), [1.0, 1.0])
-    close(R.termination(s, P), [1.0, 0.0])
-    close(R.lin_vel_smooth(s, P), [5.0, 0.0])
+    close(rw.collision(s, P), [3.0, 0.0])
+    close(rw.survival(s, P), [1.0, 1.0])
+    close(rw.termination(s, P), [1.0, 0.0])
+    close(rw.lin_vel_smooth(s, P), [5.0, 0.0])
 
 
 @pytest.mark.parametrize("name", sorted(REWARD_TERMS))

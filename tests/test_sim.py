@@ -34,9 +34,7 @@ def test_per_env_mass_takes_effect():
 def test_per_env_gains_take_effect():
     sim = _sim()
     _drop(sim)
-    sim.set_physical_params(
-        [0, 1], np.zeros(2), np.zeros((2, 3)), np.ones(2), np.array([1.0, 1.2]), np.ones(2)
-    )
+    sim.set_physical_params([0, 1], np.zeros(2), np.zeros((2, 3)), np.ones(2), np.array([1.0, 1.2]), np.ones(2))
     s = sim.step(torch.full((2, 6), 0.3))
     np.testing.assert_allclose(sim.models[1].actuator_gainprm[:, 0], 48.0)
     # first substeps: same state, torque = kp (target - q) -> ratio 1.2
@@ -50,9 +48,7 @@ def test_friction_takes_effect():
     qvel = torch.zeros(2, 12)
     qvel[:, 0] = 1.5  # sliding start
     sim.set_root_and_joints(torch.arange(2), qpos, qvel)
-    sim.set_physical_params(
-        [0, 1], np.zeros(2), np.zeros((2, 3)), np.array([0.05, 1.5]), np.ones(2), np.ones(2)
-    )
+    sim.set_physical_params([0, 1], np.zeros(2), np.zeros((2, 3)), np.array([0.05, 1.5]), np.ones(2), np.ones(2))
     for _ in range(10):
         s = sim.step(torch.zeros(2, 6))
     assert sim.models[0].geom_friction[0, 0] == 0.05

@@ -93,9 +93,7 @@ def test_stair_risers_are_vertical(world):
     outer = cfg.platform_half_m + (n - 1) * cfg.step_width_m  # lowest step's edge
     geom = np.zeros(1, np.int32)
     for z in (0.2 * h, 0.5 * h, 0.8 * h):  # horizontal rays along -x into the first riser
-        dist = mujoco.mj_ray(
-            model, data, np.array([3.9, 0.3, z]), np.array([-1.0, 0.0, 0.0]), None, 1, 1, geom
-        )
+        dist = mujoco.mj_ray(model, data, np.array([3.9, 0.3, z]), np.array([-1.0, 0.0, 0.0]), None, 1, 1, geom)
         assert abs((3.9 - dist) - outer) < 1e-6
 
 

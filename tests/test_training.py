@@ -111,8 +111,17 @@ def test_terrain_training_and_per_type_eval(tmp_path):
     t.close()
     header = (tmp_path / "metrics.csv").read_text().splitlines()[0]
     assert "Curriculum/terrain_level" in header or "mean_reward" in header
-    out = evaluate(EvalCfg(checkpoint=str(last), num_envs=14, duration_s=0.3, terrain_level=1,
-                           zero_action_baseline=False))
+    out = evaluate(
+        EvalCfg(checkpoint=str(last), num_envs=14, duration_s=0.3, terrain_level=1, zero_action_baseline=False)
+    )
     per_type = out["policy"]["per_terrain_type"]
-    assert set(per_type) == {"plane", "slope_up", "slope_down", "rough", "stairs_up", "stairs_down", "obstacles"}
+    assert set(per_type) == {
+        "plane",
+        "slope_up",
+        "slope_down",
+        "rough",
+        "stairs_up",
+        "stairs_down",
+        "obstacles",
+    }
     assert sum(v["num_robots"] for v in per_type.values()) == 14

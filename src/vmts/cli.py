@@ -1,4 +1,4 @@
-"""The ``vmts`` command line: ``train``, ``eval``, ``play``, ``terrain``, ``depth``.
+"""The ``vmts`` command line: ``train``, ``eval``, ``play``, ``plot``, ``terrain``, ``depth``.
 
 Each subcommand's options are its config dataclass, parsed by tyro (``vmts train --help``
 lists every field with its docstring). ``--preset`` picks the starting config of ``train``.
@@ -64,7 +64,21 @@ def _depth(argv: list[str]) -> int:
     return 0
 
 
-COMMANDS = {"train": _train, "eval": _eval, "play": _play, "terrain": _terrain, "depth": _depth}
+def _plot(argv: list[str]) -> int:
+    from vmts.evaluation.curves import PlotCfg, plot_curves
+
+    plot_curves(tyro.cli(PlotCfg, args=argv, prog="vmts plot"))
+    return 0
+
+
+COMMANDS = {
+    "train": _train,
+    "eval": _eval,
+    "play": _play,
+    "plot": _plot,
+    "terrain": _terrain,
+    "depth": _depth,
+}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -73,7 +87,10 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
         if argv and argv[0] not in ("-h", "--help"):
             print(f"vmts: unknown command {argv[0]!r}; expected one of {sorted(COMMANDS)}", file=sys.stderr)
-        print("usage: vmts {train,eval,play,terrain,depth} [options]   (vmts <command> --help)", file=sys.stderr)
+        print(
+            "usage: vmts {train,eval,play,plot,terrain,depth} [options]   (vmts <command> --help)",
+            file=sys.stderr,
+        )
         return 0 if argv and argv[0] in ("-h", "--help") else 2
     try:
         return COMMANDS[argv[0]](argv[1:])

@@ -31,7 +31,10 @@ _GRAVITY_W = torch.tensor([0.0, 0.0, -1.0])
 
 
 def make_depth_camera(
-    cfg: DepthCameraCfg, terrain: FlatTerrain | TileTerrain, num_envs: int, device: torch.device,
+    cfg: DepthCameraCfg,
+    terrain: FlatTerrain | TileTerrain,
+    num_envs: int,
+    device: torch.device,
     generator: torch.Generator,
 ) -> DepthCamera | None:
     """The student's depth camera over the terrain's meshes, or None when disabled."""
@@ -62,9 +65,7 @@ class LocomotionEnv(VecEnv):
         n, dev = self.num_envs, self.device
 
         self.terrain = make_terrain(cfg.terrain, n, dev, self.generator)
-        self.sim = MujocoCpuSim(
-            build_scene(self.terrain, cfg.robot), n, cfg.decimation, cfg.nthread, device=dev
-        )
+        self.sim = MujocoCpuSim(build_scene(self.terrain, cfg.robot), n, cfg.decimation, cfg.nthread, device=dev)
         self.terrain.bind(self.sim.models)
         model = self.sim.model
         self.env_origins = self.terrain.env_origins(n, dev)
@@ -124,9 +125,7 @@ class LocomotionEnv(VecEnv):
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         """Apply [N, 6] actions for one policy step (4 physics steps of 5 ms)."""
         if actions.shape != (self.num_envs, self.num_actions):
-            raise ValueError(
-                f"actions must have shape {(self.num_envs, self.num_actions)}, got {tuple(actions.shape)}"
-            )
+            raise ValueError(f"actions must have shape {(self.num_envs, self.num_actions)}, got {tuple(actions.shape)}")
         self.last_actions = self.actions
         self.actions = torch.clamp(actions.to(self.device), -100.0, 100.0)
         targets = self.default_joint_pos + P1.action_scale * self.actions
@@ -187,9 +186,7 @@ class LocomotionEnv(VecEnv):
         contact_filt = contact | self.last_contact
         self.last_contact = contact
         self.foot_contact = contact
-        foot_height = (
-            state.foot_pos_w[:, :, 2] - FOOT_RADIUS_M - self.terrain.height(state.foot_pos_w[:, :, :2])
-        )
+        foot_height = state.foot_pos_w[:, :, 2] - FOOT_RADIUS_M - self.terrain.height(state.foot_pos_w[:, :, :2])
         first_contact = (self.air_time > 0.0) & contact_filt
         self.air_time += self.dt
         self.swing_height = torch.maximum(self.swing_height, foot_height)

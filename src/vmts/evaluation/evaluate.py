@@ -110,7 +110,10 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
     types = env.terrain.terrain_type()
     if env.terrain.num_types > 1:
         out["per_terrain_type"] = {
-            name: {"num_robots": int((types == k).sum()), **{m: float(v[types == k].mean()) for m, v in per_env.items()}}
+            name: {
+                "num_robots": int((types == k).sum()),
+                **{m: float(v[types == k].mean()) for m, v in per_env.items()},
+            }
             for k, name in enumerate(env.terrain.type_names)
             if (types == k).any()
         }

@@ -1,6 +1,7 @@
 """``vmts play``: run a policy and record a video (offscreen MuJoCo) plus a PNG strip.
 
-Rendering needs an OpenGL context without a display: ``MUJOCO_GL=egl`` (set by ``vmts/__init__.py`` unless the user chose one) or
+Rendering needs an OpenGL context without a display: ``MUJOCO_GL=egl`` (set by ``vmts/__init__.py``
+unless the user chose one) or
 ``osmesa``. Where no renderer can be created, the command falls back to trajectory plots
 (base height, velocity against command, foot heights) so a headless CI box still shows a gait.
 """

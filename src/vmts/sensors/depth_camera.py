@@ -130,8 +130,14 @@ class DepthCamera:
         generator: RNG of randomization and noise.
     """
 
-    def __init__(self, cfg: DepthCameraCfg, raycaster: MeshRaycaster, num_envs: int, device: torch.device,
-                 generator: torch.Generator) -> None:
+    def __init__(
+        self,
+        cfg: DepthCameraCfg,
+        raycaster: MeshRaycaster,
+        num_envs: int,
+        device: torch.device,
+        generator: torch.Generator,
+    ) -> None:
         self.cfg = validate_depth_cfg(cfg)
         self.raycaster = raycaster
         self.device = device
@@ -181,12 +187,18 @@ class DepthCamera:
     def capture(self, env_mesh: torch.Tensor, base_pos_w: torch.Tensor, base_quat_w: torch.Tensor) -> torch.Tensor:
         """[N, H, W] raw z-depth (m) of all cameras now; misses read as ``far_m``."""
         pos, rot = self.pose(base_pos_w, base_quat_w)
-        d = self.raycaster.render(env_mesh, pos, rot, self.focal_px, self.cfg.width, self.cfg.height,
-                                  self.max_range_m).to(self.device)
+        d = self.raycaster.render(
+            env_mesh, pos, rot, self.focal_px, self.cfg.width, self.cfg.height, self.max_range_m
+        ).to(self.device)
         return torch.where(d < 0, torch.full_like(d, self.cfg.far_m), d)
 
-    def step(self, step_count: torch.Tensor, env_mesh: torch.Tensor, base_pos_w: torch.Tensor,
-             base_quat_w: torch.Tensor) -> None:
+    def step(
+        self,
+        step_count: torch.Tensor,
+        env_mesh: torch.Tensor,
+        base_pos_w: torch.Tensor,
+        base_quat_w: torch.Tensor,
+    ) -> None:
         """Refresh the envs whose step count is a multiple of the period (with the configured latency).
 
         Args:
@@ -203,8 +215,13 @@ class DepthCamera:
         if self.cfg.latency_frames == 0:
             self.output[ids] = frame
 
-    def reset(self, env_ids: torch.Tensor, env_mesh: torch.Tensor, base_pos_w: torch.Tensor,
-              base_quat_w: torch.Tensor) -> None:
+    def reset(
+        self,
+        env_ids: torch.Tensor,
+        env_mesh: torch.Tensor,
+        base_pos_w: torch.Tensor,
+        base_quat_w: torch.Tensor,
+    ) -> None:
         """Re-randomize some cameras and fill their buffers with a fresh frame."""
         self.randomize(env_ids)
         frame = self.capture(env_mesh, base_pos_w, base_quat_w)

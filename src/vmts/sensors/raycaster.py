@@ -49,8 +49,10 @@ def resolve_device(device: str | torch.device) -> str:
     """The Warp device for a torch device; warns and falls back to the CPU if CUDA is absent."""
     device = str(device)
     if device.startswith("cuda") and not wp.is_cuda_available():
-        warnings.warn(f"depth camera: device {device!r} asked for but no CUDA device exists; using the CPU",
-                      stacklevel=2)
+        warnings.warn(
+            f"depth camera: device {device!r} asked for but no CUDA device exists; using the CPU",
+            stacklevel=2,
+        )
         return "cpu"
     return device
 
@@ -64,13 +66,16 @@ class MeshRaycaster:
         num_threads: CPU launches in parallel (default: all cores).
     """
 
-    def __init__(self, meshes: list[tuple[np.ndarray, np.ndarray]], device: str = "cpu",
-                 num_threads: int | None = None) -> None:
+    def __init__(
+        self, meshes: list[tuple[np.ndarray, np.ndarray]], device: str = "cpu", num_threads: int | None = None
+    ) -> None:
         wp.init()
         self.device = resolve_device(device)
         self._meshes = [
-            wp.Mesh(points=wp.array(v, dtype=wp.vec3, device=self.device),
-                    indices=wp.array(f.reshape(-1), dtype=wp.int32, device=self.device))
+            wp.Mesh(
+                points=wp.array(v, dtype=wp.vec3, device=self.device),
+                indices=wp.array(f.reshape(-1), dtype=wp.int32, device=self.device),
+            )
             for v, f in meshes
         ]
         self.mesh_ids = wp.array([m.id for m in self._meshes], dtype=wp.uint64, device=self.device)
@@ -115,9 +120,15 @@ class MeshRaycaster:
         else:
             bounds = np.linspace(0, n, self.num_threads + 1).astype(int)
             jobs = [
-                self._pool.submit(wp.launch, _depth_kernel, dim=(int(b - a), height * width),
-                                  inputs=[*args, int(a), out_wp], device=dev)
-                for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a
+                self._pool.submit(
+                    wp.launch,
+                    _depth_kernel,
+                    dim=(int(b - a), height * width),
+                    inputs=[*args, int(a), out_wp],
+                    device=dev,
+                )
+                for a, b in zip(bounds[:-1], bounds[1:], strict=True)
+                if b > a
             ]
             for j in jobs:
                 j.result()

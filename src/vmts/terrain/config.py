@@ -99,12 +99,7 @@ def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
     for name, share in cfg.proportions.items():
         if name not in TERRAIN_TYPES:
             raise ValueError(f"unknown terrain type {name!r}; expected one of {list(TERRAIN_TYPES)}")
-        if (
-            isinstance(share, bool)
-            or not isinstance(share, int | float)
-            or not math.isfinite(share)
-            or share < 0
-        ):
+        if isinstance(share, bool) or not isinstance(share, int | float) or not math.isfinite(share) or share < 0:
             raise ValueError(f"terrain proportion of {name!r} must be a number >= 0, got {share!r}")
     total = sum(cfg.proportions.values())
     if not total > 0:

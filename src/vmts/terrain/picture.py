@@ -56,9 +56,7 @@ def draw_world(cfg: TerrainPictureCfg) -> Path:
     tc.kind = "curriculum"
     terrain = TileTerrain(tc, 1, "cpu", torch.Generator().manual_seed(0))
     rows, cols = tc.num_levels, tc.num_cols
-    images = [
-        [tile_height_image(terrain, r * cols + c, cfg.resolution_m) for c in range(cols)] for r in range(rows)
-    ]
+    images = [[tile_height_image(terrain, r * cols + c, cfg.resolution_m) for c in range(cols)] for r in range(rows)]
     world = np.block(images)
     types = column_types(tc)
 
@@ -66,9 +64,7 @@ def draw_world(cfg: TerrainPictureCfg) -> Path:
     ax = fig.add_axes([0.08, 0.1, 0.47, 0.8])
     size = tc.tile_size_m
     vmin, vmax = float(np.percentile(world, 1)), float(np.percentile(world, 99))
-    im = ax.imshow(
-        world, origin="lower", cmap="terrain", extent=[0, cols * size, 0, rows * size], vmin=vmin, vmax=vmax
-    )
+    im = ax.imshow(world, origin="lower", cmap="terrain", extent=[0, cols * size, 0, rows * size], vmin=vmin, vmax=vmax)
     for c in range(1, cols):
         ax.axvline(c * size, color="k", lw=0.4)
     for r in range(1, rows):

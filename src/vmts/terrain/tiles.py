@@ -48,9 +48,7 @@ class TileTerrain:
     type_names = TERRAIN_TYPES
     num_types = len(TERRAIN_TYPES)
 
-    def __init__(
-        self, cfg: TerrainCfg, num_envs: int, device: torch.device | str, generator: torch.Generator
-    ) -> None:
+    def __init__(self, cfg: TerrainCfg, num_envs: int, device: torch.device | str, generator: torch.Generator) -> None:
         self.cfg = validate_terrain_cfg(cfg)
         self.device = torch.device(device)
         self.generator = generator
@@ -72,9 +70,7 @@ class TileTerrain:
     def add_to_spec(self, spec: mujoco.MjSpec) -> None:
         """Heightfield, framing ground boxes and the box pool (collide with the robot only)."""
         half, v = self.cfg.tile_size_m / 2, self.num_vertices
-        spec.add_hfield(
-            name="terrain", nrow=v, ncol=v, size=[half, half, Z_RANGE_M, 0.1], userdata=[0.5] * (v * v)
-        )
+        spec.add_hfield(name="terrain", nrow=v, ncol=v, size=[half, half, Z_RANGE_M, 0.1], userdata=[0.5] * (v * v))
         _ground(
             spec,
             "terrain_hfield",
@@ -165,9 +161,7 @@ class TileTerrain:
         return torch.stack([(self.levels + 0.5) * size, (self.cols + 0.5) * size], dim=1)
 
     # ------------------------------------------------------------------ curriculum
-    def reset(
-        self, env_ids: torch.Tensor, distance_m: torch.Tensor, command_distance_m: torch.Tensor
-    ) -> None:
+    def reset(self, env_ids: torch.Tensor, distance_m: torch.Tensor, command_distance_m: torch.Tensor) -> None:
         """Apply the curriculum to envs being reset and write their (possibly new) tiles."""
         if self.cfg.curriculum:
             self.levels[env_ids] = update_levels(
@@ -193,9 +187,7 @@ class TileTerrain:
         return out
 
 
-def _ground(
-    spec: mujoco.MjSpec, name: str, kind: mujoco.mjtGeom, pos: list, size: list, hfield: str = ""
-) -> None:
+def _ground(spec: mujoco.MjSpec, name: str, kind: mujoco.mjtGeom, pos: list, size: list, hfield: str = "") -> None:
     g = spec.worldbody.add_geom()
     g.name, g.type, g.pos, g.contype, g.conaffinity, g.group = name, kind, pos, 1, 2, 0
     if hfield:

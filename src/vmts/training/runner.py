@@ -45,11 +45,11 @@ def rsl_rl_cfg(cfg: TrainCfg) -> dict:
 
 def build_ppo(env: LocomotionEnv, cfg: TrainCfg) -> PPO:
     """Construct rsl_rl's PPO (actor, critic, storage) for the env."""
-    with _quiet():
+    with _Quiet():
         return PPO.construct_algorithm(env.get_observations(), env, rsl_rl_cfg(cfg), cfg.device)
 
 
-class _quiet:  # rsl_rl prints whole model reprs while constructing
+class _Quiet:  # rsl_rl prints whole model reprs while constructing
     def __enter__(self) -> None:
         self._stdout = sys.stdout
         sys.stdout = open("/dev/null", "w")  # noqa: SIM115
@@ -145,9 +145,7 @@ class Trainer:
                 self.iteration += 1
                 finished_returns = finished_returns[-200:]
                 finished_lengths = finished_lengths[-200:]
-                self._log(
-                    t1 - t0, t2 - t1, losses, logs, finished_returns, finished_lengths, start_wall, end_it
-                )
+                self._log(t1 - t0, t2 - t1, losses, logs, finished_returns, finished_lengths, start_wall, end_it)
                 if self.iteration % cfg.save_interval == 0:
                     self.save()
                 if cfg.max_minutes > 0 and time.time() - start_wall > 60.0 * cfg.max_minutes:
