@@ -37,7 +37,8 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
         data = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as exc:  # torch raises several types for corrupt files
         raise CheckpointError(
-            f"checkpoint {str(path)!r} is corrupt, not a torch file, or holds objects other than tensors and plain data: {exc}"
+            f"checkpoint {str(path)!r} is corrupt, not a torch file, "
+            f"or holds objects other than tensors and plain data: {exc}"
         ) from exc
     if not isinstance(data, dict) or any(k not in data for k in REQUIRED_KEYS):
         keys = sorted(data) if isinstance(data, dict) else type(data).__name__
