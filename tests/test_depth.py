@@ -103,6 +103,7 @@ class CountingCaster:
         self.calls = 0
 
     def render(self, env_mesh, pos, rot, focal, w, h, max_range):
+        assert env_mesh.shape[0] == pos.shape[0] == rot.shape[0] == focal.shape[0]
         self.calls += 1
         return torch.full((pos.shape[0], h, w), float(self.calls))
 
@@ -120,6 +121,25 @@ def test_refresh_period_and_latency(latency):
     # refresh at steps 5, 10, 15 -> frames 2, 3, 4; with latency the previous frame is shown
     expect = [1] * 4 + [2] * 5 + [3] * 5 + [4] if latency == 0 else [1] * 4 + [1] * 5 + [2] * 5 + [3]
     assert seen == expect
+
+
+def test_partial_refresh_uses_each_envs_own_camera():
+    cfg = DepthCameraCfg(enabled=True, width=4, height=4, update_period_steps=2, latency_frames=0, far_m=100.0)
+    cam = DepthCamera(cfg, CountingCaster(), 3, torch.device("cpu"), torch.Generator())
+    ids, z3, q = torch.arange(3), torch.zeros(3, 3), torch.tensor([[1.0, 0, 0, 0]] * 3)
+    cam.reset(ids[1:], ids[1:], z3[1:], q[1:])  # a partial reset: frame 1 for envs 1, 2
+    cam.step(torch.tensor([2, 1, 4]), ids, z3, q)  # envs 0 and 2 are due: frame 2
+    assert cam.output[:, 0, 0].tolist() == [2.0, 1.0, 2.0]
+
+
+def test_student_env_survives_falls_and_resets():
+    env = _student_env(n=4)
+    done_any = False
+    for _ in range(80):  # zero actions: robots fall and reset at different steps
+        _, _, done, _ = env.step(torch.zeros(4, 6))
+        done_any |= bool(done.any())
+    assert done_any
+    env.close()
 
 
 def test_student_group_and_history():

@@ -112,6 +112,15 @@ class LocomotionEnv(VecEnv):
         return self._observe(update_history=False)
 
     def _observe(self, update_history: bool) -> TensorDict:
+        if self.has_height_map:  # once per step, after resets
+            self.height_map_obs = height_map(
+                self.cfg.height_map,
+                self.base_pos_w,
+                self.base_quat,
+                self.terrain.height,
+                self.height_points_b,
+                self.generator,
+            )
         groups = {k: obs_lib.compute_group(self, g, self.generator) for k, g in self.obs_groups.items()}
         if self.camera is not None:
             if update_history:
@@ -169,15 +178,6 @@ class LocomotionEnv(VecEnv):
         )
         self.joint_pos, self.joint_vel = state.qpos[:, 7:], state.qvel[:, 6:]
         self.base_height = self.base_pos_w[:, 2] - self.terrain.height(self.base_pos_w[:, :2])
-        if self.has_height_map:
-            self.height_map_obs = height_map(
-                self.cfg.height_map,
-                self.base_pos_w,
-                self.base_quat,
-                self.terrain.height,
-                self.height_points_b,
-                self.generator,
-            )
 
     def _reward_inputs(self, state: SimState) -> RewardInputs:
         """Contact bookkeeping and everything the reward terms read."""

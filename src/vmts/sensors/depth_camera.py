@@ -178,17 +178,31 @@ class DepthCamera:
         fov = lo + (u(k) + 1) * 0.5 * (hi - lo)
         self.focal_px[env_ids] = 0.5 * c.width / torch.tan(torch.deg2rad(fov) / 2)
 
-    def pose(self, base_pos_w: torch.Tensor, base_quat_w: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Camera positions [N, 3] and camera-to-world rotations [N, 3, 3]."""
-        pos = base_pos_w + quat_rotate(base_quat_w, self.mount_pos_b)
-        rot = quat_to_matrix(base_quat_w) @ pitch_matrix(self.mount_pitch)
+    def pose(
+        self, base_pos_w: torch.Tensor, base_quat_w: torch.Tensor, env_ids: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Camera positions [K, 3] and camera-to-world rotations [K, 3, 3] of envs ``env_ids`` (default all)."""
+        ids = slice(None) if env_ids is None else env_ids
+        pos = base_pos_w + quat_rotate(base_quat_w, self.mount_pos_b[ids])
+        rot = quat_to_matrix(base_quat_w) @ pitch_matrix(self.mount_pitch[ids])
         return pos, rot
 
-    def capture(self, env_mesh: torch.Tensor, base_pos_w: torch.Tensor, base_quat_w: torch.Tensor) -> torch.Tensor:
-        """[N, H, W] raw z-depth (m) of all cameras now; misses read as ``far_m``."""
-        pos, rot = self.pose(base_pos_w, base_quat_w)
+    def capture(
+        self,
+        env_mesh: torch.Tensor,
+        base_pos_w: torch.Tensor,
+        base_quat_w: torch.Tensor,
+        env_ids: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """[K, H, W] raw z-depth (m) of the cameras of envs ``env_ids`` (default all); misses read as ``far_m``.
+
+        Args:
+            env_mesh: [K] mesh index of each env; base_pos_w, base_quat_w: [K, 3], [K, 4] base poses.
+        """
+        ids = slice(None) if env_ids is None else env_ids
+        pos, rot = self.pose(base_pos_w, base_quat_w, env_ids)
         d = self.raycaster.render(
-            env_mesh, pos, rot, self.focal_px, self.cfg.width, self.cfg.height, self.max_range_m
+            env_mesh, pos, rot, self.focal_px[ids], self.cfg.width, self.cfg.height, self.max_range_m
         ).to(self.device)
         return torch.where(d < 0, torch.full_like(d, self.cfg.far_m), d)
 
@@ -210,7 +224,7 @@ class DepthCamera:
             return
         if self.cfg.latency_frames == 1:
             self.output[ids] = self.latest[ids]
-        frame = self.capture(env_mesh[ids], base_pos_w[ids], base_quat_w[ids])
+        frame = self.capture(env_mesh[ids], base_pos_w[ids], base_quat_w[ids], ids)
         self.latest[ids] = frame
         if self.cfg.latency_frames == 0:
             self.output[ids] = frame
@@ -224,7 +238,7 @@ class DepthCamera:
     ) -> None:
         """Re-randomize some cameras and fill their buffers with a fresh frame."""
         self.randomize(env_ids)
-        frame = self.capture(env_mesh, base_pos_w, base_quat_w)
+        frame = self.capture(env_mesh, base_pos_w, base_quat_w, env_ids)
         blocked = (frame < 0.05).float().mean(dim=(1, 2)) > BLIND_FRACTION
         if blocked.any():
             warnings.warn(

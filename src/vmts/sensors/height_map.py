@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import torch
 
-from vmts.envs.math import quat_rotate, yaw_from_quat, yaw_quat
+from vmts.envs.math import yaw_from_quat
 
 
 @dataclass
@@ -71,10 +71,11 @@ def height_map(
         generator: RNG of the optional noise.
 
     """
-    n, p = base_pos_w.shape[0], points_b.shape[0]
-    yaw = yaw_quat(yaw_from_quat(base_quat_w))[:, None, :].expand(n, p, 4)
-    pts = quat_rotate(yaw, points_b[None].expand(n, p, 3)) + base_pos_w[:, None, :]
-    h = height_fn(pts[..., :2])
+    yaw = yaw_from_quat(base_quat_w)[:, None]
+    c, s = torch.cos(yaw), torch.sin(yaw)
+    px, py = points_b[None, :, 0], points_b[None, :, 1]
+    xy = torch.stack([c * px - s * py, s * px + c * py], dim=-1) + base_pos_w[:, None, :2]
+    h = height_fn(xy)
     if cfg.noise_m > 0:
         h = h + (torch.rand(h.shape, generator=generator, device=h.device) * 2 - 1) * cfg.noise_m
     rel = base_pos_w[:, 2:3] - cfg.offset_m - h

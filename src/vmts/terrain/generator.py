@@ -1,11 +1,16 @@
 """Seeded generation of the tile grid: one heightfield and a list of boxes per tile.
 
 A tile is described in its own frame: x, y in [-L/2, L/2] (L = tile side), its ground is the
-heightfield of vertex heights ``vertices_m`` [V, V] (row = y index, column = x index, V = L/res + 1)
-triangulated as MuJoCo does, raised by axis-aligned ``boxes`` (stairs, obstacles) whose edges lie
-on the ``box_res_m`` grid. Around the tile the ground is flat at z = 0, and every tile's rim is at
-z = 0, so tiles need no neighbours. This one description feeds the MuJoCo model, the exact height
-query and the triangle mesh of the depth camera.
+surface of vertex heights ``vertices_m`` [V, V] (row = y index, column = x index, V = L/res + 1)
+triangulated as MuJoCo triangulates a heightfield, raised by axis-aligned ``boxes`` (stairs,
+obstacles) whose edges lie on the ``box_res_m`` grid.
+
+How MuJoCo represents that ground is chosen per tile for speed (``Tile.ground``): piecewise-flat
+tiles (plane, stairs, obstacles) stand on a box floor (one analytic contact per foot), slopes on a
+coarse 0.5 m heightfield (their faces are planar, so the coarse surface resampled on the fine
+grid is exact), rough tiles on the fine 0.1 m heightfield. Around the tile the ground is flat at
+z = 0, and every tile's rim is at z = 0, so tiles need no neighbours. This one description feeds
+the MuJoCo model, the exact height query and the triangle mesh of the depth camera.
 """
 
 from __future__ import annotations
@@ -29,6 +34,13 @@ class Tile:
     """[V, V] heightfield vertex heights (m); [j, i] is at x = -L/2 + i res, y = -L/2 + j res."""
     boxes: np.ndarray
     """[K, 6] boxes: centre x, y, z and half sizes x, y, z (m), tile frame."""
+    ground: str = "fine"
+    """MuJoCo ground of the tile: "fine" (0.1 m heightfield), "coarse" (0.5 m heightfield with
+    ``coarse_vertices_m``) or "box" (a flat floor box at ``floor_m``)."""
+    coarse_vertices_m: np.ndarray | None = None
+    """[Vc, Vc] vertex heights of the coarse heightfield (``ground == "coarse"``)."""
+    floor_m: float = 0.0
+    """Height of the floor box (``ground == "box"``)."""
 
     @property
     def type_name(self) -> str:
@@ -60,8 +72,8 @@ def generate_tiles(cfg: TerrainCfg) -> list[Tile]:
     return tiles
 
 
-def _grid(cfg: TerrainCfg) -> tuple[np.ndarray, np.ndarray]:
-    n = int(round(cfg.tile_size_m / cfg.horizontal_res_m)) + 1
+def _grid(cfg: TerrainCfg, res: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    n = int(round(cfg.tile_size_m / (res or cfg.horizontal_res_m))) + 1
     c = np.linspace(-cfg.tile_size_m / 2, cfg.tile_size_m / 2, n)
     return np.meshgrid(c, c)  # x varies along columns, y along rows
 
@@ -76,21 +88,60 @@ def make_tile(cfg: TerrainCfg, type_index: int, level: int, d: float, rng: np.ra
     boxes = np.zeros((0, 6))
     p = cfg.platform_half_m
     if name in ("slope_up", "slope_down"):
+        cx, cy = _grid(cfg, COARSE_RES_M)
         outer = half - 0.5
-        rise = cfg.max_slope * d * (outer - np.clip(cheb, p, outer))
-        verts = -rise if name == "slope_up" else rise
-    elif name == "rough":
+        rise = cfg.max_slope * d * (outer - np.clip(np.maximum(np.abs(cx), np.abs(cy)), p, outer))
+        coarse = quantize(-rise if name == "slope_up" else rise)
+        verts = resample_triangulated(coarse, cfg.tile_size_m, x, y)
+        return Tile(type_index, level, verts, boxes, "coarse", coarse)
+    if name == "rough":
         amp = cfg.rough_min_m + (cfg.rough_max_m - cfg.rough_min_m) * d
         fade = np.clip((half - cheb) / 0.5, 0.0, 1.0)
-        verts = rng.uniform(-amp, amp, size=x.shape) * fade
-    elif name in ("stairs_up", "stairs_down"):
-        verts, boxes = _stairs(cfg, d, up=name == "stairs_up", shape=x.shape)
+        verts = quantize(rng.uniform(-amp, amp, size=x.shape) * fade)
+        return Tile(type_index, level, verts, boxes, "fine")
+    floor = 0.0
+    if name in ("stairs_up", "stairs_down"):
+        floor, boxes = _stairs(cfg, d, up=name == "stairs_up")
     elif name == "obstacles":
         boxes = _obstacles(cfg, d, rng)
-    return Tile(type_index, level, verts, boxes)
+    return Tile(type_index, level, np.full_like(x, floor), boxes, "box", floor_m=floor)
 
 
-def _stairs(cfg: TerrainCfg, d: float, up: bool, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+COARSE_RES_M = 0.5
+"""Vertex spacing of the coarse heightfield used by slope tiles."""
+Z_BASE_M = -2.1
+"""Lowest representable heightfield height (the heightfield geoms' z)."""
+Z_RANGE_M = 4.2
+"""Height range of the heightfields: heights in [Z_BASE_M, Z_BASE_M + Z_RANGE_M]."""
+
+
+def quantize(heights_m: np.ndarray) -> np.ndarray:
+    """Heights exactly as MuJoCo stores them: float32 data normalised to [0, 1] over the range."""
+    data = ((heights_m - Z_BASE_M) / Z_RANGE_M).astype(np.float32)
+    return Z_BASE_M + data.astype(np.float64) * Z_RANGE_M
+
+
+def hfield_data(heights_m: np.ndarray) -> np.ndarray:
+    """Flattened float32 MuJoCo heightfield data of [V, V] heights (row = y)."""
+    return ((heights_m - Z_BASE_M) / Z_RANGE_M).astype(np.float32).ravel()
+
+
+def resample_triangulated(vertices_m: np.ndarray, size_m: float, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Heights of MuJoCo's triangulation of a [V, V] heightfield of side ``size_m`` at points x, y."""
+    cells = vertices_m.shape[0] - 1
+    u = (x + size_m / 2) / size_m * cells
+    v = (y + size_m / 2) / size_m * cells
+    i0 = np.clip(np.floor(u), 0, cells - 1).astype(int)
+    j0 = np.clip(np.floor(v), 0, cells - 1).astype(int)
+    fu, fv = u - i0, v - j0
+    h00, h10 = vertices_m[j0, i0], vertices_m[j0, i0 + 1]
+    h01, h11 = vertices_m[j0 + 1, i0], vertices_m[j0 + 1, i0 + 1]
+    lower = h00 + fu * (h10 - h00) + fv * (h11 - h10)
+    upper = h00 + fv * (h01 - h00) + fu * (h11 - h01)
+    return np.where(fu >= fv, lower, upper)
+
+
+def _stairs(cfg: TerrainCfg, d: float, up: bool) -> tuple[float, np.ndarray]:
     """Concentric square steps; ``up``: a pit (floor at -n h) whose rings rise outwards to 0."""
     h = cfg.step_min_m + (cfg.step_max_m - cfg.step_min_m) * d
     w, p, half = cfg.step_width_m, cfg.platform_half_m, cfg.tile_size_m / 2
@@ -102,11 +153,11 @@ def _stairs(cfg: TerrainCfg, d: float, up: bool, shape: tuple[int, ...]) -> tupl
             inner = p + (j - 1) * w
             outer = half if j == n else p + j * w
             boxes += _ring(inner, outer, top=floor + j * h, bottom=floor - 0.1)
-        return np.full(shape, floor), np.array(boxes)
+        return floor, np.array(boxes)
     for j in range(1, n + 1):  # slab j: square p + (n - j) w, top j h, stacked
         a = p + (n - j) * w
         boxes.append([0.0, 0.0, 0.5 * (j * h - 0.1), a, a, 0.5 * (j * h + 0.1)])
-    return np.zeros(shape), np.array(boxes)
+    return 0.0, np.array(boxes)
 
 
 def _ring(inner: float, outer: float, top: float, bottom: float) -> list[list[float]]:

@@ -65,19 +65,21 @@ class TileHeights:
         inside = (x.abs() < half) & (y.abs() < half)
         t = tile_ids[:, None].expand_as(x)
         cells = self.num_vertices - 1
-        u = (x + half) / self.tile_size_m * cells
-        v = (y + half) / self.tile_size_m * cells
-        i0 = torch.clamp(torch.floor(u), 0, cells - 1).long()
-        j0 = torch.clamp(torch.floor(v), 0, cells - 1).long()
+        u = (x + half) * (cells / self.tile_size_m)
+        v = (y + half) * (cells / self.tile_size_m)
+        i0 = torch.clamp(torch.floor(u), 0, cells - 1)
+        j0 = torch.clamp(torch.floor(v), 0, cells - 1)
         fu, fv = u - i0, v - j0
+        nv = self.num_vertices
+        idx = t * (nv * nv) + j0.long() * nv + i0.long()  # flat index of vertex (i0, j0)
         vert = self.vertices
-        h00, h10 = vert[t, j0, i0], vert[t, j0, i0 + 1]
-        h01, h11 = vert[t, j0 + 1, i0], vert[t, j0 + 1, i0 + 1]
+        h00, h10 = vert.take(idx), vert.take(idx + 1)
+        h01, h11 = vert.take(idx + nv), vert.take(idx + nv + 1)
         lower = h00 + fu * (h10 - h00) + fv * (h11 - h10)  # triangle (0,0) (1,0) (1,1)
         upper = h00 + fv * (h01 - h00) + fu * (h11 - h01)  # triangle (0,0) (0,1) (1,1)
         h = torch.where(fu >= fv, lower, upper)
         r = self.num_raster
-        ri = torch.clamp(torch.floor((x + half) / self.tile_size_m * r), 0, r - 1).long()
-        rj = torch.clamp(torch.floor((y + half) / self.tile_size_m * r), 0, r - 1).long()
-        h = torch.maximum(h, self.rasters[t, rj, ri])
+        ri = torch.clamp(torch.floor((x + half) * (r / self.tile_size_m)), 0, r - 1).long()
+        rj = torch.clamp(torch.floor((y + half) * (r / self.tile_size_m)), 0, r - 1).long()
+        h = torch.maximum(h, self.rasters.take(t * (r * r) + rj * r + ri))
         return torch.where(inside, h, torch.zeros_like(h))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from vmts.terrain.generator import Tile
-from vmts.terrain.tiles import GROUND_HALF_M, stored_vertices
+from vmts.terrain.tiles import GROUND_HALF_M
 
 _BOX_FACES = np.array(
     [
@@ -59,7 +59,7 @@ def frame_boxes(tile_size_m: float) -> np.ndarray:
 
 def tile_mesh(tile: Tile, tile_size_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Vertices [V, 3] (float32, m) and triangles [F, 3] (int32) of a tile's world."""
-    z = stored_vertices(tile)
+    z = tile.vertices_m
     n = z.shape[0]
     c = np.linspace(-tile_size_m / 2, tile_size_m / 2, n)
     gx, gy = np.meshgrid(c, c)  # [j, i] -> x = c[i], y = c[j]

@@ -1,7 +1,8 @@
 """The curriculum terrain component: tiles written into each env's own MuJoCo model.
 
 Every env has its own ``MjModel`` (see ``vmts.sim.mujoco_cpu``), so every env's world holds just
-its current tile, centred at the origin: a 0.1 m heightfield, a pool of boxes for stairs and
+its current tile, centred at the origin: its ground (a floor box, a 0.5 m or a 0.1 m heightfield,
+whichever the tile uses; the others are parked far below), a pool of boxes for stairs and
 obstacles, and flat ground at z = 0 around it (four boxes framing the tile). When the curriculum
 moves a robot to another level, the new tile's heights and boxes are written into that env's
 model. The world picture (``vmts terrain``) lays the same tiles out as the usual grid.
@@ -15,22 +16,13 @@ import torch
 
 from vmts.terrain.config import TERRAIN_TYPES, TerrainCfg, validate_terrain_cfg
 from vmts.terrain.curriculum import update_levels
-from vmts.terrain.generator import Tile, column_types, generate_tiles
+from vmts.terrain.generator import COARSE_RES_M, Z_BASE_M, Z_RANGE_M, Tile, column_types, generate_tiles, hfield_data
 from vmts.terrain.heights import TileHeights, box_raster
 
-Z_BASE_M = -2.1
-"""Lowest representable heightfield height (the heightfield geom's z)."""
-Z_RANGE_M = 4.2
-"""Height range of the heightfield: heights in [Z_BASE_M, Z_BASE_M + Z_RANGE_M]."""
 GROUND_HALF_M = 50.0
 """The flat ground around a tile reaches this far from the centre."""
 _PARK = np.array([0.0, 0.0, -50.0])
-
-
-def stored_vertices(tile: Tile) -> np.ndarray:
-    """[V, V] vertex heights exactly as MuJoCo will see them (float32 normalised data)."""
-    data = ((tile.vertices_m - Z_BASE_M) / Z_RANGE_M).astype(np.float32)
-    return Z_BASE_M + data.astype(np.float64) * Z_RANGE_M
+_PARK_Z = -60.0
 
 
 class TileTerrain:
@@ -55,9 +47,9 @@ class TileTerrain:
         self.tiles = generate_tiles(cfg)
         self.max_boxes = max(1, max(len(t.boxes) for t in self.tiles))
         self.num_vertices = self.tiles[0].vertices_m.shape[0]
-        verts = np.stack([stored_vertices(t) for t in self.tiles])
+        verts = np.stack([t.vertices_m for t in self.tiles])
         rasters = np.stack([box_raster(t, cfg.tile_size_m, cfg.box_res_m) for t in self.tiles])
-        self._hf_data = ((verts - Z_BASE_M) / Z_RANGE_M).astype(np.float32).reshape(len(self.tiles), -1)
+        self.num_coarse = int(round(cfg.tile_size_m / COARSE_RES_M)) + 1
         self.heights = TileHeights(verts, rasters, cfg.tile_size_m, self.device)
         self.col_types = torch.tensor(column_types(cfg), device=self.device)
         ids = torch.arange(num_envs, device=self.device)
@@ -69,16 +61,11 @@ class TileTerrain:
     # ------------------------------------------------------------------ MuJoCo
     def add_to_spec(self, spec: mujoco.MjSpec) -> None:
         """Heightfield, framing ground boxes and the box pool (collide with the robot only)."""
-        half, v = self.cfg.tile_size_m / 2, self.num_vertices
-        spec.add_hfield(name="terrain", nrow=v, ncol=v, size=[half, half, Z_RANGE_M, 0.1], userdata=[0.5] * (v * v))
-        _ground(
-            spec,
-            "terrain_hfield",
-            mujoco.mjtGeom.mjGEOM_HFIELD,
-            [0, 0, Z_BASE_M],
-            [0, 0, 0],
-            hfield="terrain",
-        )
+        half = self.cfg.tile_size_m / 2
+        for name, v in (("fine", self.num_vertices), ("coarse", self.num_coarse)):
+            spec.add_hfield(name=name, nrow=v, ncol=v, size=[half, half, Z_RANGE_M, 0.1], userdata=[0.5] * (v * v))
+            _ground(spec, f"hfield_{name}", mujoco.mjtGeom.mjGEOM_HFIELD, [0, 0, _PARK_Z], [0, 0, 0], hfield=name)
+        _ground(spec, "floor", mujoco.mjtGeom.mjGEOM_BOX, [0, 0, -0.5], [half, half, 0.5])
         w = 0.5 * (GROUND_HALF_M - half)
         c = half + w
         for k, (pos, size) in enumerate(
@@ -104,25 +91,39 @@ class TileTerrain:
         self._models = models
         m = models[0]
         self._box_ids = [m.geom(f"terrain_box_{k}").id for k in range(self.max_boxes)]
-        self._hf_adr = int(m.hfield_adr[0])
-        self._hf_n = self.num_vertices**2
+        self._hf = {
+            name: (m.geom(f"hfield_{name}").id, int(m.hfield_adr[m.hfield(name).id]), int(m.hfield(name).nrow[0]) ** 2)
+            for name in ("fine", "coarse")
+        }
+        self._floor_id = m.geom("floor").id
+        self._pool = [self._pool_arrays(t) for t in self.tiles]
+        self._written = [-1] * len(models)
         for i in range(len(models)):
             self._write(i)
 
+    def _pool_arrays(self, tile: Tile) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """geom_pos, geom_size, geom_rbound, geom_aabb of the box pool for a tile (unused boxes parked)."""
+        k = self.max_boxes
+        pos, size = np.tile(_PARK, (k, 1)), np.full((k, 3), 0.01)
+        pos[: len(tile.boxes)], size[: len(tile.boxes)] = tile.boxes[:, :3], tile.boxes[:, 3:]
+        aabb = np.concatenate([np.zeros((k, 3)), size], axis=1)
+        return pos, size, np.linalg.norm(size, axis=1), aabb
+
     def _write(self, env: int) -> None:
-        m = self._models[env]
         tile_id = int(self.tile_ids[env])
-        m.hfield_data[self._hf_adr : self._hf_adr + self._hf_n] = self._hf_data[tile_id]
-        boxes = self.tiles[tile_id].boxes
-        for k, gid in enumerate(self._box_ids):
-            if k < len(boxes):
-                pos, size = boxes[k, :3], boxes[k, 3:]
-            else:
-                pos, size = _PARK, np.full(3, 0.01)
-            m.geom_pos[gid] = pos
-            m.geom_size[gid] = size
-            m.geom_rbound[gid] = float(np.linalg.norm(size))
-            m.geom_aabb[gid] = [0.0, 0.0, 0.0, *size]
+        if self._written[env] == tile_id:
+            return
+        m, tile = self._models[env], self.tiles[tile_id]
+        for name, (gid, adr, size) in self._hf.items():
+            if tile.ground == name:
+                heights = tile.vertices_m if name == "fine" else tile.coarse_vertices_m
+                m.hfield_data[adr : adr + size] = hfield_data(heights)
+            m.geom_pos[gid, 2] = Z_BASE_M if tile.ground == name else _PARK_Z
+        m.geom_pos[self._floor_id, 2] = tile.floor_m - 0.5 if tile.ground == "box" else _PARK_Z
+        pos, size, rbound, aabb = self._pool[tile_id]
+        ids = self._box_ids
+        m.geom_pos[ids], m.geom_size[ids], m.geom_rbound[ids], m.geom_aabb[ids] = pos, size, rbound, aabb
+        self._written[env] = tile_id
 
     # ------------------------------------------------------------------ per-env queries
     @property
