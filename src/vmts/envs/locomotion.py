@@ -99,12 +99,14 @@ class LocomotionEnv(VecEnv):
         self.extras: dict = {}
 
         self.camera = make_depth_camera(cfg.depth_camera, self.terrain, n, dev, self.generator)
-        if self.camera is not None:
-            self.proprio_history = z(n, cfg.depth_camera.history_length, 29)
+        self.proprio_history: torch.Tensor | None = None
         self.base_pos_w = torch.zeros(n, 3, device=dev)
         self._reset_envs(torch.arange(n, device=dev), curriculum=False)
         self._refresh_base_state(self.sim.state())
         self.phase_obs = phase_observation(self._phase())
+        if self.camera is not None:  # [N, L, D]: D measured on the policy group, not kept by hand
+            width = obs_lib.compute_group(self, self.obs_groups["policy"], self.generator).shape[1]
+            self.proprio_history = z(n, cfg.depth_camera.history_length, width)
 
     # ------------------------------------------------------------------ VecEnv API
     def get_observations(self) -> TensorDict:
@@ -296,6 +298,7 @@ class LocomotionEnv(VecEnv):
         self.sim.set_root_and_joints(ids, qpos, qvel)
         if self.camera is not None:
             self.camera.reset(ids, self.terrain.mesh_index()[ids], qpos[:, :3], quat)
+        if self.proprio_history is not None:
             self.proprio_history[ids] = 0.0
 
         self.episode_length_buf[ids] = 0
