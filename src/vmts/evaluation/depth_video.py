@@ -13,10 +13,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from vmts.envs.config import EnvCfg
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.evaluation.play import _make_renderer, _render
-from vmts.evaluation.policy import load_policy, load_train_cfg, zero_policy
+from vmts.evaluation.policy import make_policy, single_robot_setup
 from vmts.terrain import TERRAIN_TYPES
 
 
@@ -53,15 +52,7 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
     """Run the rollout and write the video and PNG strip; returns the written paths."""
     if cfg.terrain_type not in TERRAIN_TYPES:
         raise ValueError(f"unknown terrain type {cfg.terrain_type!r}; expected one of {list(TERRAIN_TYPES)}")
-    if cfg.checkpoint:
-        train_cfg, data = load_train_cfg(cfg.checkpoint)
-        env_cfg = train_cfg.env
-    else:
-        train_cfg, data, env_cfg = None, None, EnvCfg()
-    env_cfg.num_envs, env_cfg.seed = 1, cfg.seed
-    env_cfg.episode_length_s = cfg.duration_s + 1.0
-    env_cfg.randomization.enabled = False
-    env_cfg.commands.resampling_time_s = 1e9
+    train_cfg, data, env_cfg = single_robot_setup(cfg.checkpoint, cfg.duration_s, cfg.seed)
     env_cfg.terrain.kind = "curriculum"
     env_cfg.terrain.curriculum = False
     env_cfg.terrain.proportions = {cfg.terrain_type: 1.0}
@@ -74,7 +65,7 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
     env.terrain.reset(ids, torch.zeros(1), torch.zeros(1))
     env._reset_envs(ids, curriculum=False)
     env._refresh_base_state(env.sim.state())
-    policy = load_policy(data, train_cfg, env) if data is not None else zero_policy(env)
+    policy = make_policy(data, train_cfg, env)
     env.commands[:] = torch.tensor(cfg.command)
 
     out = Path(cfg.output)

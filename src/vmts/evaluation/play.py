@@ -15,9 +15,8 @@ import mujoco
 import numpy as np
 import torch
 
-from vmts.envs.config import EnvCfg
 from vmts.envs.locomotion import LocomotionEnv
-from vmts.evaluation.policy import load_policy, load_train_cfg, zero_policy
+from vmts.evaluation.policy import make_policy, single_robot_setup
 
 
 @dataclass
@@ -42,17 +41,9 @@ class PlayCfg:
 
 def play(cfg: PlayCfg) -> list[Path]:
     """Run one robot and write video, PNG strip and trajectory plot; returns the written paths."""
-    if cfg.checkpoint:
-        train_cfg, data = load_train_cfg(cfg.checkpoint)
-        env_cfg = train_cfg.env
-    else:
-        train_cfg, data, env_cfg = None, None, EnvCfg()
-    env_cfg.num_envs, env_cfg.seed = 1, cfg.seed
-    env_cfg.episode_length_s = cfg.duration_s + 1.0
-    env_cfg.randomization.enabled = False
-    env_cfg.commands.resampling_time_s = 1e9
+    train_cfg, data, env_cfg = single_robot_setup(cfg.checkpoint, cfg.duration_s, cfg.seed)
     env = LocomotionEnv(env_cfg, device="cpu")
-    policy = load_policy(data, train_cfg, env) if data is not None else zero_policy(env)
+    policy = make_policy(data, train_cfg, env)
     env.commands[:] = torch.tensor(cfg.command)
 
     out = Path(cfg.output)

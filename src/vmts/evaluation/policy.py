@@ -8,6 +8,7 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
+from vmts.envs.config import EnvCfg
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.training.cfg_io import from_dict
 from vmts.training.checkpoint import load_checkpoint
@@ -42,6 +43,31 @@ def zero_policy(env: LocomotionEnv) -> Policy:
     """The zero-action baseline: PD targets at the default pose (a robot trying to stand)."""
     zeros = torch.zeros(env.num_envs, env.num_actions, device=env.device)
     return lambda obs: zeros
+
+
+def single_robot_setup(checkpoint: str, duration_s: float, seed: int) -> tuple[TrainCfg | None, dict | None, EnvCfg]:
+    """Config of a one-robot recording: the checkpoint's env (or the default env), nominal physics.
+
+    Commands are not resampled and no timeout falls within ``duration_s``.
+
+    Returns:
+        The training config and checkpoint (None, None without a checkpoint) and the env config.
+    """
+    if checkpoint:
+        train_cfg, data = load_train_cfg(checkpoint)
+        env_cfg = train_cfg.env
+    else:
+        train_cfg, data, env_cfg = None, None, EnvCfg()
+    env_cfg.num_envs, env_cfg.seed = 1, seed
+    env_cfg.episode_length_s = duration_s + 1.0
+    env_cfg.randomization.enabled = False
+    env_cfg.commands.resampling_time_s = 1e9
+    return train_cfg, data, env_cfg
+
+
+def make_policy(data: dict | None, train_cfg: TrainCfg | None, env: LocomotionEnv) -> Policy:
+    """The checkpoint's policy, or the zero-action robot without a checkpoint."""
+    return zero_policy(env) if data is None or train_cfg is None else load_policy(data, train_cfg, env)
 
 
 def _on_device(cfg: TrainCfg, device: str) -> TrainCfg:
