@@ -149,3 +149,30 @@ def test_bad_terrain_values():
         validate_terrain_cfg(TerrainCfg(num_levels=0))
     with pytest.raises(ValueError, match="unknown terrain kind 'moon'"):
         validate_terrain_cfg(TerrainCfg(kind="moon"))
+
+
+def test_physics_collides_with_every_tile_where_the_height_query_says(world):
+    """A foot sphere placed 12 mm into the ground (per the height query) touches a ground geom there.
+
+    Its deepest penetration is the 12 mm on a flat patch and more where the ground under the sphere
+    rises (slopes, rough ground, risers), never less: a surface missing from the physics or lower
+    than the query would show here.
+    """
+    terrain, models = world
+    rng = np.random.default_rng(1)
+    for env, model in enumerate(models):
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        foot = model.geom("foot_L").id
+        offset = data.geom_xpos[foot] - data.qpos[:3]
+        tile = terrain.tiles[int(terrain.tile_ids[env])]
+        pts = rng.uniform(-3.5, 3.5, size=(8, 2))
+        if len(tile.boxes):
+            pts = np.concatenate([pts, tile.boxes[rng.integers(0, len(tile.boxes), 4), :2] + 0.01])
+        h = terrain.height(torch.tensor(pts, dtype=torch.float32)[None], torch.tensor([env]))[0].numpy()
+        for (x, y), z in zip(pts, h, strict=True):
+            data.qpos[:3] = np.array([x, y, z + 0.032 - 0.012]) - offset
+            mujoco.mj_forward(model, data)
+            hits = [c.dist for c in data.contact[: data.ncon] if foot in (c.geom1, c.geom2)]
+            assert hits, (tile.type_name, x, y, z)
+            assert -0.045 < min(hits) < -0.012 + 1e-3, (tile.type_name, x, y, z, hits)

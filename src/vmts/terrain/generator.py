@@ -6,7 +6,7 @@ triangulated as MuJoCo triangulates a heightfield, raised by axis-aligned ``boxe
 obstacles) whose edges lie on the ``box_res_m`` grid.
 
 How MuJoCo represents that ground is chosen per tile for speed (``Tile.ground``): piecewise-flat
-tiles (plane, stairs, obstacles) stand on a box floor (one analytic contact per foot), slopes on a
+tiles (plane, stairs, obstacles) stand on a floor plane (the cheapest contact), slopes on a
 coarse 0.5 m heightfield (their faces are planar, so the coarse surface resampled on the fine
 grid is exact), rough tiles on the fine 0.1 m heightfield. Around the tile the ground is flat at
 z = 0, and every tile's rim is at z = 0, so tiles need no neighbours. This one description feeds
@@ -36,11 +36,11 @@ class Tile:
     """[K, 6] boxes: centre x, y, z and half sizes x, y, z (m), tile frame."""
     ground: str = "fine"
     """MuJoCo ground of the tile: "fine" (0.1 m heightfield), "coarse" (0.5 m heightfield with
-    ``coarse_vertices_m``) or "box" (a flat floor box at ``floor_m``)."""
+    ``coarse_vertices_m``) or "box" (a floor plane at ``floor_m``, raised by the boxes)."""
     coarse_vertices_m: np.ndarray | None = None
     """[Vc, Vc] vertex heights of the coarse heightfield (``ground == "coarse"``)."""
     floor_m: float = 0.0
-    """Height of the floor box (``ground == "box"``)."""
+    """Height of the floor plane (``ground == "box"``)."""
 
     @property
     def type_name(self) -> str:

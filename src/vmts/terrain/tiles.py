@@ -1,7 +1,7 @@
 """The curriculum terrain component: tiles written into each env's own MuJoCo model.
 
 Every env has its own ``MjModel`` (see ``vmts.sim.mujoco_cpu``), so every env's world holds just
-its current tile, centred at the origin: its ground (a floor box, a 0.5 m or a 0.1 m heightfield,
+its current tile, centred at the origin: its ground (a floor plane, a 0.5 m or a 0.1 m heightfield,
 whichever the tile uses; the others are parked far below), a pool of boxes for stairs and
 obstacles, and flat ground at z = 0 around it (four boxes framing the tile). When the curriculum
 moves a robot to another level, the new tile's heights and boxes are written into that env's
@@ -60,12 +60,20 @@ class TileTerrain:
 
     # ------------------------------------------------------------------ MuJoCo
     def add_to_spec(self, spec: mujoco.MjSpec) -> None:
-        """Heightfield, framing ground boxes and the box pool (collide with the robot only)."""
+        """Heightfields, floor, framing ground boxes and the box pool (collide with the robot only).
+
+        The tile geoms are static geoms that move when an env changes tile, so the mid-phase is
+        disabled: MuJoCo's per-body BVH of the world body is built once at compile time and would
+        keep the compile-time positions; without it every pair is culled by its current AABB.
+        """
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_MIDPHASE
         half = self.cfg.tile_size_m / 2
         for name, v in (("fine", self.num_vertices), ("coarse", self.num_coarse)):
             spec.add_hfield(name=name, nrow=v, ncol=v, size=[half, half, Z_RANGE_M, 0.1], userdata=[0.5] * (v * v))
             _ground(spec, f"hfield_{name}", mujoco.mjtGeom.mjGEOM_HFIELD, [0, 0, _PARK_Z], [0, 0, 0], hfield=name)
-        _ground(spec, "floor", mujoco.mjtGeom.mjGEOM_BOX, [0, 0, -0.5], [half, half, 0.5])
+        # Compiled away from the body frame: a geom compiled at its body's frame is flagged
+        # geom_sameframe and then ignores later geom_pos writes.
+        _ground(spec, "floor", mujoco.mjtGeom.mjGEOM_PLANE, [0, 0, _PARK_Z], [0, 0, 0.05])
         w = 0.5 * (GROUND_HALF_M - half)
         c = half + w
         for k, (pos, size) in enumerate(
@@ -101,13 +109,14 @@ class TileTerrain:
         for i in range(len(models)):
             self._write(i)
 
-    def _pool_arrays(self, tile: Tile) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """geom_pos, geom_size, geom_rbound, geom_aabb of the box pool for a tile (unused boxes parked)."""
-        k = self.max_boxes
+    def _pool_arrays(self, tile: Tile) -> tuple[np.ndarray, ...]:
+        """geom_pos, _size, _rbound, _aabb, _contype of the box pool for a tile (unused boxes parked)."""
+        k, used = self.max_boxes, len(tile.boxes)
         pos, size = np.tile(_PARK, (k, 1)), np.full((k, 3), 0.01)
-        pos[: len(tile.boxes)], size[: len(tile.boxes)] = tile.boxes[:, :3], tile.boxes[:, 3:]
+        pos[:used], size[:used] = tile.boxes[:, :3], tile.boxes[:, 3:]
         aabb = np.concatenate([np.zeros((k, 3)), size], axis=1)
-        return pos, size, np.linalg.norm(size, axis=1), aabb
+        contype = (np.arange(k) < used).astype(np.int32)
+        return pos, size, np.linalg.norm(size, axis=1), aabb, contype
 
     def _write(self, env: int) -> None:
         tile_id = int(self.tile_ids[env])
@@ -115,14 +124,19 @@ class TileTerrain:
             return
         m, tile = self._models[env], self.tiles[tile_id]
         for name, (gid, adr, size) in self._hf.items():
-            if tile.ground == name:
+            used = tile.ground == name
+            if used:
                 heights = tile.vertices_m if name == "fine" else tile.coarse_vertices_m
                 m.hfield_data[adr : adr + size] = hfield_data(heights)
-            m.geom_pos[gid, 2] = Z_BASE_M if tile.ground == name else _PARK_Z
-        m.geom_pos[self._floor_id, 2] = tile.floor_m - 0.5 if tile.ground == "box" else _PARK_Z
-        pos, size, rbound, aabb = self._pool[tile_id]
+            m.geom_pos[gid, 2] = Z_BASE_M if used else _PARK_Z
+            m.geom_contype[gid] = 1 if used else 0
+        used = tile.ground == "box"
+        m.geom_pos[self._floor_id, 2] = tile.floor_m if used else _PARK_Z
+        m.geom_contype[self._floor_id] = 1 if used else 0
+        pos, size, rbound, aabb, contype = self._pool[tile_id]
         ids = self._box_ids
         m.geom_pos[ids], m.geom_size[ids], m.geom_rbound[ids], m.geom_aabb[ids] = pos, size, rbound, aabb
+        m.geom_contype[ids] = contype  # parked boxes and ground collide with nothing: fewer pair tests
         self._written[env] = tile_id
 
     # ------------------------------------------------------------------ per-env queries
