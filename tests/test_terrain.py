@@ -7,7 +7,7 @@ import torch
 
 from vmts.envs.math import yaw_quat
 from vmts.sensors.height_map import HeightMapCfg, grid_points, height_map
-from vmts.sim import build_scene
+from vmts.sim.scene import build_tile_models
 from vmts.terrain import TERRAIN_TYPES, TerrainCfg, TileTerrain, validate_terrain_cfg
 from vmts.terrain.curriculum import update_levels
 from vmts.terrain.generator import column_types, generate_tiles
@@ -26,9 +26,8 @@ def world():
     terrain = TileTerrain(cfg, n, "cpu", torch.Generator().manual_seed(0))
     terrain.levels[:] = torch.arange(n) // cfg.num_cols
     terrain.cols[:] = torch.arange(n) % cfg.num_cols
-    model = build_scene(terrain)
-    models = [model.__copy__() for _ in range(n)]
-    terrain.bind(models)
+    tile_models = build_tile_models(terrain)
+    models = [tile_models[int(t)] for t in terrain.tile_ids]
     return terrain, models
 
 

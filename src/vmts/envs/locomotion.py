@@ -24,6 +24,7 @@ from vmts.sensors.depth_camera import DepthCamera, DepthCameraCfg, validate_dept
 from vmts.sensors.height_map import grid_points, height_map
 from vmts.sensors.raycaster import MeshRaycaster
 from vmts.sim import MujocoCpuSim, SimState, build_scene
+from vmts.sim.scene import build_tile_models
 from vmts.terrain import FlatTerrain, TileTerrain, make_terrain
 
 _TERMINATION_LINKS = [_LINKS.index(n) for n in TERMINATION_CONTACT_SENSORS]
@@ -66,7 +67,8 @@ class LocomotionEnv(VecEnv):
 
         self.terrain = make_terrain(cfg.terrain, n, dev, self.generator)
         self.sim = MujocoCpuSim(build_scene(self.terrain, cfg.robot), n, cfg.decimation, cfg.nthread, device=dev)
-        self.terrain.bind(self.sim.models)
+        self._tile_models = build_tile_models(self.terrain, cfg.robot) if isinstance(self.terrain, TileTerrain) else []
+        self._env_tile = torch.full((n,), -1, dtype=torch.long)
         model = self.sim.model
         self.env_origins = self.terrain.env_origins(n, dev)
         self.default_joint_pos = torch.tensor(P1.default_joint_pos_rad, device=dev)
@@ -273,6 +275,7 @@ class LocomotionEnv(VecEnv):
             walked = torch.linalg.norm(self.base_pos_w[ids, :2] - self.episode_start_xy[ids], dim=1)
             asked = torch.linalg.norm(self.commands[ids, :2], dim=1) * self.cfg.episode_length_s
             self.terrain.reset(ids, walked, asked)
+        self.assign_tiles(ids)
 
         def u(*shape: int) -> torch.Tensor:
             return torch.rand(*shape, generator=g, device=dev) * 2.0 - 1.0
@@ -318,6 +321,16 @@ class LocomotionEnv(VecEnv):
             buf[ids] = 0.0
         self.last_contact[ids] = False
         self.foot_contact[ids] = False
+
+    def assign_tiles(self, ids: torch.Tensor) -> None:
+        """Give envs whose tile changed (curriculum) a copy of their new tile's MuJoCo world."""
+        if not self._tile_models:
+            return
+        tiles = self.terrain.tile_ids[ids].cpu()
+        changed = tiles != self._env_tile[ids.cpu()]
+        for i, t in zip(ids.cpu()[changed].tolist(), tiles[changed].tolist(), strict=True):
+            self.sim.set_model([i], self._tile_models[t])
+        self._env_tile[ids.cpu()] = tiles
 
     def _resample_and_push(self) -> None:
         steps = self.episode_length_buf

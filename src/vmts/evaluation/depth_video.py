@@ -72,10 +72,10 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
     out.parent.mkdir(parents=True, exist_ok=True)
     cam = env.camera
     width = int(cfg.height * 4 / 3)
-    renderer = _make_renderer(env.sim.model, width, cfg.height)
+    renderer = _make_renderer(env.sim.models[0], width, cfg.height)
     from mujoco import MjData
 
-    scratch = MjData(env.sim.model)
+    scratch = MjData(env.sim.models[0])
     frames = []
     obs = env.get_observations()
     for step in range(int(round(cfg.duration_s / env.dt))):

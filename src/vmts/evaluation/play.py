@@ -48,12 +48,12 @@ def play(cfg: PlayCfg) -> list[Path]:
 
     out = Path(cfg.output)
     out.parent.mkdir(parents=True, exist_ok=True)
-    renderer = _make_renderer(env.sim.model, cfg.width, cfg.height)
+    renderer = _make_renderer(env.sim.models[0], cfg.width, cfg.height)
     frames: list[np.ndarray] = []
     traj: dict[str, list] = {k: [] for k in ("t", "height", "vx", "vy", "cmd", "foot_h")}
     render_every = max(1, int(round(1.0 / (cfg.fps * env.dt))))
     obs = env.get_observations()
-    data_r = mujoco.MjData(env.sim.model)
+    data_r = mujoco.MjData(env.sim.models[0])
     for step in range(int(round(cfg.duration_s / env.dt))):
         obs, _, dones, _ = env.step(policy(obs))
         env.commands[:] = torch.tensor(cfg.command)

@@ -54,6 +54,7 @@ class MujocoCpuSim:
         self.models: list[mujoco.MjModel] = [_copy_model(model) for _ in range(num_envs)]
         self._datas = [mujoco.MjData(model) for _ in range(self.nthread)]
         self._pool = rollout.Rollout(nthread=self.nthread)
+        self._max_ngeom = model.ngeom
         self.nstate = mujoco.mj_stateSize(model, _STATE_SPEC)
         self._state = np.zeros((num_envs, self.nstate))
         self._ctrl = np.zeros((num_envs, decimation, model.nu))
@@ -65,12 +66,18 @@ class MujocoCpuSim:
         self._foot_force_idx = [self._sens[f"{f}_force"].start for f in FOOT_NAMES]
         self._link_idx = [self._sens[s].start for s in COLLISION_SENSORS]
         self._tau_idx = [self._sens[f"tau_{j}"].start for j in _joint_names(model)]
-        # Nominal parameters, the base of every randomization.
+        # Nominal parameters, the base of every randomization, and each env's current draw.
         self._body_mass0 = model.body_mass.copy()
         self._body_ipos0 = model.body_ipos.copy()
-        self._geom_friction0 = model.geom_friction.copy()
         self._gainprm0 = model.actuator_gainprm.copy()
         self._biasprm0 = model.actuator_biasprm.copy()
+        self._params = {
+            "payload_kg": np.zeros(num_envs),
+            "com_shift_m": np.zeros((num_envs, 3)),
+            "friction": model.geom_friction[:, 0].max() * np.ones(num_envs),
+            "kp_factor": np.ones(num_envs),
+            "kd_factor": np.ones(num_envs),
+        }
         # Start every env from the model's keyframe-free default state.
         data = self._datas[0]
         mujoco.mj_resetData(model, data)
@@ -172,15 +179,38 @@ class MujocoCpuSim:
             kd_factor: [K] multiplier of the PD damping.
 
         """
-        base = 1
-        for k, i in enumerate(env_ids):
-            m = self.models[int(i)]
-            m.body_mass[base] = self._body_mass0[base] + payload_kg[k]
-            m.body_ipos[base] = self._body_ipos0[base] + com_shift_m[k]
-            m.geom_friction[:, 0] = friction[k]
-            m.actuator_gainprm[:, 0] = self._gainprm0[:, 0] * kp_factor[k]
-            m.actuator_biasprm[:, 1] = self._biasprm0[:, 1] * kp_factor[k]
-            m.actuator_biasprm[:, 2] = self._biasprm0[:, 2] * kd_factor[k]
+        ids = np.asarray(env_ids, dtype=int)
+        p = self._params
+        p["payload_kg"][ids], p["com_shift_m"][ids], p["friction"][ids] = payload_kg, com_shift_m, friction
+        p["kp_factor"][ids], p["kd_factor"][ids] = kp_factor, kd_factor
+        for i in ids.tolist():
+            self._apply_params(i)
+
+    def _apply_params(self, i: int) -> None:
+        m, p, base = self.models[i], self._params, 1
+        m.body_mass[base] = self._body_mass0[base] + p["payload_kg"][i]
+        m.body_ipos[base] = self._body_ipos0[base] + p["com_shift_m"][i]
+        m.geom_friction[:, 0] = p["friction"][i]
+        m.actuator_gainprm[:, 0] = self._gainprm0[:, 0] * p["kp_factor"][i]
+        m.actuator_biasprm[:, 1] = self._biasprm0[:, 1] * p["kp_factor"][i]
+        m.actuator_biasprm[:, 2] = self._biasprm0[:, 2] * p["kd_factor"][i]
+
+    def set_model(self, env_ids: Sequence[int], model: mujoco.MjModel) -> None:
+        """Give some envs a copy of another world (same robot, other terrain), keeping their physics draw.
+
+        Raises:
+            ValueError: the model's state or control size differs from the backend's.
+        """
+        if (model.nq, model.nv, model.nu, model.nsensordata) != (
+            self.model.nq,
+            self.model.nv,
+            self.model.nu,
+            self.model.nsensordata,
+        ):
+            raise ValueError("set_model needs a model with the same robot (nq, nv, nu, nsensordata)")
+        for i in env_ids:
+            self.models[int(i)] = _copy_model(model)
+            self._apply_params(int(i))
 
     def close(self) -> None:
         """Stop the worker threads."""

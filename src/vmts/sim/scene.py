@@ -7,6 +7,7 @@ from typing import Protocol
 import mujoco
 
 from vmts.robots.p1 import load_robot_spec
+from vmts.terrain.tiles import TileTerrain
 
 
 class TerrainGeometry(Protocol):
@@ -16,10 +17,13 @@ class TerrainGeometry(Protocol):
         """Add the terrain's geoms to the world body of ``spec``."""
 
 
-def build_scene(terrain: TerrainGeometry, robot: str = "p1") -> mujoco.MjModel:
-    """Compile robot + terrain + a light and an offscreen framebuffer for video."""
+def build_scene(terrain: TerrainGeometry, robot: str = "p1", tile_id: int | None = None) -> mujoco.MjModel:
+    """Compile robot + terrain (one tile of it where ``tile_id`` is given) + light and framebuffer."""
     spec = load_robot_spec(robot)
-    terrain.add_to_spec(spec)
+    if tile_id is None:
+        terrain.add_to_spec(spec)
+    else:
+        terrain.add_to_spec(spec, tile_id)  # type: ignore[call-arg]
     light = spec.worldbody.add_light()
     light.pos = [0.0, 0.0, 5.0]
     light.dir = [0.0, 0.2, -1.0]
@@ -29,3 +33,13 @@ def build_scene(terrain: TerrainGeometry, robot: str = "p1") -> mujoco.MjModel:
     spec.visual.global_.offwidth = 640
     spec.visual.global_.offheight = 480
     return spec.compile()
+
+
+def build_tile_models(terrain: TileTerrain, robot: str = "p1") -> list[mujoco.MjModel]:
+    """One compiled model per tile of a tile terrain (index = tile id)."""
+    models = []
+    for t in range(len(terrain.tiles)):
+        model = build_scene(terrain, robot, t)
+        terrain.write_heightfields(model, t)
+        models.append(model)
+    return models

@@ -30,9 +30,6 @@ class FlatTerrain:
         g.friction = [1.0, 0.005, 0.0001]
         g.rgba = [0.55, 0.6, 0.55, 1.0]
 
-    def bind(self, models: list[mujoco.MjModel]) -> None:
-        """Nothing to write per env."""
-
     def env_origins(self, num_envs: int, device: torch.device | str = "cpu") -> torch.Tensor:
         """[N, 3] spawn origins (zeros)."""
         return torch.zeros(num_envs, 3, device=device)

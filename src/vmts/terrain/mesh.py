@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from vmts.terrain.generator import Tile
-from vmts.terrain.tiles import GROUND_HALF_M
+from vmts.terrain.tiles import frame_boxes
 
 _BOX_FACES = np.array(
     [
@@ -39,22 +39,6 @@ def box_triangles(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     verts = boxes[:, None, :3] + signs[None] * boxes[:, None, 3:]
     faces = _BOX_FACES[None] + 8 * np.arange(len(boxes), dtype=np.int32)[:, None, None]
     return verts.reshape(-1, 3), faces.reshape(-1, 3)
-
-
-def frame_boxes(tile_size_m: float) -> np.ndarray:
-    """[4, 6] the flat ground around a tile (top at z = 0), as in ``TileTerrain.add_to_spec``."""
-    half = tile_size_m / 2
-    w = 0.5 * (GROUND_HALF_M - half)
-    c = half + w
-    return np.array(
-        [
-            [0, c, -0.5, GROUND_HALF_M, w, 0.5],
-            [0, -c, -0.5, GROUND_HALF_M, w, 0.5],
-            [c, 0, -0.5, w, half, 0.5],
-            [-c, 0, -0.5, w, half, 0.5],
-        ],
-        dtype=np.float64,
-    )
 
 
 def tile_mesh(tile: Tile, tile_size_m: float) -> tuple[np.ndarray, np.ndarray]:

@@ -1,11 +1,11 @@
-"""The curriculum terrain component: tiles written into each env's own MuJoCo model.
+"""The curriculum terrain component: the tile grid, its curriculum and each tile's MuJoCo world.
 
 Every env has its own ``MjModel`` (see ``vmts.sim.mujoco_cpu``), so every env's world holds just
-its current tile, centred at the origin: its ground (a floor plane, a 0.5 m or a 0.1 m heightfield,
-whichever the tile uses; the others are parked far below), a pool of boxes for stairs and
-obstacles, and flat ground at z = 0 around it (four boxes framing the tile). When the curriculum
-moves a robot to another level, the new tile's heights and boxes are written into that env's
-model. The world picture (``vmts terrain``) lays the same tiles out as the usual grid.
+its current tile, centred at the origin: its ground (a floor plane, a 0.5 m or a 0.1 m
+heightfield, whichever the tile uses), its boxes (stairs, obstacles), and flat ground at z = 0
+around it (four boxes framing the tile). Each tile is compiled once; when the curriculum moves a
+robot to another level, the env's model is replaced by a copy of the new tile's model (with the
+env's randomized physics re-applied). The world picture (``vmts terrain``) lays the same tiles out as the usual grid.
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ from vmts.terrain.heights import TileHeights, box_raster
 
 GROUND_HALF_M = 50.0
 """The flat ground around a tile reaches this far from the centre."""
-_PARK = np.array([0.0, 0.0, -50.0])
 _PARK_Z = -60.0
+"""Where the unused geoms of a tile's model are compiled."""
 
 
 class TileTerrain:
@@ -45,99 +45,38 @@ class TileTerrain:
         self.device = torch.device(device)
         self.generator = generator
         self.tiles = generate_tiles(cfg)
-        self.max_boxes = max(1, max(len(t.boxes) for t in self.tiles))
         self.num_vertices = self.tiles[0].vertices_m.shape[0]
+        self.max_boxes = max(len(t.boxes) for t in self.tiles)
         verts = np.stack([t.vertices_m for t in self.tiles])
         rasters = np.stack([box_raster(t, cfg.tile_size_m, cfg.box_res_m) for t in self.tiles])
-        self.num_coarse = int(round(cfg.tile_size_m / COARSE_RES_M)) + 1
         self.heights = TileHeights(verts, rasters, cfg.tile_size_m, self.device)
         self.col_types = torch.tensor(column_types(cfg), device=self.device)
         ids = torch.arange(num_envs, device=self.device)
         self.cols = torch.div(ids * cfg.num_cols, num_envs, rounding_mode="floor")
         top = min(cfg.max_init_level, cfg.num_levels - 1)
         self.levels = torch.randint(0, top + 1, (num_envs,), generator=generator, device=self.device)
-        self._models: list[mujoco.MjModel] = []
 
     # ------------------------------------------------------------------ MuJoCo
-    def add_to_spec(self, spec: mujoco.MjSpec) -> None:
-        """Heightfields, floor, framing ground boxes and the box pool (collide with the robot only).
+    def add_to_spec(self, spec: mujoco.MjSpec, tile_id: int = 0) -> None:
+        """Add one tile's world (ground, boxes, framing flat ground) to a robot spec.
 
-        The tile geoms are static geoms that move when an env changes tile, so the mid-phase is
-        disabled: MuJoCo's per-body BVH of the world body is built once at compile time and would
-        keep the compile-time positions; without it every pair is culled by its current AABB.
+        Every tile is compiled into a model of its own (``vmts.sim.scene.build_tile_models``), so
+        no geom ever moves after compilation and MuJoCo's mid-phase stays valid.
         """
-        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_MIDPHASE
-        half = self.cfg.tile_size_m / 2
-        for name, v in (("fine", self.num_vertices), ("coarse", self.num_coarse)):
-            spec.add_hfield(name=name, nrow=v, ncol=v, size=[half, half, Z_RANGE_M, 0.1], userdata=[0.5] * (v * v))
-            _ground(spec, f"hfield_{name}", mujoco.mjtGeom.mjGEOM_HFIELD, [0, 0, _PARK_Z], [0, 0, 0], hfield=name)
-        # Compiled away from the body frame: a geom compiled at its body's frame is flagged
-        # geom_sameframe and then ignores later geom_pos writes.
-        _ground(spec, "floor", mujoco.mjtGeom.mjGEOM_PLANE, [0, 0, _PARK_Z], [0, 0, 0.05])
-        w = 0.5 * (GROUND_HALF_M - half)
-        c = half + w
-        for k, (pos, size) in enumerate(
-            [
-                ([0, c], [GROUND_HALF_M, w]),
-                ([0, -c], [GROUND_HALF_M, w]),
-                ([c, 0], [w, half]),
-                ([-c, 0], [w, half]),
-            ]
-        ):
-            _ground(
-                spec,
-                f"ground_{k}",
-                mujoco.mjtGeom.mjGEOM_BOX,
-                [pos[0], pos[1], -0.5],
-                [size[0], size[1], 0.5],
-            )
-        for k in range(self.max_boxes):
-            _ground(spec, f"terrain_box_{k}", mujoco.mjtGeom.mjGEOM_BOX, _PARK.tolist(), [0.01, 0.01, 0.01])
+        add_tile_to_spec(spec, self.tiles[tile_id], self.cfg, self.max_boxes)
 
-    def bind(self, models: list[mujoco.MjModel]) -> None:
-        """Remember the envs' models and write every env's initial tile."""
-        self._models = models
-        m = models[0]
-        self._box_ids = [m.geom(f"terrain_box_{k}").id for k in range(self.max_boxes)]
-        self._hf = {
-            name: (m.geom(f"hfield_{name}").id, int(m.hfield_adr[m.hfield(name).id]), int(m.hfield(name).nrow[0]) ** 2)
-            for name in ("fine", "coarse")
-        }
-        self._floor_id = m.geom("floor").id
-        self._pool = [self._pool_arrays(t) for t in self.tiles]
-        self._written = [-1] * len(models)
-        for i in range(len(models)):
-            self._write(i)
+    def write_heightfields(self, model: mujoco.MjModel, tile_id: int) -> None:
+        """Write a tile's heights into its compiled model.
 
-    def _pool_arrays(self, tile: Tile) -> tuple[np.ndarray, ...]:
-        """geom_pos, _size, _rbound, _aabb, _contype of the box pool for a tile (unused boxes parked)."""
-        k, used = self.max_boxes, len(tile.boxes)
-        pos, size = np.tile(_PARK, (k, 1)), np.full((k, 3), 0.01)
-        pos[:used], size[:used] = tile.boxes[:, :3], tile.boxes[:, 3:]
-        aabb = np.concatenate([np.zeros((k, 3)), size], axis=1)
-        contype = (np.arange(k) < used).astype(np.int32)
-        return pos, size, np.linalg.norm(size, axis=1), aabb, contype
-
-    def _write(self, env: int) -> None:
-        tile_id = int(self.tile_ids[env])
-        if self._written[env] == tile_id:
-            return
-        m, tile = self._models[env], self.tiles[tile_id]
-        for name, (gid, adr, size) in self._hf.items():
-            used = tile.ground == name
-            if used:
-                heights = tile.vertices_m if name == "fine" else tile.coarse_vertices_m
-                m.hfield_data[adr : adr + size] = hfield_data(heights)
-            m.geom_pos[gid, 2] = Z_BASE_M if used else _PARK_Z
-            m.geom_contype[gid] = 1 if used else 0
-        used = tile.ground == "box"
-        m.geom_pos[self._floor_id, 2] = tile.floor_m if used else _PARK_Z
-        m.geom_contype[self._floor_id] = 1 if used else 0
-        pos, size, rbound, aabb, contype = self._pool[tile_id]
-        ids = self._box_ids
-        m.geom_pos[ids], m.geom_size[ids], m.geom_rbound[ids], m.geom_aabb[ids] = pos, size, rbound, aabb
-        m.geom_contype[ids] = contype  # parked boxes and ground collide with nothing: fewer pair tests
-        self._written[env] = tile_id
+        MuJoCo rescales heightfield data given at compile time to [0, 1]; data written into
+        ``hfield_data`` afterwards is used as is, which keeps the heights exact.
+        """
+        tile = self.tiles[tile_id]
+        if tile.ground in ("fine", "coarse"):
+            heights = tile.vertices_m if tile.ground == "fine" else tile.coarse_vertices_m
+            h = model.hfield(tile.ground)
+            adr = int(h.adr[0])
+            model.hfield_data[adr : adr + heights.size] = hfield_data(heights)
 
     # ------------------------------------------------------------------ per-env queries
     @property
@@ -177,7 +116,7 @@ class TileTerrain:
 
     # ------------------------------------------------------------------ curriculum
     def reset(self, env_ids: torch.Tensor, distance_m: torch.Tensor, command_distance_m: torch.Tensor) -> None:
-        """Apply the curriculum to envs being reset and write their (possibly new) tiles."""
+        """Apply the curriculum to envs being reset (the env then swaps in their new tiles' models)."""
         if self.cfg.curriculum:
             self.levels[env_ids] = update_levels(
                 self.levels[env_ids],
@@ -187,9 +126,6 @@ class TileTerrain:
                 self.cfg.num_levels,
                 self.generator,
             )
-        if self._models:
-            for i in env_ids.tolist():
-                self._write(i)
 
     def level_stats(self) -> dict[str, float]:
         """Mean level overall (``terrain_level``) and per terrain type."""
@@ -202,9 +138,53 @@ class TileTerrain:
         return out
 
 
-def _ground(spec: mujoco.MjSpec, name: str, kind: mujoco.mjtGeom, pos: list, size: list, hfield: str = "") -> None:
+def add_tile_to_spec(spec: mujoco.MjSpec, tile: Tile, cfg: TerrainCfg, max_boxes: int) -> None:
+    """A tile's world: floor plane, 0.5 m and 0.1 m heightfields, ``max_boxes`` boxes, framing ground.
+
+    Every tile's model has the same geoms and sizes (``mujoco.rollout`` steps models of one size
+    signature): the ground kinds a tile does not use and its spare boxes are compiled far below
+    the world and collide with nothing.
+    """
+    half = cfg.tile_size_m / 2
+    floor = tile.ground == "box"
+    _ground(spec, "floor", mujoco.mjtGeom.mjGEOM_PLANE, [0, 0, tile.floor_m if floor else _PARK_Z], [0, 0, 0.05], floor)
+    fine_v = int(round(cfg.tile_size_m / cfg.horizontal_res_m)) + 1
+    coarse_v = int(round(cfg.tile_size_m / COARSE_RES_M)) + 1
+    for name, v in (("fine", fine_v), ("coarse", coarse_v)):
+        used = tile.ground == name  # heights are written after compiling (write_heightfields)
+        spec.add_hfield(name=name, nrow=v, ncol=v, size=[half, half, Z_RANGE_M, 0.1], userdata=[0.5] * (v * v))
+        z = Z_BASE_M if used else _PARK_Z
+        _ground(spec, f"hfield_{name}", mujoco.mjtGeom.mjGEOM_HFIELD, [0, 0, z], [0, 0, 0], used, hfield=name)
+    for k, box in enumerate(frame_boxes(cfg.tile_size_m)):
+        _ground(spec, f"ground_{k}", mujoco.mjtGeom.mjGEOM_BOX, box[:3].tolist(), box[3:].tolist())
+    for k in range(max_boxes):
+        used = k < len(tile.boxes)
+        box = tile.boxes[k] if used else np.array([0.0, 0.0, _PARK_Z, 0.01, 0.01, 0.01])
+        _ground(spec, f"terrain_box_{k}", mujoco.mjtGeom.mjGEOM_BOX, box[:3].tolist(), box[3:].tolist(), used)
+
+
+def frame_boxes(tile_size_m: float) -> np.ndarray:
+    """[4, 6] the flat ground around a tile (top at z = 0) as (centre, half sizes) rows."""
+    half = tile_size_m / 2
+    w = 0.5 * (GROUND_HALF_M - half)
+    c = half + w
+    return np.array(
+        [
+            [0, c, -0.5, GROUND_HALF_M, w, 0.5],
+            [0, -c, -0.5, GROUND_HALF_M, w, 0.5],
+            [c, 0, -0.5, w, half, 0.5],
+            [-c, 0, -0.5, w, half, 0.5],
+        ],
+        dtype=np.float64,
+    )
+
+
+def _ground(
+    spec: mujoco.MjSpec, name: str, kind: mujoco.mjtGeom, pos: list, size: list, collide: bool = True, hfield: str = ""
+) -> None:
     g = spec.worldbody.add_geom()
-    g.name, g.type, g.pos, g.contype, g.conaffinity, g.group = name, kind, pos, 1, 2, 0
+    g.name, g.type, g.pos, g.group = name, kind, pos, 0
+    g.contype, g.conaffinity = (1, 2) if collide else (0, 0)
     if hfield:
         g.hfieldname = hfield
     else:
