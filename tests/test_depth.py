@@ -9,6 +9,7 @@ import torch
 from vmts.envs import EnvCfg, LocomotionEnv
 from vmts.sensors.depth_camera import DepthCamera, DepthCameraCfg, focal_from_hfov, validate_depth_cfg
 from vmts.sensors.raycaster import MeshRaycaster, resolve_device
+from vmts.terrain import TERRAIN_TYPES
 
 
 def wall_and_floor():
@@ -49,7 +50,7 @@ def _student_env(n=4, **kw):
     cfg.terrain.kind = "curriculum"
     cfg.terrain.num_levels = 4
     cfg.terrain.num_cols = 7
-    cfg.terrain.proportions = {"stairs_up": 1.0, "stairs_down": 1.0, "obstacles": 1.0, "rough": 1.0}
+    cfg.terrain.proportions = dict.fromkeys(TERRAIN_TYPES, 1.0)
     cfg.depth_camera.enabled = True
     cfg.depth_camera.width, cfg.depth_camera.height = 24, 16
     cfg.depth_camera.noise_std_m = 0.0
@@ -59,15 +60,16 @@ def _student_env(n=4, **kw):
 
 
 def test_every_pixel_matches_mj_ray():
-    env = _student_env(n=6)
+    env = _student_env(n=7)  # one env per terrain type
+    assert len(set(env.terrain.terrain_type().tolist())) == 7
     for _ in range(3):
-        env.step(torch.zeros(6, 6))
+        env.step(torch.zeros(7, 6))
     cam, cfg = env.camera, env.camera.cfg
     depth = cam.capture(env.terrain.mesh_index(), env.base_pos_w, env.base_quat)
     pos, rot = cam.pose(env.base_pos_w, env.base_quat)
     only_terrain = np.array([1, 0, 0, 0, 0, 0], np.uint8)
     geom = np.zeros(1, np.int32)
-    for e in range(6):
+    for e in range(7):
         m = env.sim.models[e]
         data = mujoco.MjData(m)
         mujoco.mj_setState(m, data, env.sim._state[e], mujoco.mjtState.mjSTATE_FULLPHYSICS)

@@ -1,8 +1,8 @@
 """Triangle meshes of the tiles, for ray casting (the depth camera).
 
-The mesh of a tile is exactly the ground of an env's MuJoCo world: the heightfield triangulated
-as MuJoCo does (diagonal from vertex (i, j) to (i + 1, j + 1)), the six faces of every box, and
-the four boxes of flat ground framing the tile.
+The mesh of a tile is exactly the ground of an env's MuJoCo world: its floor or heightfield
+triangulated as MuJoCo does (diagonal from vertex (i, j) to (i + 1, j + 1)), the six faces of every
+box, and the four boxes of flat ground framing the tile.
 """
 
 from __future__ import annotations
@@ -41,18 +41,32 @@ def box_triangles(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return verts.reshape(-1, 3), faces.reshape(-1, 3)
 
 
-def tile_mesh(tile: Tile, tile_size_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices [V, 3] (float32, m) and triangles [F, 3] (int32) of a tile's world."""
-    z = tile.vertices_m
-    n = z.shape[0]
-    c = np.linspace(-tile_size_m / 2, tile_size_m / 2, n)
+def grid_triangles(heights_m: np.ndarray, size_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and faces of a [V, V] heightfield triangulated as MuJoCo does (diagonal (i, j)-(i+1, j+1))."""
+    n = heights_m.shape[0]
+    c = np.linspace(-size_m / 2, size_m / 2, n)
     gx, gy = np.meshgrid(c, c)  # [j, i] -> x = c[i], y = c[j]
-    hf_verts = np.stack([gx, gy, z], axis=-1).reshape(-1, 3)
+    verts = np.stack([gx, gy, heights_m], axis=-1).reshape(-1, 3)
     j, i = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
     v00 = (j * n + i).ravel()
     v10, v01, v11 = v00 + 1, v00 + n, v00 + n + 1  # +x, +y, +x+y
-    hf_faces = np.concatenate([np.stack([v00, v10, v11], 1), np.stack([v00, v11, v01], 1)]).astype(np.int32)
+    faces = np.concatenate([np.stack([v00, v10, v11], 1), np.stack([v00, v11, v01], 1)]).astype(np.int32)
+    return verts, faces
+
+
+def tile_mesh(tile: Tile, tile_size_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices [V, 3] (float32, m) and triangles [F, 3] (int32) of a tile's world.
+
+    The ground uses as few triangles as are exact: 2 for a floor, the 0.5 m grid for slopes, the
+    0.1 m grid only for rough ground. Fewer triangles make a shallower BVH and faster rays.
+    """
+    if tile.ground == "box":
+        ground = grid_triangles(np.full((2, 2), tile.floor_m), tile_size_m)
+    elif tile.ground == "coarse":
+        ground = grid_triangles(tile.coarse_vertices_m, tile_size_m)
+    else:
+        ground = grid_triangles(tile.vertices_m, tile_size_m)
     bv, bf = box_triangles(np.concatenate([tile.boxes.reshape(-1, 6), frame_boxes(tile_size_m)]))
-    verts = np.concatenate([hf_verts, bv]).astype(np.float32)
-    faces = np.concatenate([hf_faces, bf + len(hf_verts)]).astype(np.int32)
+    verts = np.concatenate([ground[0], bv]).astype(np.float32)
+    faces = np.concatenate([ground[1], bf + len(ground[0])]).astype(np.int32)
     return verts, faces
