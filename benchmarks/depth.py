@@ -66,9 +66,11 @@ def multiray_rays_per_s(env: LocomotionEnv, reps: int) -> float:
     return reps * env.num_envs * w * h / el
 
 
-def warp_rays_per_s(env: LocomotionEnv, reps: int) -> float:
+def warp_rays_per_s(env: LocomotionEnv, reps: int, legs: bool) -> float:
     cam = env.camera
-    args = (env.terrain.mesh_index(), env.base_pos_w, env.base_quat)
+    cam.cfg.include_legs = legs
+    state = env.sim.state()
+    args = (env.terrain.mesh_index(), env.base_pos_w, env.base_quat, None, (state.leg_pos_w, state.leg_axis_w))
     cam.capture(*args)
     t0 = time.perf_counter()
     for _ in range(reps):
@@ -94,7 +96,8 @@ def main() -> None:
         env = LocomotionEnv(student_cfg(n))
         for _ in range(3):
             env.step(torch.zeros(n, 6))
-        w = warp_rays_per_s(env, args.reps)
+        w = warp_rays_per_s(env, args.reps, legs=False)
+        wl = warp_rays_per_s(env, args.reps, legs=True)
         m = multiray_rays_per_s(env, max(1, args.reps // 3))
         c = env.camera.cfg
         rows.append(
@@ -102,28 +105,38 @@ def main() -> None:
                 "num_envs": n,
                 "image": [c.width, c.height],
                 "warp_rays_per_s": round(w),
+                "warp_rays_per_s_with_legs": round(wl),
                 "mj_multiray_rays_per_s": round(m),
                 "warp_over_multiray": round(w / m, 2),
             }
         )
         print(
-            f"{n:5d} envs, {c.width} x {c.height}: Warp {w / 1e6:6.2f} M rays/s | mj_multiRay {m / 1e6:5.2f} M rays/s"
+            f"{n:5d} envs, {c.width} x {c.height}: Warp {w / 1e6:6.2f} M rays/s ({wl / 1e6:5.2f} M with legs) | "
+            f"mj_multiRay {m / 1e6:5.2f} M rays/s"
         )
         env.close()
     n = args.student_envs
-    env = LocomotionEnv(student_cfg(n))
-    g = torch.Generator().manual_seed(0)
-    actions = torch.randn(n, 6, generator=g) * 0.5
-    for _ in range(5):
-        env.step(actions)
-    steps, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < 6.0:
-        env.step(actions)
-        steps += 1
-    sps = steps * n / (time.perf_counter() - t0)
-    env.close()
-    print(f"student env ({n} envs, depth every {env.camera.cfg.update_period_steps} steps): {sps:.0f} policy steps/s")
-    out = {"machine": machine, "rays": rows, "student_env": {"num_envs": n, "policy_steps_per_s": round(sps)}}
+    student = {"num_envs": n}
+    for legs in (False, True):
+        cfg = student_cfg(n)
+        cfg.depth_camera.include_legs = legs
+        env = LocomotionEnv(cfg)
+        g = torch.Generator().manual_seed(0)
+        actions = torch.randn(n, 6, generator=g) * 0.5
+        for _ in range(5):
+            env.step(actions)
+        steps, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < 6.0:
+            env.step(actions)
+            steps += 1
+        sps = steps * n / (time.perf_counter() - t0)
+        env.close()
+        student["policy_steps_per_s_with_legs" if legs else "policy_steps_per_s"] = round(sps)
+        print(
+            f"student env ({n} envs, depth every {env.camera.cfg.update_period_steps} steps, legs {legs}): "
+            f"{sps:.0f} policy steps/s"
+        )
+    out = {"machine": machine, "rays": rows, "student_env": student}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
     print(f"wrote {args.out}")

@@ -104,7 +104,7 @@ class CountingCaster:
     def __init__(self):
         self.calls = 0
 
-    def render(self, env_mesh, pos, rot, focal, w, h, max_range):
+    def render(self, env_mesh, pos, rot, focal, w, h, max_range, legs=None):
         assert env_mesh.shape[0] == pos.shape[0] == rot.shape[0] == focal.shape[0]
         self.calls += 1
         return torch.full((pos.shape[0], h, w), float(self.calls))
@@ -188,3 +188,40 @@ def test_cuda_requested_without_cuda_warns():
         warnings.simplefilter("always")
         assert resolve_device("cuda:0") == "cpu"
     assert any("'cuda:0' asked for but no CUDA device exists" in str(w.message) for w in caught)
+
+
+def test_legs_in_the_image_match_mj_ray():
+    cfg = EnvCfg(num_envs=1, nthread=1, seed=0)
+    cfg.depth_camera.enabled = True
+    cfg.depth_camera.include_legs = True
+    cfg.depth_camera.randomize = False
+    cfg.depth_camera.noise_std_m = 0.0
+    cfg.depth_camera.width, cfg.depth_camera.height = 32, 20
+    env = LocomotionEnv(cfg)
+    joints = torch.tensor([[0.0, -0.9, 0.6, 0.0, 0.9, -0.6]])  # hips swung forward, knees bent: legs in view
+    qpos = torch.cat([torch.tensor([[0.0, 0.0, 0.9, 1.0, 0.0, 0.0, 0.0]]), joints], dim=1)
+    env.sim.set_root_and_joints(torch.tensor([0]), qpos, torch.zeros(1, 12))
+    # MuJoCo evaluates sensors before integrating, so leg poses are one 5 ms substep older than qpos:
+    # without gravity and at rest, nothing moves and the two instants coincide.
+    env.sim.models[0].opt.gravity[:] = 0.0
+    state = env.sim.step(joints)
+    cam = env.camera
+    base_pos, base_quat = state.qpos[:, :3], state.qpos[:, 3:7]
+    depth = cam.capture(torch.tensor([0]), base_pos, base_quat, None, (state.leg_pos_w, state.leg_axis_w))[0]
+    pos, rot = cam.pose(base_pos, base_quat)
+    m = env.sim.models[0]
+    data = mujoco.MjData(m)
+    mujoco.mj_setState(m, data, env.sim._state[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    mujoco.mj_forward(m, data)
+    terrain_and_legs = np.array([1, 0, 1, 0, 0, 0], np.uint8)
+    geom, f, leg_pixels = np.zeros(1, np.int32), float(cam.focal_px[0]), 0
+    w, h = cam.cfg.width, cam.cfg.height
+    for p in range(w * h):
+        dc = np.array([1.0, -(p % w - 0.5 * (w - 1)) / f, -(p // w - 0.5 * (h - 1)) / f])
+        dc /= np.linalg.norm(dc)
+        t = mujoco.mj_ray(m, data, pos[0].double().numpy(), rot[0].double().numpy() @ dc, terrain_and_legs, 1, -1, geom)
+        ref = cam.cfg.far_m if (t < 0 or t > cam.max_range_m) else t * dc[0]
+        leg_pixels += int(t >= 0 and m.geom_bodyid[geom[0]] != 0)
+        assert abs(ref - float(depth.flatten()[p])) < 1e-3, p
+    assert leg_pixels > 10  # the legs really are in the image
+    env.close()

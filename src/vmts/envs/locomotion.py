@@ -19,7 +19,7 @@ from vmts.envs.math import quat_rotate_inverse, yaw_quat
 from vmts.envs.randomization import sample_physics
 from vmts.envs.rewards import REWARD_TERMS, RewardInputs
 from vmts.robots.p1 import COLLISION_SENSORS as _LINKS
-from vmts.robots.p1 import FOOT_RADIUS_M, P1, TERMINATION_CONTACT_SENSORS
+from vmts.robots.p1 import FOOT_RADIUS_M, LEG_CAPSULES, P1, TERMINATION_CONTACT_SENSORS
 from vmts.sensors.depth_camera import DepthCamera, DepthCameraCfg, validate_depth_cfg
 from vmts.sensors.height_map import grid_points, height_map
 from vmts.sensors.raycaster import MeshRaycaster
@@ -37,13 +37,14 @@ def make_depth_camera(
     num_envs: int,
     device: torch.device,
     generator: torch.Generator,
+    leg_shape: tuple[torch.Tensor, torch.Tensor] | None = None,
 ) -> DepthCamera | None:
     """The student's depth camera over the terrain's meshes, or None when disabled."""
     if not cfg.enabled:
         return None
     validate_depth_cfg(cfg)
     raycaster = MeshRaycaster(terrain.meshes(), cfg.device or str(device))
-    return DepthCamera(cfg, raycaster, num_envs, device, generator)
+    return DepthCamera(cfg, raycaster, num_envs, device, generator, leg_shape)
 
 
 class LocomotionEnv(VecEnv):
@@ -100,7 +101,12 @@ class LocomotionEnv(VecEnv):
         self.episode_start_xy = z(n, 2)
         self.extras: dict = {}
 
-        self.camera = make_depth_camera(cfg.depth_camera, self.terrain, n, dev, self.generator)
+        legs = [model.geom(g).id for g in LEG_CAPSULES]
+        leg_shape = (
+            torch.tensor(model.geom_size[legs, 1], dtype=torch.float32, device=dev),
+            torch.tensor(model.geom_size[legs, 0], dtype=torch.float32, device=dev),
+        )
+        self.camera = make_depth_camera(cfg.depth_camera, self.terrain, n, dev, self.generator, leg_shape)
         self.proprio_history: torch.Tensor | None = None
         self.base_pos_w = torch.zeros(n, 3, device=dev)
         self._reset_envs(torch.arange(n, device=dev), curriculum=False)
@@ -164,7 +170,8 @@ class LocomotionEnv(VecEnv):
         self.last_joint_vel = self.joint_vel.clone()
         if self.camera is not None:  # just-reset envs were captured by the reset
             count = torch.where(dones, -1, self.episode_length_buf)
-            self.camera.step(count, self.terrain.mesh_index(), self.base_pos_w, self.base_quat)
+            legs = (state.leg_pos_w, state.leg_axis_w)  # reset envs are not refreshed here
+            self.camera.step(count, self.terrain.mesh_index(), self.base_pos_w, self.base_quat, legs)
         return self._observe(update_history=True), rewards, dones, self.extras
 
     # ------------------------------------------------------------------ state

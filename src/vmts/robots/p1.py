@@ -34,6 +34,9 @@ COLLISION_SENSORS: tuple[str, ...] = (
 )
 """Touch sensors of every non-foot link, counted by the collision penalty."""
 
+LEG_CAPSULES: tuple[str, ...] = ("thigh_L", "shank_L", "thigh_R", "shank_R")
+"""Leg capsule geoms the depth camera can see (frame sensors ``<name>_pos`` / ``<name>_axis``)."""
+
 FOOT_RADIUS_M = 0.032
 """Radius of the foot sphere; the contact point lies this far below the foot centre."""
 

@@ -3,7 +3,8 @@
   shared/reference/robot-p1.md (masses, inertias, joint origins, axes, ranges and limits).
   Joint order everywhere: abad_L, hip_L, knee_L, abad_R, hip_R, knee_R.
 
-  Robot geoms are in geom group 1 (terrain: group 0), so ray casts can select the terrain.
+  Robot geoms are in geom group 1, thigh and shank capsules in group 2 (terrain: group 0), so ray
+  casts can select the terrain and the legs the depth camera sees.
   Collision filtering: robot geoms have contype=2 / conaffinity=1 and the ground has
   contype=1 / conaffinity=2, so the robot touches the ground but never itself.
   Actuators are MuJoCo position servos with kp=40, kv=2 and a force range of +-80 N m: this is
@@ -41,13 +42,13 @@
           <joint name="hip_L" axis="0 1 0" range="-1.012291 1.396263"/>
           <inertial pos="-0.031048 -0.047035 -0.04462" mass="2.388"
                     fullinertia="0.020018 0.026990 0.010518 0.001831 -0.010976 0.002516"/>
-          <geom name="thigh_L" type="capsule" size="0.035 0.09" pos="-0.10 0.02 -0.14" euler="0 0.53 0"/>
+          <geom name="thigh_L" group="2" type="capsule" size="0.035 0.09" pos="-0.10 0.02 -0.14" euler="0 0.53 0"/>
           <site name="thigh_L_touch" type="capsule" size="0.045 0.10" pos="-0.10 0.02 -0.14" euler="0 0.53 0"/>
           <body name="knee_L" pos="-0.150 -0.0205 -0.25981">
             <joint name="knee_L" axis="0 -1 0" range="-0.872665 1.361357"/>
             <inertial pos="0.05738 0.00164 -0.090403" mass="0.496"
                       fullinertia="0.002549 0.003636 0.001161 -0.0000029 0.001577 0.000001"/>
-            <geom name="shank_L" type="capsule" size="0.015 0.13" pos="0.078 0 -0.12" euler="0 -0.55 0"/>
+            <geom name="shank_L" group="2" type="capsule" size="0.015 0.13" pos="0.078 0 -0.12" euler="0 -0.55 0"/>
             <site name="shank_L_touch" type="capsule" size="0.025 0.11" pos="0.070 0 -0.105" euler="0 -0.55 0"/>
             <body name="foot_L" pos="0.150 0 -0.25981">
               <inertial pos="-0.001363 -0.000005 0.006305" mass="0.197"
@@ -69,13 +70,13 @@
           <joint name="hip_R" axis="0 -1 0" range="-1.396263 1.012291"/>
           <inertial pos="-0.031048 0.047035 -0.04462" mass="2.388"
                     fullinertia="0.020018 0.026990 0.010518 -0.001831 -0.010976 -0.002516"/>
-          <geom name="thigh_R" type="capsule" size="0.035 0.09" pos="-0.10 -0.02 -0.14" euler="0 0.53 0"/>
+          <geom name="thigh_R" group="2" type="capsule" size="0.035 0.09" pos="-0.10 -0.02 -0.14" euler="0 0.53 0"/>
           <site name="thigh_R_touch" type="capsule" size="0.045 0.10" pos="-0.10 -0.02 -0.14" euler="0 0.53 0"/>
           <body name="knee_R" pos="-0.150 0.0205 -0.25981">
             <joint name="knee_R" axis="0 1 0" range="-1.361357 0.872665"/>
             <inertial pos="0.05738 -0.00164 -0.090403" mass="0.496"
                       fullinertia="0.002549 0.003636 0.001161 0.0000029 0.001577 -0.000001"/>
-            <geom name="shank_R" type="capsule" size="0.015 0.13" pos="0.078 0 -0.12" euler="0 -0.55 0"/>
+            <geom name="shank_R" group="2" type="capsule" size="0.015 0.13" pos="0.078 0 -0.12" euler="0 -0.55 0"/>
             <site name="shank_R_touch" type="capsule" size="0.025 0.11" pos="0.070 0 -0.105" euler="0 -0.55 0"/>
             <body name="foot_R" pos="0.150 0 -0.25981">
               <inertial pos="-0.001363 0.000005 0.006305" mass="0.197"
@@ -122,5 +123,14 @@
     <actuatorfrc name="tau_abad_R" actuator="abad_R"/>
     <actuatorfrc name="tau_hip_R" actuator="hip_R"/>
     <actuatorfrc name="tau_knee_R" actuator="knee_R"/>
+    <!-- Leg capsules, for the depth camera's view of the robot's own legs. -->
+    <framepos name="thigh_L_pos" objtype="geom" objname="thigh_L"/>
+    <framepos name="shank_L_pos" objtype="geom" objname="shank_L"/>
+    <framepos name="thigh_R_pos" objtype="geom" objname="thigh_R"/>
+    <framepos name="shank_R_pos" objtype="geom" objname="shank_R"/>
+    <framezaxis name="thigh_L_axis" objtype="geom" objname="thigh_L"/>
+    <framezaxis name="shank_L_axis" objtype="geom" objname="shank_L"/>
+    <framezaxis name="thigh_R_axis" objtype="geom" objname="thigh_R"/>
+    <framezaxis name="shank_R_axis" objtype="geom" objname="shank_R"/>
   </sensor>
 </mujoco>

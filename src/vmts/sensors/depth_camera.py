@@ -58,6 +58,10 @@ class DepthCameraCfg:
     """Mount pitch U(-a, a) (deg)."""
     hfov_range_deg: tuple[float, float] = (86.0, 88.0)
     """Horizontal FOV range when randomized."""
+    include_legs: bool = True
+    """Also cast rays against the robot's thigh and shank capsules, as the real camera sees its legs.
+    ``benchmarks/depth.py`` measures the cost on 2 CPU cores: ~13% of the ray throughput, under 1% of
+    the student env's steps/s, so it is on by default. The first frame after a reset is terrain only."""
     mount_pos_m: tuple[float, float, float] | None = None
     """Camera position in the base frame; None = the P1's D435i mount."""
     history_length: int = 10
@@ -137,11 +141,14 @@ class DepthCamera:
         num_envs: int,
         device: torch.device,
         generator: torch.Generator,
+        leg_shape: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> None:
         self.cfg = validate_depth_cfg(cfg)
         self.raycaster = raycaster
         self.device = device
         self.generator = generator
+        self.leg_shape = leg_shape
+        """Half-lengths [C] and radii [C] (m) of the leg capsules, used when ``include_legs``."""
         n = num_envs
         self.nominal_pos_b = torch.tensor(cfg.mount_pos_m or P1.camera_pos_m, device=device)
         self.mount_pos_b = self.nominal_pos_b.repeat(n, 1)
@@ -193,16 +200,21 @@ class DepthCamera:
         base_pos_w: torch.Tensor,
         base_quat_w: torch.Tensor,
         env_ids: torch.Tensor | None = None,
+        legs_w: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> torch.Tensor:
         """[K, H, W] raw z-depth (m) of the cameras of envs ``env_ids`` (default all); misses read as ``far_m``.
 
         Args:
             env_mesh: [K] mesh index of each env; base_pos_w, base_quat_w: [K, 3], [K, 4] base poses.
+            legs_w: leg capsule centres and axes [K, C, 3] each; seen when ``include_legs``.
         """
         ids = slice(None) if env_ids is None else env_ids
         pos, rot = self.pose(base_pos_w, base_quat_w, env_ids)
+        legs = None
+        if self.cfg.include_legs and legs_w is not None and self.leg_shape is not None:
+            legs = (legs_w[0], legs_w[1], *self.leg_shape)
         d = self.raycaster.render(
-            env_mesh, pos, rot, self.focal_px[ids], self.cfg.width, self.cfg.height, self.max_range_m
+            env_mesh, pos, rot, self.focal_px[ids], self.cfg.width, self.cfg.height, self.max_range_m, legs
         ).to(self.device)
         return torch.where(d < 0, torch.full_like(d, self.cfg.far_m), d)
 
@@ -212,11 +224,13 @@ class DepthCamera:
         env_mesh: torch.Tensor,
         base_pos_w: torch.Tensor,
         base_quat_w: torch.Tensor,
+        legs_w: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> None:
         """Refresh the envs whose step count is a multiple of the period (with the configured latency).
 
         Args:
             step_count: [N] policy steps since each env's reset.
+            legs_w: [N, C, 3] leg capsule centres and axes.
         """
         due = (step_count % self.cfg.update_period_steps) == 0
         ids = due.nonzero(as_tuple=False).flatten()
@@ -224,7 +238,8 @@ class DepthCamera:
             return
         if self.cfg.latency_frames == 1:
             self.output[ids] = self.latest[ids]
-        frame = self.capture(env_mesh[ids], base_pos_w[ids], base_quat_w[ids], ids)
+        legs = None if legs_w is None else (legs_w[0][ids], legs_w[1][ids])
+        frame = self.capture(env_mesh[ids], base_pos_w[ids], base_quat_w[ids], ids, legs)
         self.latest[ids] = frame
         if self.cfg.latency_frames == 0:
             self.output[ids] = frame

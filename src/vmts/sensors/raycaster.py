@@ -18,6 +18,35 @@ import warp as wp
 wp.config.quiet = True
 
 
+@wp.func
+def ray_capsule(o: wp.vec3, d: wp.vec3, c: wp.vec3, a: wp.vec3, half: float, r: float) -> float:
+    """Distance along the unit ray o + t d to a capsule (centre c, unit axis a, half-length, radius); -1 if none."""
+    p = c - a * half
+    ba = a * (2.0 * half)
+    oa = o - p
+    baba = wp.dot(ba, ba)
+    bard = wp.dot(ba, d)
+    baoa = wp.dot(ba, oa)
+    k2 = baba - bard * bard
+    k1 = baba * wp.dot(oa, d) - baoa * bard
+    k0 = baba * wp.dot(oa, oa) - baoa * baoa - r * r * baba
+    disc = k1 * k1 - k2 * k0
+    if disc < 0.0:
+        return -1.0
+    if k2 > 1.0e-12:
+        t = (-k1 - wp.sqrt(disc)) / k2
+        y = baoa + t * bard
+        if y > 0.0 and y < baba:  # the cylindrical part
+            return t
+        if y > 0.0:
+            oa = o - (p + ba)  # the far cap's sphere
+    b = wp.dot(oa, d)
+    disc2 = b * b - (wp.dot(oa, oa) - r * r)
+    if disc2 < 0.0:
+        return -1.0
+    return -b - wp.sqrt(disc2)
+
+
 @wp.kernel
 def _depth_kernel(
     mesh_ids: wp.array(dtype=wp.uint64),
@@ -28,6 +57,11 @@ def _depth_kernel(
     width: int,
     height: int,
     max_range: float,
+    leg_pos: wp.array2d(dtype=wp.vec3),
+    leg_axis: wp.array2d(dtype=wp.vec3),
+    leg_half: wp.array(dtype=wp.float32),
+    leg_radius: wp.array(dtype=wp.float32),
+    num_legs: int,
     env_offset: int,
     depth: wp.array2d(dtype=wp.float32),
 ):
@@ -38,9 +72,16 @@ def _depth_kernel(
     f = focal_px[e]
     d_cam = wp.normalize(wp.vec3(1.0, -u / f, -v / f))  # camera frame: x optical axis, y left, z up
     d = cam_rot[e] * d_cam
+    best = max_range
     q = wp.mesh_query_ray(mesh_ids[env_mesh[e]], cam_pos[e], d, max_range)
     if q.result:
-        depth[e, p] = q.t * d_cam[0]  # z-depth: distance along the optical axis
+        best = q.t
+    for k in range(num_legs):
+        t = ray_capsule(cam_pos[e], d, leg_pos[e, k], leg_axis[e, k], leg_half[k], leg_radius[k])
+        if t > 0.0 and t < best:
+            best = t
+    if best < max_range:
+        depth[e, p] = best * d_cam[0]  # z-depth: distance along the optical axis
     else:
         depth[e, p] = -1.0
 
@@ -91,6 +132,7 @@ class MeshRaycaster:
         width: int,
         height: int,
         max_range_m: float,
+        legs: tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
     ) -> torch.Tensor:
         """[N, H, W] z-depth (m) per pixel, -1 where no surface lies within ``max_range_m`` along the ray.
 
@@ -99,6 +141,8 @@ class MeshRaycaster:
             cam_pos_w: [N, 3] camera positions.
             cam_rot_w: [N, 3, 3] camera-to-world rotations (columns: optical axis, left, up).
             focal_px: [N] focal length in pixels.
+            legs: optional capsules seen besides the mesh: centres [N, C, 3], unit axes [N, C, 3],
+                half-lengths [C] and radii [C] (m).
         """
         n = cam_pos_w.shape[0]
         dev = self.device
@@ -112,6 +156,7 @@ class MeshRaycaster:
             width,
             height,
             float(max_range_m),
+            *self._leg_args(legs, n, tdev),
         ]
         out = torch.empty(n, height * width, dtype=torch.float32, device=tdev)
         out_wp = wp.from_torch(out)
@@ -135,3 +180,19 @@ class MeshRaycaster:
         if dev != "cpu":
             wp.synchronize_device(dev)
         return out.view(n, height, width)
+
+    def _leg_args(self, legs: tuple | None, n: int, tdev: torch.device) -> list:
+        if legs is None:
+            pos = torch.zeros(n, 1, 3, device=tdev)
+            half = torch.zeros(1, device=tdev)
+            legs, count = (pos, pos, half, half), 0
+        else:
+            count = legs[0].shape[1]
+        pos, axis, half, radius = (x.to(tdev, torch.float32).contiguous() for x in legs)
+        return [
+            wp.from_torch(pos, dtype=wp.vec3),
+            wp.from_torch(axis, dtype=wp.vec3),
+            wp.from_torch(half, dtype=wp.float32),
+            wp.from_torch(radius, dtype=wp.float32),
+            count,
+        ]

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from mujoco import rollout
 
-from vmts.robots.p1 import COLLISION_SENSORS, FOOT_NAMES
+from vmts.robots.p1 import COLLISION_SENSORS, FOOT_NAMES, LEG_CAPSULES
 from vmts.sim.state import SimState
 
 _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -121,6 +121,8 @@ class MujocoCpuSim:
         t = self._to_torch
         foot_pos = np.stack([last[:, s[f"{f}_pos"]] for f in FOOT_NAMES], axis=1)
         foot_vel = np.stack([last[:, s[f"{f}_vel"]] for f in FOOT_NAMES], axis=1)
+        leg_pos = np.stack([last[:, s[f"{g}_pos"]] for g in LEG_CAPSULES], axis=1)
+        leg_axis = np.stack([last[:, s[f"{g}_axis"]] for g in LEG_CAPSULES], axis=1)
         return SimState(
             qpos=t(self._state[:, self._qpos_slice]),
             qvel=t(self._state[:, self._qvel_slice]),
@@ -131,6 +133,8 @@ class MujocoCpuSim:
             foot_force=t(self._out_sens[:, :, self._foot_force_idx].max(axis=1)),
             link_contact_force=t(self._out_sens[:, :, self._link_idx].max(axis=1)),
             joint_torque=t(last[:, self._tau_idx]),
+            leg_pos_w=t(leg_pos),
+            leg_axis_w=t(leg_axis),
         )
 
     def _to_torch(self, x: np.ndarray) -> torch.Tensor:

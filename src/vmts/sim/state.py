@@ -12,7 +12,9 @@ class SimState:
     """Physics state of all envs after one policy step, as torch tensors on the env device.
 
     Quaternions are (w, x, y, z). Per-substep quantities are reduced over the substeps of the step
-    as documented per field.
+    as documented per field. ``qpos`` and ``qvel`` are the state after the step; sensor-derived
+    fields come from MuJoCo's sensor evaluation of the last substep, which runs before that
+    substep's integration (5 ms earlier).
     """
 
     qpos: torch.Tensor
@@ -33,3 +35,7 @@ class SimState:
     """[N, 7] normal contact force on base, abads, thighs, shanks (N), maximum over the substeps."""
     joint_torque: torch.Tensor
     """[N, 6] actuator torques of the last substep (N m), after the +-80 N m clip."""
+    leg_pos_w: torch.Tensor
+    """[N, 4, 3] centres of the thigh and shank capsules (L thigh, L shank, R thigh, R shank), world (m)."""
+    leg_axis_w: torch.Tensor
+    """[N, 4, 3] unit axes of those capsules, world frame."""
