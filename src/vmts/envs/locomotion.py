@@ -110,7 +110,7 @@ class LocomotionEnv(VecEnv):
         self.proprio_history: torch.Tensor | None = None
         self.base_pos_w = torch.zeros(n, 3, device=dev)
         self._reset_envs(torch.arange(n, device=dev), curriculum=False)
-        self._refresh_base_state(self.sim.state())
+        self._refresh_base_state(*self.sim.joint_state())
         self.phase_obs = phase_observation(self._phase())
         if self.camera is not None:  # [N, L, D]: D measured on the policy group, not kept by hand
             width = obs_lib.compute_group(self, self.obs_groups["policy"], self.generator).shape[1]
@@ -151,7 +151,7 @@ class LocomotionEnv(VecEnv):
         state = self.sim.step(targets, self.delay_substeps)
         self.episode_length_buf += 1
 
-        self._refresh_base_state(state)
+        self._refresh_base_state(state.qpos, state.qvel)
         inputs = self._reward_inputs(state)
         terminated = self._terminated(state)
         time_outs = self.episode_length_buf >= self.max_episode_length
@@ -164,7 +164,7 @@ class LocomotionEnv(VecEnv):
         if len(done_ids) > 0:
             self._log_episodes(done_ids)
             self._reset_envs(done_ids)
-            self._refresh_base_state(self.sim.state())
+            self._refresh_base_state(*self.sim.joint_state())
         self._resample_and_push()
         self.phase_obs = phase_observation(self._phase())
         self.last_joint_vel = self.joint_vel.clone()
@@ -178,16 +178,16 @@ class LocomotionEnv(VecEnv):
     def _phase(self) -> torch.Tensor:
         return gait_phase(self.episode_length_buf.float() * self.dt, self.cfg.gait_period_s)
 
-    def _refresh_base_state(self, state: SimState) -> None:
-        """Derive the base quantities every observation and reward reads."""
-        self.qpos, self.qvel = state.qpos, state.qvel
-        self.base_pos_w, self.base_quat = state.qpos[:, :3], state.qpos[:, 3:7]
-        self.base_lin_vel_b = quat_rotate_inverse(self.base_quat, state.qvel[:, :3])
-        self.base_ang_vel_b = state.qvel[:, 3:6]
+    def _refresh_base_state(self, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
+        """Derive the base quantities every observation and reward reads from [N, 13] qpos, [N, 12] qvel."""
+        self.qpos, self.qvel = qpos, qvel
+        self.base_pos_w, self.base_quat = qpos[:, :3], qpos[:, 3:7]
+        self.base_lin_vel_b = quat_rotate_inverse(self.base_quat, qvel[:, :3])
+        self.base_ang_vel_b = qvel[:, 3:6]
         self.projected_gravity_b = quat_rotate_inverse(
             self.base_quat, _GRAVITY_W.to(self.device).expand(self.num_envs, 3)
         )
-        self.joint_pos, self.joint_vel = state.qpos[:, 7:], state.qvel[:, 6:]
+        self.joint_pos, self.joint_vel = qpos[:, 7:], qvel[:, 6:]
         self.base_height = self.base_pos_w[:, 2] - self.terrain.height(self.base_pos_w[:, :2])
 
     def _reward_inputs(self, state: SimState) -> RewardInputs:
@@ -328,6 +328,19 @@ class LocomotionEnv(VecEnv):
             buf[ids] = 0.0
         self.last_contact[ids] = False
         self.foot_contact[ids] = False
+
+    def place_on_level(self, level: int) -> None:
+        """Move every robot to ``level`` of its terrain column and reset it there (evaluation, videos).
+
+        Raises:
+            ValueError: the terrain has no levels, or ``level`` is outside them.
+        """
+        levels = getattr(self.terrain, "levels", None)
+        if levels is None or not 0 <= level < self.cfg.terrain.num_levels:
+            raise ValueError(f"level {level} must be in [0, {self.cfg.terrain.num_levels}) of a curriculum terrain")
+        levels[:] = level
+        self._reset_envs(torch.arange(self.num_envs, device=self.device), curriculum=False)
+        self._refresh_base_state(*self.sim.joint_state())
 
     def assign_tiles(self, ids: torch.Tensor) -> None:
         """Give envs whose tile changed (curriculum) a copy of their new tile's MuJoCo world."""

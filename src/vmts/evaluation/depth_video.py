@@ -60,11 +60,7 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
         raise ValueError(f"level {cfg.level} must be in [0, {env_cfg.terrain.num_levels})")
     env_cfg.depth_camera.enabled = True
     env = LocomotionEnv(env_cfg, device="cpu")
-    env.terrain.levels[:] = cfg.level
-    ids = torch.arange(1)
-    env.terrain.reset(ids, torch.zeros(1), torch.zeros(1))
-    env._reset_envs(ids, curriculum=False)
-    env._refresh_base_state(env.sim.state())
+    env.place_on_level(cfg.level)
     policy = make_policy(data, train_cfg, env)
     env.commands[:] = torch.tensor(cfg.command)
 

@@ -66,12 +66,8 @@ def eval_env_cfg(base: EnvCfg, cfg: EvalCfg) -> EnvCfg:
 def make_eval_env(base: EnvCfg, cfg: EvalCfg) -> LocomotionEnv:
     """The evaluation env, with robots moved to ``cfg.terrain_level`` where one is given."""
     env = LocomotionEnv(eval_env_cfg(base, cfg), device="cpu")
-    if cfg.terrain_level >= 0 and hasattr(env.terrain, "levels"):
-        env.terrain.levels[:] = cfg.terrain_level
-        ids = torch.arange(env.num_envs)
-        env.terrain.reset(ids, torch.zeros(env.num_envs), torch.zeros(env.num_envs))
-        env._reset_envs(ids, curriculum=False)
-        env._refresh_base_state(env.sim.state())
+    if cfg.terrain_level >= 0 and base.terrain.kind != "flat":
+        env.place_on_level(cfg.terrain_level)
     return env
 
 

@@ -54,7 +54,6 @@ class MujocoCpuSim:
         self.models: list[mujoco.MjModel] = [_copy_model(model) for _ in range(num_envs)]
         self._datas = [mujoco.MjData(model) for _ in range(self.nthread)]
         self._pool = rollout.Rollout(nthread=self.nthread)
-        self._max_ngeom = model.ngeom
         self.nstate = mujoco.mj_stateSize(model, _STATE_SPEC)
         self._state = np.zeros((num_envs, self.nstate))
         self._ctrl = np.zeros((num_envs, decimation, model.nu))
@@ -119,13 +118,14 @@ class MujocoCpuSim:
         last = self._out_sens[:, -1]
         s = self._sens
         t = self._to_torch
+        qpos, qvel = self.joint_state()
         foot_pos = np.stack([last[:, s[f"{f}_pos"]] for f in FOOT_NAMES], axis=1)
         foot_vel = np.stack([last[:, s[f"{f}_vel"]] for f in FOOT_NAMES], axis=1)
         leg_pos = np.stack([last[:, s[f"{g}_pos"]] for g in LEG_CAPSULES], axis=1)
         leg_axis = np.stack([last[:, s[f"{g}_axis"]] for g in LEG_CAPSULES], axis=1)
         return SimState(
-            qpos=t(self._state[:, self._qpos_slice]),
-            qvel=t(self._state[:, self._qvel_slice]),
+            qpos=qpos,
+            qvel=qvel,
             base_lin_vel_b=t(last[:, s["base_lin_vel"]]),
             base_ang_vel_b=t(last[:, s["base_ang_vel"]]),
             foot_pos_w=t(foot_pos),
@@ -136,6 +136,10 @@ class MujocoCpuSim:
             leg_pos_w=t(leg_pos),
             leg_axis_w=t(leg_axis),
         )
+
+    def joint_state(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """[N, nq] qpos and [N, nv] qvel of the current state (cheaper than ``state()``, no sensors)."""
+        return self._to_torch(self._state[:, self._qpos_slice]), self._to_torch(self._state[:, self._qvel_slice])
 
     def _to_torch(self, x: np.ndarray) -> torch.Tensor:
         return torch.as_tensor(np.ascontiguousarray(x), dtype=torch.float32, device=self.device)

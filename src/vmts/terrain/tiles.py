@@ -109,11 +109,6 @@ class TileTerrain:
         z = self.height(torch.zeros(num_envs, 1, 2, device=self.device))[:, 0]
         return torch.stack([torch.zeros_like(z), torch.zeros_like(z), z], dim=1).to(device)
 
-    def world_origins(self) -> torch.Tensor:
-        """[N, 2] where each env's tile lies in the grid layout of the world picture (m)."""
-        size = self.cfg.tile_size_m
-        return torch.stack([(self.levels + 0.5) * size, (self.cols + 0.5) * size], dim=1)
-
     # ------------------------------------------------------------------ curriculum
     def reset(self, env_ids: torch.Tensor, distance_m: torch.Tensor, command_distance_m: torch.Tensor) -> None:
         """Apply the curriculum to envs being reset (the env then swaps in their new tiles' models)."""
