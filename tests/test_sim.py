@@ -1,9 +1,11 @@
 import numpy as np
+import pytest
 import torch
 
 from vmts.envs import EnvCfg, LocomotionEnv
+from vmts.robots.p1 import load_robot_spec
 from vmts.sim import MujocoCpuSim, build_scene
-from vmts.terrain import FlatTerrain
+from vmts.terrain import FlatTerrain, TerrainCfg, TileTerrain
 
 
 def _sim(n=2):
@@ -82,3 +84,41 @@ def test_same_seed_same_trajectory():
     a, b, c = _rollout(5), _rollout(5), _rollout(6)
     torch.testing.assert_close(a, b, rtol=0, atol=0)
     assert not torch.allclose(a, c)
+
+
+def test_set_world_copies_the_world_and_keeps_each_envs_physics():
+    """Envs moving between worlds get that world's geometry (in place) and keep their own parameters."""
+
+    def ground_at(z):
+        spec = load_robot_spec("p1")
+        FlatTerrain().add_to_spec(spec)
+        spec.worldbody.geoms[0].pos = [0.0, 0.0, z]
+        return spec.compile()
+
+    flat, low = ground_at(0.0), ground_at(-0.25)
+    sim = MujocoCpuSim(flat, 2, decimation=4, nthread=1)
+    sim.set_worlds([flat, low])
+    assert "geom_pos" in sim._world_arrays and "body_mass" not in sim._world_arrays
+    sim.set_physical_params([0, 1], np.array([1.0, 3.0]), np.zeros((2, 3)), np.ones(2), np.ones(2), np.ones(2))
+    own = sim.models[0]
+    sim.set_world([0, 1], [1, 0])
+    assert sim.models[0] is own and own.geom_pos[0, 2] == -0.25 and sim.models[1].geom_pos[0, 2] == 0.0
+    assert own.body_mass[1] == flat.body_mass[1] + 1.0 and sim.models[1].body_mass[1] == flat.body_mass[1] + 3.0
+    _drop(sim)
+    for _ in range(30):
+        s = sim.step(torch.zeros(2, 6))
+    assert s.qpos[0, 2] < s.qpos[1, 2] - 0.2  # env 0 fell onto the lower ground
+    sim.set_world([0], [0])
+    assert own.geom_pos[0, 2] == 0.0 and low.geom_pos[0, 2] == -0.25  # the registered world is untouched
+    with pytest.raises(ValueError, match="world id 2 is not one of the 2 registered worlds"):
+        sim.set_world([0], [2])
+    sim.close()
+
+
+def test_set_worlds_rejects_another_layout():
+    spec_world = build_scene(FlatTerrain())
+    sim = MujocoCpuSim(spec_world, 1, decimation=4, nthread=1)
+    tiles = TileTerrain(TerrainCfg(kind="curriculum", num_levels=1, num_cols=1), 1, "cpu", torch.Generator())
+    with pytest.raises(ValueError, match=r"world 0 has bvh_aabb of shape \(86, 6\), expected \(10, 6\)"):
+        sim.set_worlds([build_scene(tiles)])
+    sim.close()

@@ -146,6 +146,8 @@ def test_bad_terrain_values():
         validate_terrain_cfg(TerrainCfg(tile_size_m=3.0))
     with pytest.raises(ValueError, match="num_levels must be an integer >= 1, got 0"):
         validate_terrain_cfg(TerrainCfg(num_levels=0))
+    with pytest.raises(ValueError, match="rough_res_m 0.25 must be a multiple of horizontal_res_m 0.1"):
+        validate_terrain_cfg(TerrainCfg(rough_res_m=0.25))
     with pytest.raises(ValueError, match="unknown terrain kind 'moon'"):
         validate_terrain_cfg(TerrainCfg(kind="moon"))
 

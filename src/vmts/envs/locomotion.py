@@ -68,8 +68,9 @@ class LocomotionEnv(VecEnv):
 
         self.terrain = make_terrain(cfg.terrain, n, dev, self.generator)
         self.sim = MujocoCpuSim(build_scene(self.terrain, cfg.robot), n, cfg.decimation, cfg.nthread, device=dev)
-        self._tile_models = build_tile_models(self.terrain, cfg.robot) if isinstance(self.terrain, TileTerrain) else []
-        self._env_tile = torch.full((n,), -1, dtype=torch.long)
+        self._has_tiles = isinstance(self.terrain, TileTerrain)
+        if self._has_tiles:
+            self.sim.set_worlds(build_tile_models(self.terrain, cfg.robot))
         model = self.sim.model
         self.env_origins = self.terrain.env_origins(n, dev)
         self.default_joint_pos = torch.tensor(P1.default_joint_pos_rad, device=dev)
@@ -343,14 +344,9 @@ class LocomotionEnv(VecEnv):
         self._refresh_base_state(*self.sim.joint_state())
 
     def assign_tiles(self, ids: torch.Tensor) -> None:
-        """Give envs whose tile changed (curriculum) a copy of their new tile's MuJoCo world."""
-        if not self._tile_models:
-            return
-        tiles = self.terrain.tile_ids[ids].cpu()
-        changed = tiles != self._env_tile[ids.cpu()]
-        for i, t in zip(ids.cpu()[changed].tolist(), tiles[changed].tolist(), strict=True):
-            self.sim.set_model([i], self._tile_models[t])
-        self._env_tile[ids.cpu()] = tiles
+        """Put envs into the MuJoCo worlds of their (possibly new, after the curriculum) tiles."""
+        if self._has_tiles:
+            self.sim.set_world(ids.tolist(), self.terrain.tile_ids[ids].tolist())
 
     def _resample_and_push(self) -> None:
         steps = self.episode_length_buf

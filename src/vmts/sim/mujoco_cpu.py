@@ -65,6 +65,8 @@ class MujocoCpuSim:
         self._foot_force_idx = [self._sens[f"{f}_force"].start for f in FOOT_NAMES]
         self._link_idx = [self._sens[s].start for s in COLLISION_SENSORS]
         self._tau_idx = [self._sens[f"tau_{j}"].start for j in _joint_names(model)]
+        self.set_worlds([model])
+        self.world_ids[:] = 0
         # Nominal parameters, the base of every randomization, and each env's current draw.
         self._body_mass0 = model.body_mass.copy()
         self._body_ipos0 = model.body_ipos.copy()
@@ -203,22 +205,50 @@ class MujocoCpuSim:
         m.actuator_biasprm[:, 1] = self._biasprm0[:, 1] * p["kp_factor"][i]
         m.actuator_biasprm[:, 2] = self._biasprm0[:, 2] * p["kd_factor"][i]
 
-    def set_model(self, env_ids: Sequence[int], model: mujoco.MjModel) -> None:
-        """Give some envs a copy of another world (same robot, other terrain), keeping their physics draw.
+    def set_worlds(self, worlds: Sequence[mujoco.MjModel]) -> None:
+        """Register the worlds (same robot, other terrain) that ``set_world`` can move an env into.
+
+        The worlds must share the backend model's array layout (same geoms, heightfield sizes and
+        BVH, e.g. tiles built by one function); they may differ in any array's values. The arrays
+        that do differ are found here, once.
 
         Raises:
-            ValueError: the model's state or control size differs from the backend's.
+            ValueError: a world's arrays do not have the backend model's shapes.
         """
-        if (model.nq, model.nv, model.nu, model.nsensordata) != (
-            self.model.nq,
-            self.model.nv,
-            self.model.nu,
-            self.model.nsensordata,
-        ):
-            raise ValueError("set_model needs a model with the same robot (nq, nv, nu, nsensordata)")
-        for i in env_ids:
-            self.models[int(i)] = _copy_model(model)
-            self._apply_params(int(i))
+        ref = self.model
+        names = [n for n in dir(ref) if not n.startswith("_") and isinstance(getattr(ref, n), np.ndarray)]
+        differ = set()
+        for k, w in enumerate(worlds):
+            for n in names:
+                a, b = getattr(ref, n), getattr(w, n)
+                if a.shape != b.shape:
+                    raise ValueError(
+                        f"world {k} has {n} of shape {b.shape}, expected {a.shape}: worlds must share the layout "
+                        "of the backend's model (same robot, same terrain geoms and heightfield sizes)"
+                    )
+                if n not in differ and not np.array_equal(a, b):
+                    differ.add(n)
+        self._worlds = list(worlds)
+        self._world_arrays = sorted(differ)
+        self.world_ids = np.full(self.num_envs, -1)
+
+    def set_world(self, env_ids: Sequence[int], world_ids: Sequence[int]) -> None:
+        """Move envs into registered worlds, keeping each env's physics draw.
+
+        Each env keeps its own model; only the arrays in which the worlds differ (terrain geoms,
+        heightfield data, BVH boxes: ~35 KB for the tiles) are copied into it, in place.
+        """
+        for i, w in zip(env_ids, world_ids, strict=True):
+            i, w = int(i), int(w)
+            if not 0 <= w < len(self._worlds):
+                raise ValueError(f"world id {w} is not one of the {len(self._worlds)} registered worlds")
+            if self.world_ids[i] == w:
+                continue
+            model, world = self.models[i], self._worlds[w]
+            for name in self._world_arrays:
+                getattr(model, name)[...] = getattr(world, name)
+            self.world_ids[i] = w
+            self._apply_params(i)
 
     def close(self) -> None:
         """Stop the worker threads."""

@@ -40,8 +40,9 @@ class TerrainCfg:
 
     - slope_*: pyramid slope, rise/run = ``max_slope * d`` (0.6 -> 31 deg at the top level) from a
       2 m central platform out to 0.5 m before the tile edge;
-    - rough: uniform height noise +-(``rough_min_m`` + (``rough_max_m`` - ``rough_min_m``) d) on the
-      0.1 m vertex grid, faded out over the 0.5 m next to the tile edge;
+    - rough: uniform height noise +-(``rough_min_m`` + (``rough_max_m`` - ``rough_min_m``) d) on a
+      ``rough_res_m`` vertex grid (legged_gym draws its noise on a 0.2 m grid and interpolates it
+      linearly), faded out over the 0.5 m next to the tile edge;
     - stairs_*: concentric square steps of ``step_width_m`` and height
       ``step_min_m`` + (``step_max_m`` - ``step_min_m``) d (0.05 -> 0.18 m), as boxes so that risers
       are vertical;
@@ -62,7 +63,9 @@ class TerrainCfg:
     seed: int = 0
     """Seed of the generator (independent of the env seed)."""
     horizontal_res_m: float = 0.1
-    """Vertex spacing of the heightfield."""
+    """Vertex spacing of the height-query grid (every ground is exact on it)."""
+    rough_res_m: float = 0.2
+    """Vertex spacing of the rough ground's heightfield (a multiple of ``horizontal_res_m``)."""
     box_res_m: float = 0.05
     """Grid on which box edges are placed (stairs and obstacles)."""
     platform_half_m: float = 1.0
@@ -108,6 +111,12 @@ def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
     cells = cfg.tile_size_m / res
     if not cfg.tile_size_m > 0 or abs(cells - round(cells)) > 1e-6:
         raise ValueError(f"terrain.tile_size_m {cfg.tile_size_m!r} must be a positive multiple of {res} m")
+    rough = cfg.rough_res_m / res
+    if not rough >= 1 - 1e-6 or abs(rough - round(rough)) > 1e-6 or abs(cells / rough - round(cells / rough)) > 1e-6:
+        raise ValueError(
+            f"terrain.rough_res_m {cfg.rough_res_m!r} must be a multiple of horizontal_res_m {res!r} "
+            f"that divides tile_size_m {cfg.tile_size_m!r}"
+        )
     if abs(res / box - round(res / box)) > 1e-6:
         raise ValueError(f"terrain.box_res_m {box!r} must divide horizontal_res_m {res!r}")
     needs_stairs = any(cfg.proportions.get(t, 0) > 0 for t in ("stairs_up", "stairs_down"))

@@ -7,8 +7,10 @@ obstacles) whose edges lie on the ``box_res_m`` grid.
 
 How MuJoCo represents that ground is chosen per tile for speed (``Tile.ground``): piecewise-flat
 tiles (plane, stairs, obstacles) stand on a floor plane (the cheapest contact), slopes on a
-coarse 0.5 m heightfield (their faces are planar, so the coarse surface resampled on the fine
-grid is exact), rough tiles on the fine 0.1 m heightfield. Around the tile the ground is flat at
+coarse 0.5 m heightfield (their faces are planar), rough tiles on a ``rough_res_m`` (0.2 m)
+heightfield; either surface resampled on the query grid is exact. Each heightfield spans just its
+tile's height range (``Tile.hfield_z_m``), so robot parts above the ground are culled before the
+per-cell tests. Around the tile the ground is flat at
 z = 0, and every tile's rim is at z = 0, so tiles need no neighbours. This one description feeds
 the MuJoCo model, the exact height query and the triangle mesh of the depth camera.
 """
@@ -34,11 +36,13 @@ class Tile:
     """[V, V] heightfield vertex heights (m); [j, i] is at x = -L/2 + i res, y = -L/2 + j res."""
     boxes: np.ndarray
     """[K, 6] boxes: centre x, y, z and half sizes x, y, z (m), tile frame."""
-    ground: str = "fine"
-    """MuJoCo ground of the tile: "fine" (0.1 m heightfield), "coarse" (0.5 m heightfield with
-    ``coarse_vertices_m``) or "box" (a floor plane at ``floor_m``, raised by the boxes)."""
-    coarse_vertices_m: np.ndarray | None = None
-    """[Vc, Vc] vertex heights of the coarse heightfield (``ground == "coarse"``)."""
+    ground: str = "box"
+    """MuJoCo ground of the tile: "fine" (the ``rough_res_m`` heightfield), "coarse" (the 0.5 m
+    heightfield) or "box" (a floor plane at ``floor_m``, raised by the boxes)."""
+    hfield_vertices_m: np.ndarray | None = None
+    """[Vh, Vh] vertex heights of the tile's heightfield at its own spacing ("fine", "coarse")."""
+    hfield_z_m: tuple[float, float] = (0.0, 1.0)
+    """Lowest height and height range (m) of the heightfield: MuJoCo stores (h - low) / range."""
     floor_m: float = 0.0
     """Height of the floor plane (``ground == "box"``)."""
 
@@ -83,22 +87,18 @@ def make_tile(cfg: TerrainCfg, type_index: int, level: int, d: float, rng: np.ra
     name = TERRAIN_TYPES[type_index]
     x, y = _grid(cfg)
     half = cfg.tile_size_m / 2
-    cheb = np.maximum(np.abs(x), np.abs(y))  # square rings around the centre
-    verts = np.zeros_like(x)
     boxes = np.zeros((0, 6))
     p = cfg.platform_half_m
     if name in ("slope_up", "slope_down"):
         cx, cy = _grid(cfg, COARSE_RES_M)
         outer = half - 0.5
         rise = cfg.max_slope * d * (outer - np.clip(np.maximum(np.abs(cx), np.abs(cy)), p, outer))
-        coarse = quantize(-rise if name == "slope_up" else rise)
-        verts = resample_triangulated(coarse, cfg.tile_size_m, x, y)
-        return Tile(type_index, level, verts, boxes, "coarse", coarse)
+        return _hfield_tile(cfg, type_index, level, -rise if name == "slope_up" else rise, "coarse")
     if name == "rough":
         amp = cfg.rough_min_m + (cfg.rough_max_m - cfg.rough_min_m) * d
-        fade = np.clip((half - cheb) / 0.5, 0.0, 1.0)
-        verts = quantize(rng.uniform(-amp, amp, size=x.shape) * fade)
-        return Tile(type_index, level, verts, boxes, "fine")
+        rx, ry = _grid(cfg, cfg.rough_res_m)
+        fade = np.clip((half - np.maximum(np.abs(rx), np.abs(ry))) / 0.5, 0.0, 1.0)
+        return _hfield_tile(cfg, type_index, level, rng.uniform(-amp, amp, size=rx.shape) * fade, "fine")
     floor = 0.0
     if name in ("stairs_up", "stairs_down"):
         floor, boxes = _stairs(cfg, d, up=name == "stairs_up")
@@ -109,21 +109,28 @@ def make_tile(cfg: TerrainCfg, type_index: int, level: int, d: float, rng: np.ra
 
 COARSE_RES_M = 0.5
 """Vertex spacing of the coarse heightfield used by slope tiles."""
-Z_BASE_M = -2.1
-"""Lowest representable heightfield height (the heightfield geoms' z)."""
-Z_RANGE_M = 4.2
-"""Height range of the heightfields: heights in [Z_BASE_M, Z_BASE_M + Z_RANGE_M]."""
+MIN_Z_RANGE_M = 0.01
+"""Smallest height range of a heightfield (a flat one still needs a positive range)."""
 
 
-def quantize(heights_m: np.ndarray) -> np.ndarray:
-    """Heights exactly as MuJoCo stores them: float32 data normalised to [0, 1] over the range."""
-    data = ((heights_m - Z_BASE_M) / Z_RANGE_M).astype(np.float32)
-    return Z_BASE_M + data.astype(np.float64) * Z_RANGE_M
+def _hfield_tile(cfg: TerrainCfg, type_index: int, level: int, heights_m: np.ndarray, ground: str) -> Tile:
+    """A tile whose ground is a heightfield of vertex heights ``heights_m`` (quantized as MuJoCo stores them)."""
+    low = float(heights_m.min())
+    z = (low, max(float(heights_m.max()) - low, MIN_Z_RANGE_M))
+    hverts = quantize(heights_m, z)
+    x, y = _grid(cfg)
+    verts = resample_triangulated(hverts, cfg.tile_size_m, x, y)
+    return Tile(type_index, level, verts, np.zeros((0, 6)), ground, hfield_vertices_m=hverts, hfield_z_m=z)
 
 
-def hfield_data(heights_m: np.ndarray) -> np.ndarray:
-    """Flattened float32 MuJoCo heightfield data of [V, V] heights (row = y)."""
-    return ((heights_m - Z_BASE_M) / Z_RANGE_M).astype(np.float32).ravel()
+def quantize(heights_m: np.ndarray, z_m: tuple[float, float]) -> np.ndarray:
+    """Heights exactly as MuJoCo stores them: float32 data (h - low) / range, ``z_m`` = (low, range)."""
+    return z_m[0] + hfield_data(heights_m, z_m).reshape(heights_m.shape).astype(np.float64) * z_m[1]
+
+
+def hfield_data(heights_m: np.ndarray, z_m: tuple[float, float]) -> np.ndarray:
+    """Flattened float32 MuJoCo heightfield data of [V, V] heights (row = y), ``z_m`` = (low, range)."""
+    return ((heights_m - z_m[0]) / z_m[1]).astype(np.float32).ravel()
 
 
 def resample_triangulated(vertices_m: np.ndarray, size_m: float, x: np.ndarray, y: np.ndarray) -> np.ndarray:

@@ -57,15 +57,13 @@ def grid_triangles(heights_m: np.ndarray, size_m: float) -> tuple[np.ndarray, np
 def tile_mesh(tile: Tile, tile_size_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Vertices [V, 3] (float32, m) and triangles [F, 3] (int32) of a tile's world.
 
-    The ground uses as few triangles as are exact: 2 for a floor, the 0.5 m grid for slopes, the
-    0.1 m grid only for rough ground. Fewer triangles make a shallower BVH and faster rays.
+    The ground uses as few triangles as are exact: 2 for a floor, the heightfield's own grid for
+    slopes (0.5 m) and rough ground (0.2 m). Fewer triangles make a shallower BVH and faster rays.
     """
-    if tile.ground == "box":
+    if tile.hfield_vertices_m is None:
         ground = grid_triangles(np.full((2, 2), tile.floor_m), tile_size_m)
-    elif tile.ground == "coarse":
-        ground = grid_triangles(tile.coarse_vertices_m, tile_size_m)
     else:
-        ground = grid_triangles(tile.vertices_m, tile_size_m)
+        ground = grid_triangles(tile.hfield_vertices_m, tile_size_m)
     bv, bf = box_triangles(np.concatenate([tile.boxes.reshape(-1, 6), frame_boxes(tile_size_m)]))
     verts = np.concatenate([ground[0], bv]).astype(np.float32)
     faces = np.concatenate([ground[1], bf + len(ground[0])]).astype(np.int32)

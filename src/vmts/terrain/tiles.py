@@ -1,11 +1,12 @@
 """The curriculum terrain component: the tile grid, its curriculum and each tile's MuJoCo world.
 
 Every env has its own ``MjModel`` (see ``vmts.sim.mujoco_cpu``), so every env's world holds just
-its current tile, centred at the origin: its ground (a floor plane, a 0.5 m or a 0.1 m
+its current tile, centred at the origin: its ground (a floor plane, a 0.5 m or a 0.2 m
 heightfield, whichever the tile uses), its boxes (stairs, obstacles), and flat ground at z = 0
 around it (four boxes framing the tile). Each tile is compiled once; when the curriculum moves a
-robot to another level, the env's model is replaced by a copy of the new tile's model (with the
-env's randomized physics re-applied). The world picture (``vmts terrain``) lays the same tiles out as the usual grid.
+robot to another level, the env gets a copy of the new tile's model (``MujocoCpuSim.set_world``,
+with the env's randomized physics re-applied). The world picture (``vmts terrain``) lays the same
+tiles out as the usual grid.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import torch
 
 from vmts.terrain.config import TERRAIN_TYPES, TerrainCfg, validate_terrain_cfg
 from vmts.terrain.curriculum import update_levels
-from vmts.terrain.generator import COARSE_RES_M, Z_BASE_M, Z_RANGE_M, Tile, column_types, generate_tiles, hfield_data
+from vmts.terrain.generator import COARSE_RES_M, Tile, column_types, generate_tiles, hfield_data
 from vmts.terrain.heights import TileHeights, box_raster
 
 GROUND_HALF_M = 50.0
@@ -72,11 +73,10 @@ class TileTerrain:
         ``hfield_data`` afterwards is used as is, which keeps the heights exact.
         """
         tile = self.tiles[tile_id]
-        if tile.ground in ("fine", "coarse"):
-            heights = tile.vertices_m if tile.ground == "fine" else tile.coarse_vertices_m
-            h = model.hfield(tile.ground)
-            adr = int(h.adr[0])
-            model.hfield_data[adr : adr + heights.size] = hfield_data(heights)
+        if tile.hfield_vertices_m is not None:
+            adr = int(model.hfield(tile.ground).adr[0])
+            data = hfield_data(tile.hfield_vertices_m, tile.hfield_z_m)
+            model.hfield_data[adr : adr + data.size] = data
 
     # ------------------------------------------------------------------ per-env queries
     @property
@@ -134,28 +134,31 @@ class TileTerrain:
 
 
 def add_tile_to_spec(spec: mujoco.MjSpec, tile: Tile, cfg: TerrainCfg, max_boxes: int) -> None:
-    """A tile's world: floor plane, 0.5 m and 0.1 m heightfields, ``max_boxes`` boxes, framing ground.
+    """A tile's world: floor plane, coarse and fine heightfields, ``max_boxes`` boxes, framing ground.
 
-    Every tile's model has the same geoms and sizes (``mujoco.rollout`` steps models of one size
-    signature): the ground kinds a tile does not use and its spare boxes are compiled far below
-    the world and collide with nothing.
+    Every tile's model has the same geoms, sizes and BVH layout (``mujoco.rollout`` steps models of
+    one size signature, and ``MujocoCpuSim.set_world`` moves an env to another tile by copying the
+    arrays that differ): the ground kinds a tile does not use and its spare boxes are compiled at
+    z = -60 m, far below anything that moves. They stay collidable, because MuJoCo leaves
+    non-colliding geoms out of the BVH, which would change its layout from tile to tile. A used
+    heightfield's geom sits at the tile's lowest height and its elevation range is the tile's
+    height range (``Tile.hfield_z_m``).
     """
     half = cfg.tile_size_m / 2
     floor = tile.ground == "box"
-    _ground(spec, "floor", mujoco.mjtGeom.mjGEOM_PLANE, [0, 0, tile.floor_m if floor else _PARK_Z], [0, 0, 0.05], floor)
-    fine_v = int(round(cfg.tile_size_m / cfg.horizontal_res_m)) + 1
-    coarse_v = int(round(cfg.tile_size_m / COARSE_RES_M)) + 1
-    for name, v in (("fine", fine_v), ("coarse", coarse_v)):
+    _ground(spec, "floor", mujoco.mjtGeom.mjGEOM_PLANE, [0, 0, tile.floor_m if floor else _PARK_Z], [0, 0, 0.05])
+    for name, res in (("fine", cfg.rough_res_m), ("coarse", COARSE_RES_M)):
+        v = int(round(cfg.tile_size_m / res)) + 1
         used = tile.ground == name  # heights are written after compiling (write_heightfields)
-        spec.add_hfield(name=name, nrow=v, ncol=v, size=[half, half, Z_RANGE_M, 0.1], userdata=[0.5] * (v * v))
-        z = Z_BASE_M if used else _PARK_Z
-        _ground(spec, f"hfield_{name}", mujoco.mjtGeom.mjGEOM_HFIELD, [0, 0, z], [0, 0, 0], used, hfield=name)
+        low, span = tile.hfield_z_m if used else (_PARK_Z, 1.0)
+        spec.add_hfield(name=name, nrow=v, ncol=v, size=[half, half, span, 0.1], userdata=[0.5] * (v * v))
+        _ground(spec, f"hfield_{name}", mujoco.mjtGeom.mjGEOM_HFIELD, [0, 0, low], [0, 0, 0], hfield=name)
     for k, box in enumerate(frame_boxes(cfg.tile_size_m)):
         _ground(spec, f"ground_{k}", mujoco.mjtGeom.mjGEOM_BOX, box[:3].tolist(), box[3:].tolist())
     for k in range(max_boxes):
         used = k < len(tile.boxes)
         box = tile.boxes[k] if used else np.array([0.0, 0.0, _PARK_Z, 0.01, 0.01, 0.01])
-        _ground(spec, f"terrain_box_{k}", mujoco.mjtGeom.mjGEOM_BOX, box[:3].tolist(), box[3:].tolist(), used)
+        _ground(spec, f"terrain_box_{k}", mujoco.mjtGeom.mjGEOM_BOX, box[:3].tolist(), box[3:].tolist())
 
 
 def frame_boxes(tile_size_m: float) -> np.ndarray:
@@ -174,12 +177,10 @@ def frame_boxes(tile_size_m: float) -> np.ndarray:
     )
 
 
-def _ground(
-    spec: mujoco.MjSpec, name: str, kind: mujoco.mjtGeom, pos: list, size: list, collide: bool = True, hfield: str = ""
-) -> None:
+def _ground(spec: mujoco.MjSpec, name: str, kind: mujoco.mjtGeom, pos: list, size: list, hfield: str = "") -> None:
     g = spec.worldbody.add_geom()
     g.name, g.type, g.pos, g.group = name, kind, pos, 0
-    g.contype, g.conaffinity = (1, 2) if collide else (0, 0)
+    g.contype, g.conaffinity = 1, 2
     if hfield:
         g.hfieldname = hfield
     else:
