@@ -75,6 +75,13 @@ def test_height_query_matches_mj_ray(world):
     assert checked > 3000
 
 
+def test_height_query_is_flat_ground_outside_the_tile(world):
+    terrain, _ = world
+    far = torch.tensor([[[4.0, 0.0], [0.0, -4.0], [4.05, 1.0], [-30.0, 2.0], [100.0, 100.0]]])
+    for env in range(terrain.tile_ids.shape[0]):
+        assert torch.allclose(terrain.height(far, torch.tensor([env])), torch.zeros(1, 5), atol=1e-6)  # rims: z = 0
+
+
 def test_stair_risers_are_vertical(world):
     terrain, models = world
     env = next(

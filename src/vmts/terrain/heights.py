@@ -29,10 +29,16 @@ def box_raster(tile: Tile, tile_size_m: float, res_m: float) -> np.ndarray:
 class TileHeights:
     """Height query over a set of tiles.
 
+    Each vertex cell of each tile is one record: the vertex height h00, the four edge
+    differences that give both triangles' planes, and the k x k box-raster values over the cell
+    (k = vertex spacing / box spacing). A query is then one row gather per point, and a ring of
+    zero records around every tile gives the flat ground outside it without a mask.
+
     Args:
         vertices_m: [T, V, V] heightfield vertex heights (as MuJoCo stores them).
-        rasters_m: [T, R, R] box rasters (-inf where no box).
+        rasters_m: [T, R, R] box rasters (-inf where no box), R = k (V - 1).
         tile_size_m: Tile side L.
+        device: Device of the tables and queries.
 
     """
 
@@ -43,11 +49,22 @@ class TileHeights:
         tile_size_m: float,
         device: torch.device | str = "cpu",
     ) -> None:
-        self.vertices = torch.as_tensor(vertices_m, dtype=torch.float32, device=device)
-        self.rasters = torch.as_tensor(rasters_m, dtype=torch.float32, device=device)
+        t, v = vertices_m.shape[:2]
+        c = v - 1
+        k = rasters_m.shape[1] // c
+        if rasters_m.shape[1:] != (k * c, k * c):
+            raise ValueError(f"box raster of shape {rasters_m.shape[1:]} is not a multiple of the {c} x {c} cells")
+        h = vertices_m
+        h00, h10, h01, h11 = h[:, :-1, :-1], h[:, :-1, 1:], h[:, 1:, :-1], h[:, 1:, 1:]
+        planes = np.stack([h00, h10 - h00, h11 - h10, h01 - h00, h11 - h01], axis=-1)  # [T, C, C, 5]
+        sub = rasters_m.reshape(t, c, k, c, k).transpose(0, 1, 3, 2, 4).reshape(t, c, c, k * k)  # [j, i, sj * k + si]
+        table = np.zeros((t, c + 2, c + 2, 5 + k * k), dtype=np.float32)
+        table[..., 5:] = -np.inf
+        table[:, 1:-1, 1:-1, :5], table[:, 1:-1, 1:-1, 5:] = planes, sub
+        self.table = torch.as_tensor(table.reshape(-1, 5 + k * k), device=device)
         self.tile_size_m = tile_size_m
-        self.num_vertices = self.vertices.shape[1]
-        self.num_raster = self.rasters.shape[1]
+        self.num_cells = c
+        self.sub = k
 
     def __call__(self, tile_ids: torch.Tensor, xy: torch.Tensor) -> torch.Tensor:
         """Ground height (m) under points.
@@ -60,26 +77,20 @@ class TileHeights:
             [N, P] heights.
 
         """
-        half = 0.5 * self.tile_size_m
-        x, y = xy[..., 0], xy[..., 1]
-        inside = (x.abs() < half) & (y.abs() < half)
-        t = tile_ids[:, None].expand_as(x)
-        cells = self.num_vertices - 1
-        u = (x + half) * (cells / self.tile_size_m)
-        v = (y + half) * (cells / self.tile_size_m)
-        i0 = torch.clamp(torch.floor(u), 0, cells - 1)
-        j0 = torch.clamp(torch.floor(v), 0, cells - 1)
-        fu, fv = u - i0, v - j0
-        nv = self.num_vertices
-        idx = t * (nv * nv) + j0.long() * nv + i0.long()  # flat index of vertex (i0, j0)
-        vert = self.vertices
-        h00, h10 = vert.take(idx), vert.take(idx + 1)
-        h01, h11 = vert.take(idx + nv), vert.take(idx + nv + 1)
-        lower = h00 + fu * (h10 - h00) + fv * (h11 - h10)  # triangle (0,0) (1,0) (1,1)
-        upper = h00 + fv * (h01 - h00) + fu * (h11 - h01)  # triangle (0,0) (0,1) (1,1)
-        h = torch.where(fu >= fv, lower, upper)
-        r = self.num_raster
-        ri = torch.clamp(torch.floor((x + half) * (r / self.tile_size_m)), 0, r - 1).long()
-        rj = torch.clamp(torch.floor((y + half) * (r / self.tile_size_m)), 0, r - 1).long()
-        h = torch.maximum(h, self.rasters.take(t * (r * r) + rj * r + ri))
-        return torch.where(inside, h, torch.zeros_like(h))
+        c, k, w = self.num_cells, self.sub, self.num_cells + 2
+        scale = c / self.tile_size_m
+        uv = (xy + 0.5 * self.tile_size_m) * scale + 1.0  # padded cell coordinates
+        cell = torch.clamp(torch.floor(uv), 0, c + 1)
+        f = uv - cell  # [N, P, 2] position in the cell (any value in the border cells: zero records)
+        flat = tile_ids[:, None] * (w * w) + (cell[..., 1] * w + cell[..., 0]).long()
+        rec = self.table.index_select(0, flat.flatten()).view(*flat.shape, -1)
+        fu, fv = f[..., 0], f[..., 1]
+        lower = fu >= fv  # triangle (0,0) (1,0) (1,1), else (0,0) (0,1) (1,1)
+        h = (
+            rec[..., 0]
+            + fu * torch.where(lower, rec[..., 1], rec[..., 4])
+            + fv * torch.where(lower, rec[..., 2], rec[..., 3])
+        )
+        s = torch.clamp(torch.floor(f * k), 0, k - 1)
+        box = torch.gather(rec, -1, (5 + s[..., 1] * k + s[..., 0]).long()[..., None])[..., 0]
+        return torch.maximum(h, box)
