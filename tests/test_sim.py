@@ -98,10 +98,11 @@ def test_set_world_copies_the_world_and_keeps_each_envs_physics():
     flat, low = ground_at(0.0), ground_at(-0.25)
     sim = MujocoCpuSim(flat, 2, decimation=4, nthread=1)
     sim.set_worlds([flat, low])
-    assert "geom_pos" in sim._world_arrays and "body_mass" not in sim._world_arrays
+    assert "geom_pos" in sim._world_arrays[0] and "body_mass" not in sim._world_arrays[0]
+    sim.set_world([0, 1], [0, 0])  # first entry: a copy of the world
     sim.set_physical_params([0, 1], np.array([1.0, 3.0]), np.zeros((2, 3)), np.ones(2), np.ones(2), np.ones(2))
     own = sim.models[0]
-    sim.set_world([0, 1], [1, 0])
+    sim.set_world([0], [1])  # same layout: in place
     assert sim.models[0] is own and own.geom_pos[0, 2] == -0.25 and sim.models[1].geom_pos[0, 2] == 0.0
     assert own.body_mass[1] == flat.body_mass[1] + 1.0 and sim.models[1].body_mass[1] == flat.body_mass[1] + 3.0
     _drop(sim)
@@ -115,10 +116,33 @@ def test_set_world_copies_the_world_and_keeps_each_envs_physics():
     sim.close()
 
 
-def test_set_worlds_rejects_another_layout():
-    spec_world = build_scene(FlatTerrain())
-    sim = MujocoCpuSim(spec_world, 1, decimation=4, nthread=1)
+def test_worlds_of_other_layouts_step_in_runs_like_alone():
+    """Envs in worlds of different layouts (a tile with boxes, flat ground) step as each would alone."""
+    flat = build_scene(FlatTerrain())
     tiles = TileTerrain(TerrainCfg(kind="curriculum", num_levels=1, num_cols=1), 1, "cpu", torch.Generator())
-    with pytest.raises(ValueError, match=r"world 0 has bvh_aabb of shape \(86, 6\), expected \(10, 6\)"):
-        sim.set_worlds([build_scene(tiles)])
-    sim.close()
+    tile = build_scene(tiles)
+    assert tile.ngeom != flat.ngeom
+    mixed = MujocoCpuSim(flat, 3, decimation=4, nthread=2)
+    mixed.set_worlds([flat, tile])
+    mixed.set_world([0, 1, 2], [0, 1, 1])
+    assert mixed._runs == [(0, 1, 0), (1, 3, 1)]
+    alone = [MujocoCpuSim(m, 1, decimation=4, nthread=1) for m in (flat, tile)]
+    for sim in (mixed, *alone):
+        _drop(sim)
+    for _ in range(5):
+        s = mixed.step(torch.full((3, 6), 0.1))
+        a = [sim.step(torch.full((1, 6), 0.1)) for sim in alone]
+    torch.testing.assert_close(s.qpos[0], a[0].qpos[0])
+    torch.testing.assert_close(s.qpos[1], a[1].qpos[0])
+    with pytest.raises(ValueError, match="world 0 has another robot"):
+        mixed.set_worlds([_other_robot()])
+    for sim in (mixed, *alone):
+        sim.close()
+
+
+def _other_robot():
+    spec = load_robot_spec("p1")
+    FlatTerrain().add_to_spec(spec)
+    spec.worldbody.add_body(name="extra").add_freejoint()
+    spec.body("extra").add_geom(size=[0.05, 0, 0])
+    return spec.compile()

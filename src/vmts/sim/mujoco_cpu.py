@@ -18,6 +18,7 @@ from mujoco import rollout
 
 from vmts.robots.p1 import COLLISION_SENSORS, FOOT_NAMES, LEG_CAPSULES
 from vmts.sim.state import SimState
+from vmts.sim.worlds import array_names, copy_arrays, differing_arrays, layout_key
 
 _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
@@ -52,7 +53,13 @@ class MujocoCpuSim:
         self.device = torch.device(device)
         self.nthread = nthread or os.cpu_count() or 1
         self.models: list[mujoco.MjModel] = [_copy_model(model) for _ in range(num_envs)]
-        self._datas = [mujoco.MjData(model) for _ in range(self.nthread)]
+        self._array_names = array_names(model)
+        self._layouts: list[tuple] = [layout_key(model, self._array_names)]
+        self._datas = [[mujoco.MjData(model) for _ in range(self.nthread)]]  # per layout
+        self.env_layout = np.zeros(num_envs, dtype=int)
+        self._runs = [(0, num_envs, 0)]  # contiguous envs of one layout: (start, stop, layout)
+        self._worlds: list[mujoco.MjModel] = []  # see set_worlds
+        self.world_ids = np.full(num_envs, -1)
         self._pool = rollout.Rollout(nthread=self.nthread)
         self.nstate = mujoco.mj_stateSize(model, _STATE_SPEC)
         self._state = np.zeros((num_envs, self.nstate))
@@ -65,8 +72,6 @@ class MujocoCpuSim:
         self._foot_force_idx = [self._sens[f"{f}_force"].start for f in FOOT_NAMES]
         self._link_idx = [self._sens[s].start for s in COLLISION_SENSORS]
         self._tau_idx = [self._sens[f"tau_{j}"].start for j in _joint_names(model)]
-        self.set_worlds([model])
-        self.world_ids[:] = 0
         # Nominal parameters, the base of every randomization, and each env's current draw.
         self._body_mass0 = model.body_mass.copy()
         self._body_ipos0 = model.body_ipos.copy()
@@ -80,7 +85,7 @@ class MujocoCpuSim:
             "kd_factor": np.ones(num_envs),
         }
         # Start every env from the model's keyframe-free default state.
-        data = self._datas[0]
+        data = self._datas[0][0]
         mujoco.mj_resetData(model, data)
         mujoco.mj_getState(model, data, self._state[0], _STATE_SPEC)
         self._state[:] = self._state[0]
@@ -102,16 +107,17 @@ class MujocoCpuSim:
             delay = delay_substeps.to("cpu").numpy()[:, None]
             use_old = np.arange(self.decimation)[None, :] < delay
             self._ctrl[:] = np.where(use_old[..., None], self._ctrl[:, -1:, :], new[:, None, :])
-        self._pool.rollout(
-            self.models,
-            self._datas,
-            self._state,
-            self._ctrl,
-            skip_checks=True,
-            nstep=self.decimation,
-            state=self._out_state,
-            sensordata=self._out_sens,
-        )
+        for start, stop, layout in self._runs:  # one rollout per run of envs sharing a layout
+            self._pool.rollout(
+                self.models[start:stop],
+                self._datas[layout],
+                self._state[start:stop],
+                self._ctrl[start:stop],
+                skip_checks=True,
+                nstep=self.decimation,
+                state=self._out_state[start:stop],
+                sensordata=self._out_sens[start:stop],
+            )
         self._state[:] = self._out_state[:, -1]
         return self.state()
 
@@ -208,47 +214,59 @@ class MujocoCpuSim:
     def set_worlds(self, worlds: Sequence[mujoco.MjModel]) -> None:
         """Register the worlds (same robot, other terrain) that ``set_world`` can move an env into.
 
-        The worlds must share the backend model's array layout (same geoms, heightfield sizes and
-        BVH, e.g. tiles built by one function); they may differ in any array's values. The arrays
-        that do differ are found here, once.
+        Worlds may have different layouts (e.g. one per terrain type, each with just the geoms it
+        needs); envs are stepped in runs of one layout. Among the worlds of one layout, the arrays
+        whose values differ are found here, once.
 
         Raises:
-            ValueError: a world's arrays do not have the backend model's shapes.
+            ValueError: a world's robot (state, control or sensor size) is not the backend's.
         """
-        ref = self.model
-        names = [n for n in dir(ref) if not n.startswith("_") and isinstance(getattr(ref, n), np.ndarray)]
-        differ = set()
+        sig = (self.model.nq, self.model.nv, self.model.nu, self.model.nsensordata, self.nstate)
+        world_layout = []
         for k, w in enumerate(worlds):
-            for n in names:
-                a, b = getattr(ref, n), getattr(w, n)
-                if a.shape != b.shape:
-                    raise ValueError(
-                        f"world {k} has {n} of shape {b.shape}, expected {a.shape}: worlds must share the layout "
-                        "of the backend's model (same robot, same terrain geoms and heightfield sizes)"
-                    )
-                if n not in differ and not np.array_equal(a, b):
-                    differ.add(n)
+            if (w.nq, w.nv, w.nu, w.nsensordata, mujoco.mj_stateSize(w, _STATE_SPEC)) != sig:
+                raise ValueError(
+                    f"world {k} has another robot: (nq, nv, nu, nsensordata, nstate) = "
+                    f"{(w.nq, w.nv, w.nu, w.nsensordata, mujoco.mj_stateSize(w, _STATE_SPEC))}, expected {sig}"
+                )
+            key = layout_key(w, self._array_names)
+            if key not in self._layouts:
+                self._layouts.append(key)
+                self._datas.append([mujoco.MjData(w) for _ in range(self.nthread)])
+            world_layout.append(self._layouts.index(key))
         self._worlds = list(worlds)
-        self._world_arrays = sorted(differ)
-        self.world_ids = np.full(self.num_envs, -1)
+        self._world_layout = np.array(world_layout, dtype=int)
+        members: dict[int, list[mujoco.MjModel]] = {}
+        for w, layout in zip(worlds, world_layout, strict=True):
+            members.setdefault(layout, []).append(w)
+        self._world_arrays = {layout: differing_arrays(ms, self._array_names) for layout, ms in members.items()}
+        self.world_ids = np.full(self.num_envs, -1)  # no env is in a registered world yet
 
     def set_world(self, env_ids: Sequence[int], world_ids: Sequence[int]) -> None:
         """Move envs into registered worlds, keeping each env's physics draw.
 
-        Each env keeps its own model; only the arrays in which the worlds differ (terrain geoms,
-        heightfield data, BVH boxes: ~35 KB for the tiles) are copied into it, in place.
+        Each env keeps its own model. Between worlds of one layout only the arrays in which they
+        differ (terrain geoms, heightfield data, BVH boxes: a few KB for the tiles) are copied into
+        it, in place; an env entering its first world or another layout gets a copy of the world.
         """
+        relayout = False
         for i, w in zip(env_ids, world_ids, strict=True):
             i, w = int(i), int(w)
             if not 0 <= w < len(self._worlds):
                 raise ValueError(f"world id {w} is not one of the {len(self._worlds)} registered worlds")
             if self.world_ids[i] == w:
                 continue
-            model, world = self.models[i], self._worlds[w]
-            for name in self._world_arrays:
-                getattr(model, name)[...] = getattr(world, name)
+            layout = int(self._world_layout[w])
+            if self.world_ids[i] >= 0 and self.env_layout[i] == layout:
+                copy_arrays(self.models[i], self._worlds[w], self._world_arrays[layout])
+            else:
+                self.models[i] = _copy_model(self._worlds[w])
+                relayout |= self.env_layout[i] != layout
+                self.env_layout[i] = layout
             self.world_ids[i] = w
             self._apply_params(i)
+        if relayout:
+            self._runs = _runs(self.env_layout)
 
     def close(self) -> None:
         """Stop the worker threads."""
@@ -257,6 +275,13 @@ class MujocoCpuSim:
 
 def _copy_model(model: mujoco.MjModel) -> mujoco.MjModel:
     return model.__copy__()
+
+
+def _runs(labels: np.ndarray) -> list[tuple[int, int, int]]:
+    """Maximal runs of equal labels as (start, stop, label)."""
+    cuts = np.flatnonzero(np.diff(labels)) + 1
+    bounds = [0, *cuts.tolist(), len(labels)]
+    return [(a, b, int(labels[a])) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
 
 
 def _sensor_slice(model: mujoco.MjModel, i: int) -> slice:

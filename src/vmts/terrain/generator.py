@@ -43,6 +43,9 @@ class Tile:
     """[Vh, Vh] vertex heights of the tile's heightfield at its own spacing ("fine", "coarse")."""
     hfield_z_m: tuple[float, float] = (0.0, 1.0)
     """Lowest height and height range (m) of the heightfield: MuJoCo stores (h - low) / range."""
+    surround: str = "floor"
+    """The flat ground at z = 0 around the tile: "floor" (an infinite plane at z = 0, where the
+    tile's ground never goes below 0) or "frame" (four boxes around the tile, for pits and dips)."""
     floor_m: float = 0.0
     """Height of the floor plane (``ground == "box"``)."""
 
@@ -93,18 +96,20 @@ def make_tile(cfg: TerrainCfg, type_index: int, level: int, d: float, rng: np.ra
         cx, cy = _grid(cfg, COARSE_RES_M)
         outer = half - 0.5
         rise = cfg.max_slope * d * (outer - np.clip(np.maximum(np.abs(cx), np.abs(cy)), p, outer))
-        return _hfield_tile(cfg, type_index, level, -rise if name == "slope_up" else rise, "coarse")
+        up = name == "slope_up"
+        return _hfield_tile(cfg, type_index, level, -rise if up else rise, "coarse", "frame" if up else "floor")
     if name == "rough":
         amp = cfg.rough_min_m + (cfg.rough_max_m - cfg.rough_min_m) * d
         rx, ry = _grid(cfg, cfg.rough_res_m)
         fade = np.clip((half - np.maximum(np.abs(rx), np.abs(ry))) / 0.5, 0.0, 1.0)
-        return _hfield_tile(cfg, type_index, level, rng.uniform(-amp, amp, size=rx.shape) * fade, "fine")
+        return _hfield_tile(cfg, type_index, level, rng.uniform(-amp, amp, size=rx.shape) * fade, "fine", "frame")
     floor = 0.0
     if name in ("stairs_up", "stairs_down"):
         floor, boxes = _stairs(cfg, d, up=name == "stairs_up")
     elif name == "obstacles":
         boxes = _obstacles(cfg, d, rng)
-    return Tile(type_index, level, np.full_like(x, floor), boxes, "box", floor_m=floor)
+    surround = "frame" if name == "stairs_up" else "floor"
+    return Tile(type_index, level, np.full_like(x, floor), boxes, "box", floor_m=floor, surround=surround)
 
 
 COARSE_RES_M = 0.5
@@ -113,14 +118,17 @@ MIN_Z_RANGE_M = 0.01
 """Smallest height range of a heightfield (a flat one still needs a positive range)."""
 
 
-def _hfield_tile(cfg: TerrainCfg, type_index: int, level: int, heights_m: np.ndarray, ground: str) -> Tile:
+def _hfield_tile(
+    cfg: TerrainCfg, type_index: int, level: int, heights_m: np.ndarray, ground: str, surround: str
+) -> Tile:
     """A tile whose ground is a heightfield of vertex heights ``heights_m`` (quantized as MuJoCo stores them)."""
     low = float(heights_m.min())
     z = (low, max(float(heights_m.max()) - low, MIN_Z_RANGE_M))
     hverts = quantize(heights_m, z)
     x, y = _grid(cfg)
     verts = resample_triangulated(hverts, cfg.tile_size_m, x, y)
-    return Tile(type_index, level, verts, np.zeros((0, 6)), ground, hfield_vertices_m=hverts, hfield_z_m=z)
+    empty = np.zeros((0, 6))
+    return Tile(type_index, level, verts, empty, ground, hfield_vertices_m=hverts, hfield_z_m=z, surround=surround)
 
 
 def quantize(heights_m: np.ndarray, z_m: tuple[float, float]) -> np.ndarray:

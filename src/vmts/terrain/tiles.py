@@ -3,10 +3,10 @@
 Every env has its own ``MjModel`` (see ``vmts.sim.mujoco_cpu``), so every env's world holds just
 its current tile, centred at the origin: its ground (a floor plane, a 0.5 m or a 0.2 m
 heightfield, whichever the tile uses), its boxes (stairs, obstacles), and flat ground at z = 0
-around it (four boxes framing the tile). Each tile is compiled once; when the curriculum moves a
-robot to another level, the env gets a copy of the new tile's model (``MujocoCpuSim.set_world``,
-with the env's randomized physics re-applied). The world picture (``vmts terrain``) lays the same
-tiles out as the usual grid.
+around it (the floor plane itself, or four boxes framing the tile where the tile dips below 0).
+Each tile is compiled once; when the curriculum moves a robot to another level, the env's model
+takes the new tile's arrays (``MujocoCpuSim.set_world``, with the env's randomized physics
+re-applied). The world picture (``vmts terrain``) lays the same tiles out as the usual grid.
 """
 
 from __future__ import annotations
@@ -17,13 +17,11 @@ import torch
 
 from vmts.terrain.config import TERRAIN_TYPES, TerrainCfg, validate_terrain_cfg
 from vmts.terrain.curriculum import update_levels
-from vmts.terrain.generator import COARSE_RES_M, Tile, column_types, generate_tiles, hfield_data
+from vmts.terrain.generator import Tile, column_types, generate_tiles, hfield_data
 from vmts.terrain.heights import TileHeights, box_raster
 
 GROUND_HALF_M = 50.0
 """The flat ground around a tile reaches this far from the centre."""
-_PARK_Z = -60.0
-"""Where the unused geoms of a tile's model are compiled."""
 
 
 class TileTerrain:
@@ -47,7 +45,6 @@ class TileTerrain:
         self.generator = generator
         self.tiles = generate_tiles(cfg)
         self.num_vertices = self.tiles[0].vertices_m.shape[0]
-        self.max_boxes = max(len(t.boxes) for t in self.tiles)
         verts = np.stack([t.vertices_m for t in self.tiles])
         rasters = np.stack([box_raster(t, cfg.tile_size_m, cfg.box_res_m) for t in self.tiles])
         self.heights = TileHeights(verts, rasters, cfg.tile_size_m, self.device)
@@ -59,12 +56,12 @@ class TileTerrain:
 
     # ------------------------------------------------------------------ MuJoCo
     def add_to_spec(self, spec: mujoco.MjSpec, tile_id: int = 0) -> None:
-        """Add one tile's world (ground, boxes, framing flat ground) to a robot spec.
+        """Add one tile's world (ground, boxes, flat ground around it) to a robot spec.
 
         Every tile is compiled into a model of its own (``vmts.sim.scene.build_tile_models``), so
         no geom ever moves after compilation and MuJoCo's mid-phase stays valid.
         """
-        add_tile_to_spec(spec, self.tiles[tile_id], self.cfg, self.max_boxes)
+        add_tile_to_spec(spec, self.tiles[tile_id], self.cfg)
 
     def write_heightfields(self, model: mujoco.MjModel, tile_id: int) -> None:
         """Write a tile's heights into its compiled model.
@@ -74,7 +71,7 @@ class TileTerrain:
         """
         tile = self.tiles[tile_id]
         if tile.hfield_vertices_m is not None:
-            adr = int(model.hfield(tile.ground).adr[0])
+            adr = int(model.hfield_adr[0])
             data = hfield_data(tile.hfield_vertices_m, tile.hfield_z_m)
             model.hfield_data[adr : adr + data.size] = data
 
@@ -133,31 +130,28 @@ class TileTerrain:
         return out
 
 
-def add_tile_to_spec(spec: mujoco.MjSpec, tile: Tile, cfg: TerrainCfg, max_boxes: int) -> None:
-    """A tile's world: floor plane, coarse and fine heightfields, ``max_boxes`` boxes, framing ground.
+def add_tile_to_spec(spec: mujoco.MjSpec, tile: Tile, cfg: TerrainCfg) -> None:
+    """A tile's world: its ground (floor plane or heightfield), its boxes, the flat ground around it.
 
-    Every tile's model has the same geoms, sizes and BVH layout (``mujoco.rollout`` steps models of
-    one size signature, and ``MujocoCpuSim.set_world`` moves an env to another tile by copying the
-    arrays that differ): the ground kinds a tile does not use and its spare boxes are compiled at
-    z = -60 m, far below anything that moves. They stay collidable, because MuJoCo leaves
-    non-colliding geoms out of the BVH, which would change its layout from tile to tile. A used
-    heightfield's geom sits at the tile's lowest height and its elevation range is the tile's
-    height range (``Tile.hfield_z_m``).
+    A world holds only the geoms its tile needs, so tiles of one type share a layout (same geoms
+    and sizes; ``MujocoCpuSim`` steps envs in runs of one layout and moves an env to another level
+    of its column by copying the arrays that differ). A heightfield's geom sits at the tile's
+    lowest height and its elevation range is the tile's height range (``Tile.hfield_z_m``), so
+    robot parts above the ground are culled before MuJoCo's per-cell tests.
     """
     half = cfg.tile_size_m / 2
-    floor = tile.ground == "box"
-    _ground(spec, "floor", mujoco.mjtGeom.mjGEOM_PLANE, [0, 0, tile.floor_m if floor else _PARK_Z], [0, 0, 0.05])
-    for name, res in (("fine", cfg.rough_res_m), ("coarse", COARSE_RES_M)):
-        v = int(round(cfg.tile_size_m / res)) + 1
-        used = tile.ground == name  # heights are written after compiling (write_heightfields)
-        low, span = tile.hfield_z_m if used else (_PARK_Z, 1.0)
-        spec.add_hfield(name=name, nrow=v, ncol=v, size=[half, half, span, 0.1], userdata=[0.5] * (v * v))
-        _ground(spec, f"hfield_{name}", mujoco.mjtGeom.mjGEOM_HFIELD, [0, 0, low], [0, 0, 0], hfield=name)
-    for k, box in enumerate(frame_boxes(cfg.tile_size_m)):
-        _ground(spec, f"ground_{k}", mujoco.mjtGeom.mjGEOM_BOX, box[:3].tolist(), box[3:].tolist())
-    for k in range(max_boxes):
-        used = k < len(tile.boxes)
-        box = tile.boxes[k] if used else np.array([0.0, 0.0, _PARK_Z, 0.01, 0.01, 0.01])
+    if tile.ground == "box" or tile.surround == "floor":
+        z = tile.floor_m if tile.ground == "box" else 0.0
+        _ground(spec, "floor", mujoco.mjtGeom.mjGEOM_PLANE, [0, 0, z], [0, 0, 0.05])
+    if tile.hfield_vertices_m is not None:
+        v = tile.hfield_vertices_m.shape[0]
+        low, span = tile.hfield_z_m  # heights are written after compiling (write_heightfields)
+        spec.add_hfield(name=tile.ground, nrow=v, ncol=v, size=[half, half, span, 0.1], userdata=[0.5] * (v * v))
+        _ground(spec, "hfield", mujoco.mjtGeom.mjGEOM_HFIELD, [0, 0, low], [0, 0, 0], hfield=tile.ground)
+    if tile.surround == "frame":
+        for k, box in enumerate(frame_boxes(cfg.tile_size_m)):
+            _ground(spec, f"ground_{k}", mujoco.mjtGeom.mjGEOM_BOX, box[:3].tolist(), box[3:].tolist())
+    for k, box in enumerate(tile.boxes):
         _ground(spec, f"terrain_box_{k}", mujoco.mjtGeom.mjGEOM_BOX, box[:3].tolist(), box[3:].tolist())
 
 
