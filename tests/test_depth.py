@@ -221,7 +221,7 @@ def test_legs_in_the_image_match_mj_ray():
         dc /= np.linalg.norm(dc)
         t = mujoco.mj_ray(m, data, pos[0].double().numpy(), rot[0].double().numpy() @ dc, terrain_and_legs, 1, -1, geom)
         ref = cam.cfg.far_m if (t < 0 or t > cam.max_range_m) else t * dc[0]
-        leg_pixels += int(t >= 0 and m.geom_bodyid[geom[0]] != 0)
+        leg_pixels += int(t >= 0 and m.geom_group[geom[0]] != 0)  # group 0: terrain
         assert abs(ref - float(depth.flatten()[p])) < 1e-3, p
     assert leg_pixels > 10  # the legs really are in the image
     env.close()

@@ -34,7 +34,7 @@ def world():
 def ray_down(model, data, x, y):
     geom = np.zeros(1, np.int32)
     d = mujoco.mj_ray(model, data, np.array([x, y, 5.0]), np.array([0.0, 0.0, -1.0]), None, 1, 1, geom)
-    return 5.0 - d, model.geom_bodyid[geom[0]]
+    return 5.0 - d, int(model.geom_group[geom[0]])  # group 0: terrain, 1-2: robot
 
 
 def test_same_seed_same_world_other_seed_other_world():
@@ -67,8 +67,8 @@ def test_height_query_matches_mj_ray(world):
             pts = np.concatenate([pts, np.hstack([b[:, :1] + side * b[:, 3:4] + eps, b[:, 1:2] + along])])
         q = terrain.height(torch.tensor(pts, dtype=torch.float32)[None], torch.tensor([env]))[0].numpy()
         for (x, y), hq in zip(pts, q, strict=True):
-            h, body = ray_down(model, data, x, y)
-            if body != 0:  # the robot itself
+            h, group = ray_down(model, data, x, y)
+            if group != 0:  # the robot itself
                 continue
             assert abs(h - hq) < 1e-3, (env, tile.type_name, x, y, h, hq)
             checked += 1

@@ -43,6 +43,10 @@ class Tile:
     """[Vh, Vh] vertex heights of the tile's heightfield at its own spacing ("fine", "coarse")."""
     hfield_z_m: tuple[float, float] = (0.0, 1.0)
     """Lowest height and height range (m) of the heightfield: MuJoCo stores (h - low) / range."""
+    box_groups: np.ndarray | None = None
+    """[K] int, the static body of each box in MuJoCo (default: all in one). A group's boxes lie on
+    one side of the tile, so the engine skips a whole group away from the robot by its bounding box
+    (a ring of stairs as one body would have a bounding box around the robot wherever it stands)."""
     surround: str = "floor"
     """The flat ground at z = 0 around the tile: "floor" (an infinite plane at z = 0, where the
     tile's ground never goes below 0) or "frame" (four boxes around the tile, for pits and dips)."""
@@ -104,12 +108,16 @@ def make_tile(cfg: TerrainCfg, type_index: int, level: int, d: float, rng: np.ra
         fade = np.clip((half - np.maximum(np.abs(rx), np.abs(ry))) / 0.5, 0.0, 1.0)
         return _hfield_tile(cfg, type_index, level, rng.uniform(-amp, amp, size=rx.shape) * fade, "fine", "frame")
     floor = 0.0
+    groups = None
     if name in ("stairs_up", "stairs_down"):
         floor, boxes = _stairs(cfg, d, up=name == "stairs_up")
+        if name == "stairs_up":
+            groups = np.arange(len(boxes)) % 4  # the side of each ring's box (see _ring)
     elif name == "obstacles":
-        boxes = _obstacles(cfg, d, rng)
+        boxes, groups = _obstacles(cfg, d, rng)
     surround = "frame" if name == "stairs_up" else "floor"
-    return Tile(type_index, level, np.full_like(x, floor), boxes, "box", floor_m=floor, surround=surround)
+    verts = np.full_like(x, floor)
+    return Tile(type_index, level, verts, boxes, "box", floor_m=floor, box_groups=groups, surround=surround)
 
 
 COARSE_RES_M = 0.5
@@ -187,16 +195,31 @@ def _ring(inner: float, outer: float, top: float, bottom: float) -> list[list[fl
     ]
 
 
-def _obstacles(cfg: TerrainCfg, d: float, rng: np.random.Generator) -> np.ndarray:
-    """Random boxes on the box grid, clear of the central platform."""
+def _obstacles(cfg: TerrainCfg, d: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Random boxes on the box grid, clear of the central platform, and the side of the tile of each.
+
+    The boxes are spread evenly over the four sides of the tile (+y, -y, +x, -x of the centre, by
+    the larger coordinate of the box centre), so every obstacle tile has the same number per side.
+    """
     res, half, p = cfg.box_res_m, cfg.tile_size_m / 2, cfg.platform_half_m
     top = 0.05 + (cfg.obstacle_max_m - 0.05) * d
-    boxes = []
-    while len(boxes) < cfg.num_obstacles:
-        hx, hy = (rng.integers(4, 11, size=2) * res).tolist()  # half sizes 0.2 .. 0.5 m
-        cx, cy = (np.round(rng.uniform(-half + 0.5 + hx, half - 0.5 - hx, size=2) / res) * res).tolist()
-        if abs(cx) < p + hx and abs(cy) < p + hy:
-            continue
+    boxes, sides = [], []
+    for k in range(cfg.num_obstacles):
+        side = k % 4
+        while True:
+            hx, hy = (rng.integers(4, 11, size=2) * res).tolist()  # half sizes 0.2 .. 0.5 m
+            reach = half - 0.5 - np.array([hx, hy])  # boxes stay 0.5 m inside the tile edge
+            cx, cy = (np.round(rng.uniform(-reach, reach) / res) * res).tolist()
+            if (abs(cx) >= p + hx or abs(cy) >= p + hy) and _side(cx, cy) == side:
+                break
         hz = 0.5 * (rng.uniform(0.5, 1.0) * top + 0.1)
         boxes.append([cx, cy, hz - 0.1, hx, hy, hz])
-    return np.array(boxes)
+        sides.append(side)
+    return np.array(boxes), np.array(sides)
+
+
+def _side(x: float, y: float) -> int:
+    """Side of the tile a point lies on: 0 (+y), 1 (-y), 2 (+x), 3 (-x), as the boxes of ``_ring``."""
+    if abs(y) >= abs(x):
+        return 0 if y > 0 else 1
+    return 2 if x > 0 else 3

@@ -148,11 +148,18 @@ def add_tile_to_spec(spec: mujoco.MjSpec, tile: Tile, cfg: TerrainCfg) -> None:
         low, span = tile.hfield_z_m  # heights are written after compiling (write_heightfields)
         spec.add_hfield(name=tile.ground, nrow=v, ncol=v, size=[half, half, span, 0.1], userdata=[0.5] * (v * v))
         _ground(spec, "hfield", mujoco.mjtGeom.mjGEOM_HFIELD, [0, 0, low], [0, 0, 0], hfield=tile.ground)
+    # Boxes go into static bodies of their own, a compact group each: MuJoCo first tests bodies'
+    # bounding boxes and only then walks a body's geom tree, which the infinite floor would not prune.
     if tile.surround == "frame":
         for k, box in enumerate(frame_boxes(cfg.tile_size_m)):
-            _ground(spec, f"ground_{k}", mujoco.mjtGeom.mjGEOM_BOX, box[:3].tolist(), box[3:].tolist())
-    for k, box in enumerate(tile.boxes):
-        _ground(spec, f"terrain_box_{k}", mujoco.mjtGeom.mjGEOM_BOX, box[:3].tolist(), box[3:].tolist())
+            body = spec.worldbody.add_body(name=f"frame_{k}")
+            _ground(body, f"ground_{k}", mujoco.mjtGeom.mjGEOM_BOX, box[:3].tolist(), box[3:].tolist())
+    groups = np.zeros(len(tile.boxes), dtype=int) if tile.box_groups is None else tile.box_groups
+    for g in np.unique(groups).tolist():
+        body = spec.worldbody.add_body(name=f"terrain_boxes_{g}")
+        for k in np.flatnonzero(groups == g).tolist():
+            box = tile.boxes[k]
+            _ground(body, f"terrain_box_{k}", mujoco.mjtGeom.mjGEOM_BOX, box[:3].tolist(), box[3:].tolist())
 
 
 def frame_boxes(tile_size_m: float) -> np.ndarray:
@@ -171,8 +178,10 @@ def frame_boxes(tile_size_m: float) -> np.ndarray:
     )
 
 
-def _ground(spec: mujoco.MjSpec, name: str, kind: mujoco.mjtGeom, pos: list, size: list, hfield: str = "") -> None:
-    g = spec.worldbody.add_geom()
+def _ground(
+    spec: mujoco.MjSpec | mujoco.MjsBody, name: str, kind: mujoco.mjtGeom, pos: list, size: list, hfield: str = ""
+) -> None:
+    g = (spec.worldbody if isinstance(spec, mujoco.MjSpec) else spec).add_geom()
     g.name, g.type, g.pos, g.group = name, kind, pos, 0
     g.contype, g.conaffinity = 1, 2
     if hfield:
