@@ -71,10 +71,11 @@ def height_map(
         generator: RNG of the optional noise.
 
     """
-    yaw = yaw_from_quat(base_quat_w)[:, None]
+    yaw = yaw_from_quat(base_quat_w)
     c, s = torch.cos(yaw), torch.sin(yaw)
-    px, py = points_b[None, :, 0], points_b[None, :, 1]
-    xy = torch.stack([c * px - s * py, s * px + c * py], dim=-1) + base_pos_w[:, None, :2]
+    rot_t = torch.stack([c, s, -s, c], dim=1).view(-1, 2, 2)  # [N, 2, 2] transposed yaw rotations
+    n, p = base_pos_w.shape[0], points_b.shape[0]
+    xy = torch.baddbmm(base_pos_w[:, None, :2], points_b[None, :, :2].expand(n, p, 2), rot_t)  # [N, P, 2]
     h = height_fn(xy)
     if cfg.noise_m > 0:
         h = h + (torch.rand(h.shape, generator=generator, device=h.device) * 2 - 1) * cfg.noise_m

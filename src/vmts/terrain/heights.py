@@ -79,10 +79,10 @@ class TileHeights:
         """
         c, k, w = self.num_cells, self.sub, self.num_cells + 2
         scale = c / self.tile_size_m
-        uv = (xy + 0.5 * self.tile_size_m) * scale + 1.0  # padded cell coordinates
-        cell = torch.clamp(torch.floor(uv), 0, c + 1)
+        uv = xy * scale + (0.5 * c + 1.0)  # padded cell coordinates
+        cell = torch.floor(uv).clamp_(0, c + 1)
         f = uv - cell  # [N, P, 2] position in the cell (any value in the border cells: zero records)
-        flat = tile_ids[:, None] * (w * w) + (cell[..., 1] * w + cell[..., 0]).long()
+        flat = (cell[..., 1] * w + cell[..., 0]).long() + tile_ids[:, None] * (w * w)
         rec = self.table.index_select(0, flat.flatten()).view(*flat.shape, -1)
         fu, fv = f[..., 0], f[..., 1]
         lower = fu >= fv  # triangle (0,0) (1,0) (1,1), else (0,0) (0,1) (1,1)
@@ -91,6 +91,6 @@ class TileHeights:
             + fu * torch.where(lower, rec[..., 1], rec[..., 4])
             + fv * torch.where(lower, rec[..., 2], rec[..., 3])
         )
-        s = torch.clamp(torch.floor(f * k), 0, k - 1)
-        box = torch.gather(rec, -1, (5 + s[..., 1] * k + s[..., 0]).long()[..., None])[..., 0]
+        s = torch.floor(f * k).clamp_(0, k - 1)
+        box = torch.gather(rec, -1, (s[..., 1] * k + s[..., 0]).long().add_(5)[..., None])[..., 0]
         return torch.maximum(h, box)
