@@ -1,6 +1,6 @@
 """Cost of the terrain: generation, compile, physics and height-map throughput against flat ground.
 
-Run:  python benchmarks/terrain.py [--envs 1024] [--policy results/terrain_blind/model_1069.pt]
+Run:  python benchmarks/terrain.py [--envs 1024] [--policy CHECKPOINT] [--no-per-type]
 
 Measures, in one process: generation time of the default 10 x 20 world; compile time of the
 MuJoCo scene with the terrain geometry; height-map points/s of the exact query; and, on flat
@@ -10,8 +10,9 @@ map) and the physics part of it (``mujoco.rollout``) in two regimes:
 
 - ``random``: fixed random actions (N(0, 0.5)); robots fall within about a second and are reset,
   a stress test of resets and of fallen robots' contacts;
-- ``policy``: the actions of a trained blind terrain policy (``--policy``), robots walking on
-  the terrain as during training (only ``env.step`` is timed, not the network).
+- ``policy``: the actions of a trained blind terrain policy (``--policy``, default: the newest
+  checkpoint in ``results/terrain_blind``), robots walking on the terrain as during training
+  (only ``env.step`` is timed, not the network).
 
 Robots start on curriculum levels 0-5 and move with the curriculum as in training.
 """
@@ -99,11 +100,17 @@ def row_text(row: dict) -> str:
     return " | ".join(parts)
 
 
+def newest_checkpoint(folder: str) -> str:
+    """The model_<iteration>.pt of a folder with the highest iteration ('' if there is none)."""
+    found = sorted(Path(folder).glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]))
+    return str(found[-1]) if found else ""
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--envs", type=int, default=1024)
     ap.add_argument("--seconds", type=float, default=5.0, help="timed seconds per regime and world")
-    ap.add_argument("--policy", default="results/terrain_blind/model_1069.pt", help="checkpoint ('' = no policy)")
+    ap.add_argument("--policy", default=newest_checkpoint("results/terrain_blind"), help="checkpoint ('' = none)")
     ap.add_argument("--per-type", action=argparse.BooleanOptionalAction, default=True, help="rows per terrain type")
     ap.add_argument("--out", default="results/terrain_bench.json")
     args = ap.parse_args()

@@ -5,12 +5,14 @@ import numpy as np
 import pytest
 import torch
 
+from vmts.envs import EnvCfg, LocomotionEnv
 from vmts.envs.math import yaw_quat
 from vmts.sensors.height_map import HeightMapCfg, grid_points, height_map
 from vmts.sim.scene import build_tile_models
+from vmts.sim.worlds import array_names, layout_key
 from vmts.terrain import TERRAIN_TYPES, TerrainCfg, TileTerrain, validate_terrain_cfg
 from vmts.terrain.curriculum import update_levels
-from vmts.terrain.generator import column_types, generate_tiles
+from vmts.terrain.generator import MIN_Z_RANGE_M, column_types, generate_tiles
 
 
 def small_cfg(**kw):
@@ -184,3 +186,49 @@ def test_physics_collides_with_every_tile_where_the_height_query_says(world):
             hits = [c.dist for c in data.contact[: data.ncon] if foot in (c.geom1, c.geom2)]
             assert hits, (tile.type_name, x, y, z)
             assert -0.045 < min(hits) < -0.012 + 1e-3, (tile.type_name, x, y, z, hits)
+
+
+def test_obstacles_spread_evenly_over_the_four_sides():
+    cfg = small_cfg(proportions={"obstacles": 1.0})
+    for tile in generate_tiles(cfg):
+        groups = tile.box_groups
+        assert np.bincount(groups, minlength=4).tolist() == [cfg.num_obstacles // 4] * 4
+        cx, cy = tile.boxes[:, 0], tile.boxes[:, 1]
+        side = np.where(np.abs(cy) >= np.abs(cx), np.where(cy > 0, 0, 1), np.where(cx > 0, 2, 3))
+        assert np.array_equal(side, groups)
+        edge = np.maximum(np.abs(cx) + tile.boxes[:, 3], np.abs(cy) + tile.boxes[:, 4])
+        assert edge.max() <= cfg.tile_size_m / 2 - 0.5 + 1e-9  # 0.5 m clear of the tile edge
+
+
+def test_tiles_of_a_type_share_one_layout_and_heightfields_span_their_tile(world):
+    """Moving an env within its column is an in-place copy; a heightfield covers just its tile's heights."""
+    terrain, models = world
+    names = array_names(models[0])
+    keys: dict[str, set] = {}
+    for env, model in enumerate(models):
+        tile = terrain.tiles[int(terrain.tile_ids[env])]
+        keys.setdefault(tile.type_name, set()).add(layout_key(model, names))
+        if tile.hfield_vertices_m is not None:
+            low, span = tile.hfield_z_m
+            g = model.geom("hfield").id
+            assert model.geom_pos[g, 2] == low and model.hfield_size[0, 2] == span
+            lo, hi = tile.hfield_vertices_m.min(), tile.hfield_vertices_m.max()
+            assert math.isclose(lo, low, abs_tol=1e-6)
+            assert math.isclose(hi, low + span, abs_tol=1e-6) or (span == MIN_Z_RANGE_M and hi <= low + span)
+    assert all(len(k) == 1 for k in keys.values()) and len(keys) == len(TERRAIN_TYPES)
+
+
+def test_curriculum_move_gives_the_env_exactly_its_new_tiles_world():
+    cfg = EnvCfg(num_envs=7, nthread=1, seed=0)
+    cfg.terrain = small_cfg(proportions={t: 1.0 for t in TERRAIN_TYPES}, max_init_level=0)
+    env = LocomotionEnv(cfg)
+    tiles = build_tile_models(env.terrain)
+    env.terrain.levels[:] = torch.tensor([2, 1, 2, 1, 2, 1, 2])
+    env.assign_tiles(torch.arange(7))
+    randomized = {"body_mass", "body_ipos", "geom_friction", "actuator_gainprm", "actuator_biasprm"}
+    for i in range(7):
+        mine, ref = env.sim.models[i], tiles[int(env.terrain.tile_ids[i])]
+        for name in array_names(ref):
+            if name not in randomized:
+                assert np.array_equal(getattr(mine, name), getattr(ref, name)), (i, name)
+    env.close()
