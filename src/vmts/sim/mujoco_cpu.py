@@ -1,9 +1,10 @@
 """Batched MuJoCo physics on the CPU: one ``MjModel`` per env stepped in native threads.
 
 ``mujoco.rollout`` steps every env for ``decimation`` substeps inside C++ threads (the GIL is
-released), so a policy step costs one Python call for all envs. Each env owns a copy of the
-model, which makes per-env physical parameters (mass, centre of mass, friction, PD gains) real
-model parameters, exactly as the engine uses them.
+released), so a policy step costs one Python call per run of envs whose models share a layout
+(one run on flat ground, one per terrain type on the curriculum, whose columns are contiguous).
+Each env owns a copy of its world's model, which makes per-env physical parameters (mass,
+centre of mass, friction, PD gains) real model parameters, exactly as the engine uses them.
 """
 
 from __future__ import annotations
@@ -24,10 +25,11 @@ _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
 class MujocoCpuSim:
-    """``num_envs`` copies of one MuJoCo model stepped by ``mujoco.rollout`` in ``nthread`` threads.
+    """``num_envs`` copies of MuJoCo worlds of one robot stepped by ``mujoco.rollout`` in ``nthread`` threads.
 
     Args:
-        model: Compiled scene (robot + ground). It is copied once per env.
+        model: Compiled scene (robot + ground). It is copied once per env; ``set_worlds`` and
+            ``set_world`` then move envs into other worlds (terrain tiles).
         num_envs: Number of parallel robots.
         decimation: Physics steps per policy step.
         nthread: Worker threads; ``None`` uses every core.

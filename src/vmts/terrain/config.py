@@ -46,8 +46,8 @@ class TerrainCfg:
     - stairs_*: concentric square steps of ``step_width_m`` and height
       ``step_min_m`` + (``step_max_m`` - ``step_min_m``) d (0.05 -> 0.18 m), as boxes so that risers
       are vertical;
-    - obstacles: ``num_obstacles`` boxes of height (0.5..1) x (0.05 + 0.15 d) m (up to 0.20 m),
-      outside the central platform.
+    - obstacles: ``num_obstacles`` boxes of height (0.5..1) x (0.05 + 0.15 d) m (up to 0.20 m) and
+      0.4-1.0 m sides, outside the central platform, spread evenly over the tile's four sides.
     """
 
     kind: str = "flat"

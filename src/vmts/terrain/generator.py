@@ -10,9 +10,9 @@ tiles (plane, stairs, obstacles) stand on a floor plane (the cheapest contact), 
 coarse 0.5 m heightfield (their faces are planar), rough tiles on a ``rough_res_m`` (0.2 m)
 heightfield; either surface resampled on the query grid is exact. Each heightfield spans just its
 tile's height range (``Tile.hfield_z_m``), so robot parts above the ground are culled before the
-per-cell tests. Around the tile the ground is flat at
-z = 0, and every tile's rim is at z = 0, so tiles need no neighbours. This one description feeds
-the MuJoCo model, the exact height query and the triangle mesh of the depth camera.
+per-cell tests. Around the tile the ground is flat at z = 0 (``Tile.surround``), and every tile's
+rim is at z = 0, so tiles need no neighbours. This one description feeds the MuJoCo model, the
+exact height query and the triangle mesh of the depth camera.
 """
 
 from __future__ import annotations
