@@ -232,3 +232,11 @@ def test_curriculum_move_gives_the_env_exactly_its_new_tiles_world():
             if name not in randomized:
                 assert np.array_equal(getattr(mine, name), getattr(ref, name)), (i, name)
     env.close()
+
+
+def test_level_stats_per_type():
+    cfg = small_cfg(proportions={"plane": 1.0, "rough": 1.0})
+    terrain = TileTerrain(cfg, 4, "cpu", torch.Generator().manual_seed(0))
+    terrain.cols[:] = torch.tensor([0, 0, 6, 6])  # columns 0-2: plane, 3-6: rough
+    terrain.levels[:] = torch.tensor([0, 1, 2, 2])
+    assert terrain.level_stats() == {"terrain_level": 1.25, "terrain_level/plane": 0.5, "terrain_level/rough": 2.0}

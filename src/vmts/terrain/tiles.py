@@ -121,12 +121,13 @@ class TileTerrain:
 
     def level_stats(self) -> dict[str, float]:
         """Mean level overall (``terrain_level``) and per terrain type."""
-        out = {"terrain_level": float(self.levels.float().mean())}
-        types = self.terrain_type()
-        for k, name in enumerate(TERRAIN_TYPES):
-            mask = types == k
-            if mask.any():
-                out[f"terrain_level/{name}"] = float(self.levels[mask].float().mean())
+        types, levels = self.terrain_type(), self.levels.float()
+        counts = torch.bincount(types, minlength=len(TERRAIN_TYPES)).tolist()
+        sums = torch.bincount(types, weights=levels, minlength=len(TERRAIN_TYPES)).tolist()
+        out = {"terrain_level": float(levels.mean())}
+        for name, count, total in zip(TERRAIN_TYPES, counts, sums, strict=True):
+            if count:
+                out[f"terrain_level/{name}"] = total / count
         return out
 
 
