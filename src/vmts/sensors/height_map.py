@@ -71,11 +71,10 @@ def height_map(
         generator: RNG of the optional noise.
 
     """
-    yaw = yaw_from_quat(base_quat_w)
-    c, s = torch.cos(yaw), torch.sin(yaw)
-    rot_t = torch.stack([c, s, -s, c], dim=1).view(-1, 2, 2)  # [N, 2, 2] transposed yaw rotations
-    n, p = base_pos_w.shape[0], points_b.shape[0]
-    xy = torch.baddbmm(base_pos_w[:, None, :2], points_b[None, :, :2].expand(n, p, 2), rot_t)  # [N, P, 2]
+    yaw = yaw_from_quat(base_quat_w)[:, None, None]
+    pts = points_b[:, :2]
+    perp = torch.stack([-pts[:, 1], pts[:, 0]], dim=1)  # the points turned by +90 deg
+    xy = torch.addcmul(base_pos_w[:, None, :2], torch.cos(yaw), pts).addcmul_(torch.sin(yaw), perp)  # [N, P, 2]
     h = height_fn(xy)
     if cfg.noise_m > 0:
         h = h + (torch.rand(h.shape, generator=generator, device=h.device) * 2 - 1) * cfg.noise_m
