@@ -72,7 +72,7 @@ def test_height_query_matches_mj_ray(world):
             h, group = ray_down(model, data, x, y)
             if group != 0:  # the robot itself
                 continue
-            assert abs(h - hq) < 1e-3, (env, tile.type_name, x, y, h, hq)
+            assert abs(h - hq) < 1e-5, (env, tile.type_name, x, y, h, hq)  # the issue asks 1 mm
             checked += 1
     assert checked > 3000
 
