@@ -1,8 +1,9 @@
 """Batched MuJoCo physics on the CPU: one ``MjModel`` per env stepped in native threads.
 
-``mujoco.rollout`` steps every env for ``decimation`` substeps inside C++ threads (the GIL is
-released), so a policy step costs one Python call per run of envs whose models share a layout
-(one run on flat ground, one per terrain type on the curriculum, whose columns are contiguous).
+``mujoco.rollout`` steps every env for ``decimation`` substeps in native code with the GIL
+released, one call per worker thread and run of envs whose models share a layout (one run on
+flat ground, one per terrain type on the curriculum, whose columns are contiguous); each worker
+steps its share of every run, so the workers meet once per policy step.
 Each env owns a copy of its world's model, which makes per-env physical parameters (mass,
 centre of mass, friction, PD gains) real model parameters, exactly as the engine uses them.
 """
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 
 import mujoco
 import numpy as np
@@ -62,7 +64,10 @@ class MujocoCpuSim:
         self._runs = [(0, num_envs, 0)]  # contiguous envs of one layout: (start, stop, layout)
         self._worlds: list[mujoco.MjModel] = []  # see set_worlds
         self.world_ids = np.full(num_envs, -1)
-        self._pool = rollout.Rollout(nthread=self.nthread)
+        # One single-threaded rollout per worker thread (rollout releases the GIL); each worker steps
+        # its share of every run, so several runs cost no more thread synchronisation than one.
+        self._rollouts = [rollout.Rollout(nthread=0) for _ in range(self.nthread)]
+        self._workers = ThreadPoolExecutor(self.nthread) if self.nthread > 1 else None
         self.nstate = mujoco.mj_stateSize(model, _STATE_SPEC)
         self._state = np.zeros((num_envs, self.nstate))
         self._ctrl = np.zeros((num_envs, decimation, model.nu))
@@ -109,19 +114,29 @@ class MujocoCpuSim:
             delay = delay_substeps.to("cpu").numpy()[:, None]
             use_old = np.arange(self.decimation)[None, :] < delay
             self._ctrl[:] = np.where(use_old[..., None], self._ctrl[:, -1:, :], new[:, None, :])
-        for start, stop, layout in self._runs:  # one rollout per run of envs sharing a layout
-            self._pool.rollout(
-                self.models[start:stop],
-                self._datas[layout],
-                self._state[start:stop],
-                self._ctrl[start:stop],
-                skip_checks=True,
-                nstep=self.decimation,
-                state=self._out_state[start:stop],
-                sensordata=self._out_sens[start:stop],
-            )
+        if self._workers is None:
+            self._step_share(0)
+        else:
+            list(self._workers.map(self._step_share, range(self.nthread)))
         self._state[:] = self._out_state[:, -1]
         return self.state()
+
+    def _step_share(self, worker: int) -> None:
+        """Step worker ``worker``'s contiguous share of every run of envs that share a model layout."""
+        for start, stop, layout in self._runs:
+            bounds = np.linspace(start, stop, self.nthread + 1).astype(int)
+            a, b = int(bounds[worker]), int(bounds[worker + 1])
+            if b > a:
+                self._rollouts[worker].rollout(
+                    self.models[a:b],
+                    [self._datas[layout][worker]],
+                    self._state[a:b],
+                    self._ctrl[a:b],
+                    skip_checks=True,
+                    nstep=self.decimation,
+                    state=self._out_state[a:b],
+                    sensordata=self._out_sens[a:b],
+                )
 
     def state(self) -> SimState:
         """The current state (sensors from the last step; zeros before the first step)."""
@@ -272,7 +287,10 @@ class MujocoCpuSim:
 
     def close(self) -> None:
         """Stop the worker threads."""
-        self._pool.close()
+        if self._workers is not None:
+            self._workers.shutdown()
+        for r in self._rollouts:
+            r.close()
 
 
 def _copy_model(model: mujoco.MjModel) -> mujoco.MjModel:
