@@ -55,7 +55,7 @@ def bench_raw(env: LocomotionEnv, steps: int) -> float:
     with rollout.Rollout(nthread=sim.nthread) as pool:
         pool.rollout(
             sim.models,
-            sim._datas,
+            sim._datas[0],  # flat ground: one model layout
             state,
             ctrl,
             skip_checks=True,
@@ -67,7 +67,7 @@ def bench_raw(env: LocomotionEnv, steps: int) -> float:
         for _ in range(steps):
             pool.rollout(
                 sim.models,
-                sim._datas,
+                sim._datas[0],  # flat ground: one model layout
                 state,
                 ctrl,
                 skip_checks=True,
