@@ -15,6 +15,7 @@ networks and with the field's [512, 256, 128] networks and reports samples/s end
 from __future__ import annotations
 
 import argparse
+import csv
 import gc
 import json
 import os
@@ -53,18 +54,8 @@ def bench_raw(env: LocomotionEnv, steps: int) -> float:
     state = sim._state.copy()
     out_s, out_d = np.zeros_like(sim._out_state), np.zeros_like(sim._out_sens)
     with rollout.Rollout(nthread=sim.nthread) as pool:
-        pool.rollout(
-            sim.models,
-            sim._datas[0],  # flat ground: one model layout
-            state,
-            ctrl,
-            skip_checks=True,
-            nstep=sim.decimation,
-            state=out_s,
-            sensordata=out_d,
-        )
-        t0 = time.perf_counter()
-        for _ in range(steps):
+
+        def step() -> None:
             pool.rollout(
                 sim.models,
                 sim._datas[0],  # flat ground: one model layout
@@ -75,6 +66,11 @@ def bench_raw(env: LocomotionEnv, steps: int) -> float:
                 state=out_s,
                 sensordata=out_d,
             )
+
+        step()  # warm-up
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            step()
             state[:] = out_s[:, -1]
         dt = time.perf_counter() - t0
     return steps * env.num_envs / dt
@@ -98,8 +94,6 @@ def bench_training(hidden: tuple[int, ...], iters: int) -> dict:
     trainer = Trainer(cfg)
     trainer.learn()
     trainer.close()
-    import csv
-
     with open(trainer.run_dir / "metrics.csv") as f:
         rows = list(csv.DictReader(f))[2:]  # skip warm-up
     collect = float(np.mean([float(r["collect_s"]) for r in rows]))
@@ -120,9 +114,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--envs", type=int, nargs="+", default=[256, 1024, 4096])
     ap.add_argument("--seconds", type=float, default=4.0, help="target wall time per measurement")
-    ap.add_argument("--train-iters", type=int, default=8)
+    ap.add_argument("--train-iters", type=int, default=8, help="PPO iterations per network size (>= 3)")
     ap.add_argument("--out", default="results/env_throughput.json")
     args = ap.parse_args()
+    if args.train_iters < 3:
+        ap.error(f"--train-iters must be >= 3 (the first 2 iterations are warm-up), got {args.train_iters}")
 
     machine = {
         "cpu": platform.processor() or platform.machine(),

@@ -61,7 +61,7 @@ class MujocoCpuSim:
         self._layouts: list[tuple] = [layout_key(model, self._array_names)]
         self._datas = [[mujoco.MjData(model) for _ in range(self.nthread)]]  # per layout
         self.env_layout = np.zeros(num_envs, dtype=int)
-        self._runs = [(0, num_envs, 0)]  # contiguous envs of one layout: (start, stop, layout)
+        self._set_runs([(0, num_envs, 0)])
         self._worlds: list[mujoco.MjModel] = []  # see set_worlds
         self.world_ids = np.full(num_envs, -1)
         # One single-threaded rollout per worker thread (rollout releases the GIL); each worker steps
@@ -121,22 +121,29 @@ class MujocoCpuSim:
         self._state[:] = self._out_state[:, -1]
         return self.state()
 
+    def _set_runs(self, runs: list[tuple[int, int, int]]) -> None:
+        """Set the runs of envs of one layout, (start, stop, layout), and each worker's share of every run."""
+        self._runs = runs
+        self._shares: list[list[tuple[int, int, int]]] = [[] for _ in range(self.nthread)]
+        for start, stop, layout in runs:
+            bounds = np.linspace(start, stop, self.nthread + 1).astype(int).tolist()
+            for worker, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
+                if b > a:
+                    self._shares[worker].append((a, b, layout))
+
     def _step_share(self, worker: int) -> None:
         """Step worker ``worker``'s contiguous share of every run of envs that share a model layout."""
-        for start, stop, layout in self._runs:
-            bounds = np.linspace(start, stop, self.nthread + 1).astype(int)
-            a, b = int(bounds[worker]), int(bounds[worker + 1])
-            if b > a:
-                self._rollouts[worker].rollout(
-                    self.models[a:b],
-                    [self._datas[layout][worker]],
-                    self._state[a:b],
-                    self._ctrl[a:b],
-                    skip_checks=True,
-                    nstep=self.decimation,
-                    state=self._out_state[a:b],
-                    sensordata=self._out_sens[a:b],
-                )
+        for a, b, layout in self._shares[worker]:
+            self._rollouts[worker].rollout(
+                self.models[a:b],
+                [self._datas[layout][worker]],
+                self._state[a:b],
+                self._ctrl[a:b],
+                skip_checks=True,
+                nstep=self.decimation,
+                state=self._out_state[a:b],
+                sensordata=self._out_sens[a:b],
+            )
 
     def state(self) -> SimState:
         """The current state (sensors from the last step; zeros before the first step)."""
@@ -283,7 +290,7 @@ class MujocoCpuSim:
             self.world_ids[i] = w
             self._apply_params(i)
         if relayout:
-            self._runs = _runs(self.env_layout)
+            self._set_runs(_runs(self.env_layout))
 
     def close(self) -> None:
         """Stop the worker threads."""

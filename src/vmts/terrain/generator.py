@@ -101,12 +101,13 @@ def make_tile(cfg: TerrainCfg, type_index: int, level: int, d: float, rng: np.ra
         outer = half - 0.5
         rise = cfg.max_slope * d * (outer - np.clip(np.maximum(np.abs(cx), np.abs(cy)), p, outer))
         up = name == "slope_up"
-        return _hfield_tile(cfg, type_index, level, -rise if up else rise, "coarse", "frame" if up else "floor")
+        return _hfield_tile(cfg, type_index, level, -rise if up else rise, x, y, "coarse", "frame" if up else "floor")
     if name == "rough":
         amp = cfg.rough_min_m + (cfg.rough_max_m - cfg.rough_min_m) * d
         rx, ry = _grid(cfg, cfg.rough_res_m)
         fade = np.clip((half - np.maximum(np.abs(rx), np.abs(ry))) / 0.5, 0.0, 1.0)
-        return _hfield_tile(cfg, type_index, level, rng.uniform(-amp, amp, size=rx.shape) * fade, "fine", "frame")
+        noise = rng.uniform(-amp, amp, size=rx.shape) * fade
+        return _hfield_tile(cfg, type_index, level, noise, x, y, "fine", "frame")
     floor = 0.0
     groups = None
     if name in ("stairs_up", "stairs_down"):
@@ -127,13 +128,22 @@ MIN_Z_RANGE_M = 0.01
 
 
 def _hfield_tile(
-    cfg: TerrainCfg, type_index: int, level: int, heights_m: np.ndarray, ground: str, surround: str
+    cfg: TerrainCfg,
+    type_index: int,
+    level: int,
+    heights_m: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    ground: str,
+    surround: str,
 ) -> Tile:
-    """A tile whose ground is a heightfield of vertex heights ``heights_m`` (quantized as MuJoCo stores them)."""
+    """A tile whose ground is a heightfield of vertex heights ``heights_m`` (quantized as MuJoCo stores them).
+
+    ``x``, ``y`` are the query grid (``_grid(cfg)``) on which the surface is resampled exactly.
+    """
     low = float(heights_m.min())
     z = (low, max(float(heights_m.max()) - low, MIN_Z_RANGE_M))
     hverts = quantize(heights_m, z)
-    x, y = _grid(cfg)
     verts = resample_triangulated(hverts, cfg.tile_size_m, x, y)
     empty = np.zeros((0, 6))
     return Tile(type_index, level, verts, empty, ground, hfield_vertices_m=hverts, hfield_z_m=z, surround=surround)

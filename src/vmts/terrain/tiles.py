@@ -44,7 +44,6 @@ class TileTerrain:
         self.device = torch.device(device)
         self.generator = generator
         self.tiles = generate_tiles(cfg)
-        self.num_vertices = self.tiles[0].vertices_m.shape[0]
         verts = np.stack([t.vertices_m for t in self.tiles])
         rasters = np.stack([box_raster(t, cfg.tile_size_m, cfg.box_res_m) for t in self.tiles])
         self.heights = TileHeights(verts, rasters, cfg.tile_size_m, self.device)
@@ -143,12 +142,12 @@ def add_tile_to_spec(spec: mujoco.MjSpec, tile: Tile, cfg: TerrainCfg) -> None:
     half = cfg.tile_size_m / 2
     if tile.ground == "box" or tile.surround == "floor":
         z = tile.floor_m if tile.ground == "box" else 0.0
-        _ground(spec, "floor", mujoco.mjtGeom.mjGEOM_PLANE, [0, 0, z], [0, 0, 0.05])
+        _ground(spec.worldbody, "floor", mujoco.mjtGeom.mjGEOM_PLANE, [0, 0, z], [0, 0, 0.05])
     if tile.hfield_vertices_m is not None:
         v = tile.hfield_vertices_m.shape[0]
         low, span = tile.hfield_z_m  # heights are written after compiling (write_heightfields)
         spec.add_hfield(name=tile.ground, nrow=v, ncol=v, size=[half, half, span, 0.1], userdata=[0.5] * (v * v))
-        _ground(spec, "hfield", mujoco.mjtGeom.mjGEOM_HFIELD, [0, 0, low], [0, 0, 0], hfield=tile.ground)
+        _ground(spec.worldbody, "hfield", mujoco.mjtGeom.mjGEOM_HFIELD, [0, 0, low], [0, 0, 0], hfield=tile.ground)
     # Boxes go into static bodies of their own, a compact group each: MuJoCo first tests bodies'
     # bounding boxes and only then walks a body's geom tree, which the infinite floor would not prune.
     if tile.surround == "frame":
@@ -179,10 +178,8 @@ def frame_boxes(tile_size_m: float) -> np.ndarray:
     )
 
 
-def _ground(
-    spec: mujoco.MjSpec | mujoco.MjsBody, name: str, kind: mujoco.mjtGeom, pos: list, size: list, hfield: str = ""
-) -> None:
-    g = (spec.worldbody if isinstance(spec, mujoco.MjSpec) else spec).add_geom()
+def _ground(body: mujoco.MjsBody, name: str, kind: mujoco.mjtGeom, pos: list, size: list, hfield: str = "") -> None:
+    g = body.add_geom()
     g.name, g.type, g.pos, g.group = name, kind, pos, 0
     g.contype, g.conaffinity = 1, 2
     if hfield:
