@@ -28,7 +28,9 @@ def test_observation_layout_is_derived(env):
     obs = env.get_observations()
     assert obs["policy"].shape == (4, 29)
     critic = sum(k for _, k in group_layout(env, env.obs_groups["critic"]))
-    assert obs["critic"].shape == (4, critic) and critic == 29 + 3 + 8 + 2
+    assert obs["critic"].shape == (4, critic) and critic == 29 + 3 + 8 + 2 + 121
+    assert obs["privileged"].shape == (4, 13) and obs["height_map"].shape == (4, 121)
+    assert obs["terrain_type"].shape == (4, 7)
 
 
 def test_step_shapes_and_timeouts():

@@ -27,6 +27,13 @@ class CommandsCfg:
     """Yaw rate range (rad/s)."""
     resampling_time_s: float = 10.0
     """Commands are resampled after this long (legged_gym: 10 s)."""
+    heading_command: bool = True
+    """Command a world heading and derive the yaw rate from the heading error (legged_gym's
+    ``heading_command``); False: the yaw rate is drawn from ``ang_vel_yaw`` directly."""
+    heading_rad: tuple[float, float] = (-math.pi, math.pi)
+    """Range of commanded headings (rad, world frame)."""
+    heading_stiffness: float = 0.5
+    """Yaw-rate command per radian of heading error (1/s; legged_gym: 0.5), clipped to ``ang_vel_yaw``."""
 
 
 @dataclass
@@ -101,8 +108,9 @@ class TerminationCfg:
 class RewardsCfg:
     """Which reward terms are active and how they are combined."""
 
-    reward_set: str = "cpu"
-    """Named weight set from ``vmts.envs.rewards.REWARD_SETS`` ("cpu" or "paper")."""
+    reward_set: str = "paper"
+    """Named weight set from ``vmts.envs.rewards.REWARD_SETS``: "paper" (the paper's table, the
+    default of every method) or "cpu" (the compact legged_gym-scaled subset of the first blind runs)."""
     weights: dict[str, float] = field(default_factory=dict)
     """Overrides of single weights on top of the set, e.g. {"feet_air_time": 1.0}."""
     params: RewardParams = field(default_factory=RewardParams)
@@ -132,6 +140,9 @@ class InitStateCfg:
     """Joint angles = default + U(-r, r)."""
     base_vel_range: float = 0.2
     """Base linear (m/s) and angular (rad/s) velocity U(-r, r)."""
+    spawn_clearance_m: float = 0.01
+    """A robot whose foot would start inside the ground is raised until its lowest sole is this
+    far above the ground under it (forward kinematics of the sampled pose)."""
 
 
 @dataclass
@@ -159,7 +170,11 @@ class EnvCfg:
     depth_camera: DepthCameraCfg = field(default_factory=DepthCameraCfg)
     """The student's ray-cast depth camera (off for teacher and blind training)."""
     height_map: HeightMapCfg = field(default_factory=HeightMapCfg)
-    """Privileged height map of the critic and teacher (computed only on terrain)."""
+    """Privileged height map of the critic and teacher (on flat ground too, where it is constant)."""
+    terrain_categories: str = "types"
+    """Terrain category t_p of the teacher's gate: "types" (one-hot of the 7 tile types) or "paper"
+    (one-hot of the paper's 4 categories plane / slope / rough / stairs, see
+    ``vmts.envs.observations.CATEGORY_MAPS``)."""
     commands: CommandsCfg = field(default_factory=CommandsCfg)
     noise: NoiseCfg = field(default_factory=NoiseCfg)
     obs_scales: ObsScalesCfg = field(default_factory=ObsScalesCfg)
@@ -206,6 +221,9 @@ def validate_env_cfg(cfg: EnvCfg) -> EnvCfg:
     _check_range("commands.lin_vel_x", c.lin_vel_x)
     _check_range("commands.lin_vel_y", c.lin_vel_y)
     _check_range("commands.ang_vel_yaw", c.ang_vel_yaw)
+    _check_range("commands.heading_rad", c.heading_rad)
+    if not c.heading_stiffness > 0:
+        raise ValueError(f"commands.heading_stiffness must be > 0, got {c.heading_stiffness!r}")
     r = cfg.randomization
     for name in ("payload_mass_kg", "kp_factor", "kd_factor", "friction", "step_delay_s"):
         _check_range(f"randomization.{name}", getattr(r, name))
@@ -219,6 +237,12 @@ def validate_env_cfg(cfg: EnvCfg) -> EnvCfg:
             f"({cfg.sim_dt_s * cfg.decimation} s)"
         )
     validate_terrain_cfg(cfg.terrain)
+    from vmts.envs.observations import CATEGORY_MAPS
+
+    if cfg.terrain_categories not in CATEGORY_MAPS:
+        raise ValueError(
+            f"unknown env.terrain_categories {cfg.terrain_categories!r}; expected one of {sorted(CATEGORY_MAPS)}"
+        )
     rw = cfg.rewards
     if rw.reward_set not in REWARD_SETS:
         raise ValueError(f"unknown reward set {rw.reward_set!r}; expected one of {sorted(REWARD_SETS)}")

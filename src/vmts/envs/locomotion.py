@@ -12,23 +12,28 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from vmts.envs import observations as obs_lib
-from vmts.envs.commands import sample_commands
+from vmts.envs.commands import heading_yaw_rate, sample_commands
 from vmts.envs.config import EnvCfg, validate_env_cfg
 from vmts.envs.gait import gait_phase, gait_reference, phase_observation
-from vmts.envs.math import quat_rotate_inverse, yaw_quat
+from vmts.envs.math import quat_rotate_inverse, yaw_from_quat, yaw_quat
 from vmts.envs.randomization import sample_physics
 from vmts.envs.rewards import REWARD_TERMS, RewardInputs
+from vmts.envs.rng import RngStreams
 from vmts.robots.p1 import COLLISION_SENSORS as _LINKS
-from vmts.robots.p1 import FOOT_RADIUS_M, LEG_CAPSULES, P1, TERMINATION_CONTACT_SENSORS
+from vmts.robots.p1 import FOOT_NAMES, FOOT_RADIUS_M, LEG_CAPSULES, P1, TERMINATION_CONTACT_SENSORS
 from vmts.sensors.depth_camera import DepthCamera, DepthCameraCfg, validate_depth_cfg
-from vmts.sensors.height_map import grid_points, height_map
+from vmts.sensors.height_map import grid_points, height_map_from_ground, scan_points_w
 from vmts.sensors.raycaster import MeshRaycaster
 from vmts.sim import MujocoCpuSim, SimState, build_scene
 from vmts.sim.scene import build_tile_models
 from vmts.terrain import FlatTerrain, TileTerrain, make_terrain
+from vmts.terrain.curriculum import command_progress
 
 _TERMINATION_LINKS = [_LINKS.index(n) for n in TERMINATION_CONTACT_SENSORS]
 _GRAVITY_W = torch.tensor([0.0, 0.0, -1.0])
+_RING_ANGLES = torch.arange(16) * (2 * torch.pi / 16)
+_FOOT_RING = torch.cat([torch.zeros(1, 2), torch.stack([torch.cos(_RING_ANGLES), torch.sin(_RING_ANGLES)], 1)])
+"""[17, 2] the centre and 16 points of the unit circle: where the ground under a foot is sampled at spawn."""
 
 
 def make_depth_camera(
@@ -47,6 +52,21 @@ def make_depth_camera(
     return DepthCamera(cfg, raycaster, num_envs, device, generator, leg_shape)
 
 
+def base_height_over_ground(base_z_m: torch.Tensor, ground_m: torch.Tensor) -> torch.Tensor:
+    """[N] base height (m) over the ground under the robot: base z minus the mean of the height scan.
+
+    As legged_gym measures it: the mean of the ground under the height-map grid (11 x 11 points over
+    +-0.5 m by default) moves smoothly as the robot crosses a stair edge, where the ground at the single
+    point under the base jumps by a whole riser. Used by the reward, the terminations and the
+    evaluation's height error alike.
+
+    Args:
+        base_z_m: [N] base heights (world, m).
+        ground_m: [N, P] ground heights under the grid points (m).
+    """
+    return base_z_m - ground_m.mean(dim=1)
+
+
 class LocomotionEnv(VecEnv):
     """N P1 robots tracking random velocity commands.
 
@@ -63,14 +83,15 @@ class LocomotionEnv(VecEnv):
         self.num_actions = len(P1.joint_names)
         self.dt = cfg.policy_dt_s
         self.max_episode_length = int(round(cfg.episode_length_s / self.dt))
-        self.generator = torch.Generator(device=self.device).manual_seed(cfg.seed)
+        self.rng = RngStreams.from_seed(cfg.seed, self.device)
         n, dev = self.num_envs, self.device
 
-        self.terrain = make_terrain(cfg.terrain, n, dev, self.generator)
-        self.sim = MujocoCpuSim(build_scene(self.terrain, cfg.robot), n, cfg.decimation, cfg.nthread, device=dev)
+        self.terrain = make_terrain(cfg.terrain, n, dev, self.rng.curriculum)
+        scene = build_scene(self.terrain, cfg.robot, timestep_s=cfg.sim_dt_s)
+        self.sim = MujocoCpuSim(scene, n, cfg.decimation, cfg.nthread, device=dev)
         self._has_tiles = isinstance(self.terrain, TileTerrain)
         if self._has_tiles:
-            self.sim.set_worlds(build_tile_models(self.terrain, cfg.robot))
+            self.sim.set_worlds(build_tile_models(self.terrain, cfg.robot, timestep_s=cfg.sim_dt_s))
         model = self.sim.model
         self.env_origins = self.terrain.env_origins(n, dev)
         self.default_joint_pos = torch.tensor(P1.default_joint_pos_rad, device=dev)
@@ -81,15 +102,19 @@ class LocomotionEnv(VecEnv):
         self.commands_scale = torch.tensor(cfg.obs_scales.commands, device=dev)
         self.reward_weights = cfg.rewards.resolved_weights()
         self.reward_scale = self.dt if cfg.rewards.scale_by_dt else 1.0
-        self.has_height_map = cfg.terrain.kind != "flat"
-        self.obs_groups = obs_lib.default_groups(self.has_height_map)
+        self.obs_groups = obs_lib.default_groups(cfg.terrain_categories)
         self.height_points_b = grid_points(cfg.height_map, dev)
         self.height_map_obs = torch.zeros(n, self.height_points_b.shape[0], device=dev)
+        self.ground_heights = torch.zeros(n, self.height_points_b.shape[0], device=dev)
+        """[N, P] ground height (m) under each height-map point, refreshed after physics and resets."""
 
         z = lambda *shape: torch.zeros(*shape, device=dev)  # noqa: E731
         self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=dev)
         self.actions, self.last_actions = z(n, 6), z(n, 6)
         self.commands = z(n, 3)
+        self.heading = z(n)
+        self.path_progress_m, self.commanded_m = z(n), z(n)
+        self.last_base_xy = z(n, 2)
         self.last_joint_vel = z(n, 6)
         self.last_lin_vel_xy, self.last_lin_acc_xy = z(n, 2), z(n, 2)
         self.air_time, self.swing_height = z(n, 2), z(n, 2)
@@ -107,14 +132,16 @@ class LocomotionEnv(VecEnv):
             torch.tensor(model.geom_size[legs, 1], dtype=torch.float32, device=dev),
             torch.tensor(model.geom_size[legs, 0], dtype=torch.float32, device=dev),
         )
-        self.camera = make_depth_camera(cfg.depth_camera, self.terrain, n, dev, self.generator, leg_shape)
+        self.camera = make_depth_camera(cfg.depth_camera, self.terrain, n, dev, self.rng.camera, leg_shape)
         self.proprio_history: torch.Tensor | None = None
         self.base_pos_w = torch.zeros(n, 3, device=dev)
+        self._foot_sites = self.sim.site_ids(FOOT_NAMES)
         self._reset_envs(torch.arange(n, device=dev), curriculum=False)
         self._refresh_base_state(*self.sim.joint_state())
+        self._update_heading_commands()
         self.phase_obs = phase_observation(self._phase())
         if self.camera is not None:  # [N, L, D]: D measured on the policy group, not kept by hand
-            width = obs_lib.compute_group(self, self.obs_groups["policy"], self.generator).shape[1]
+            width = obs_lib.compute_group(self, self.obs_groups["policy"], self.rng.noise).shape[1]
             self.proprio_history = z(n, cfg.depth_camera.history_length, width)
 
     # ------------------------------------------------------------------ VecEnv API
@@ -123,16 +150,10 @@ class LocomotionEnv(VecEnv):
         return self._observe(update_history=False)
 
     def _observe(self, update_history: bool) -> TensorDict:
-        if self.has_height_map:  # once per step, after resets
-            self.height_map_obs = height_map(
-                self.cfg.height_map,
-                self.base_pos_w,
-                self.base_quat,
-                self.terrain.height,
-                self.height_points_b,
-                self.generator,
-            )
-        groups = {k: obs_lib.compute_group(self, g, self.generator) for k, g in self.obs_groups.items()}
+        self.height_map_obs = height_map_from_ground(
+            self.cfg.height_map, self.base_pos_w[:, 2], self.ground_heights, self.rng.noise
+        )
+        groups = {k: obs_lib.compute_group(self, g, self.rng.noise) for k, g in self.obs_groups.items()}
         if self.camera is not None:
             if update_history:
                 self.proprio_history = torch.cat([self.proprio_history[:, 1:], groups["policy"][:, None]], dim=1)
@@ -153,6 +174,9 @@ class LocomotionEnv(VecEnv):
         self.episode_length_buf += 1
 
         self._refresh_base_state(state.qpos, state.qvel)
+        yaw = yaw_from_quat(self.base_quat)
+        self.path_progress_m += command_progress(self.base_pos_w[:, :2] - self.last_base_xy, yaw, self.commands[:, :2])
+        self.commanded_m += torch.linalg.norm(self.commands[:, :2], dim=1) * self.dt
         inputs = self._reward_inputs(state)
         terminated = self._terminated(state)
         time_outs = self.episode_length_buf >= self.max_episode_length
@@ -165,8 +189,12 @@ class LocomotionEnv(VecEnv):
         if len(done_ids) > 0:
             self._log_episodes(done_ids)
             self._reset_envs(done_ids)
-            self._refresh_base_state(*self.sim.joint_state())
+            self._refresh_base_state(*self.sim.joint_state(), ids=done_ids)
+        for key, value in self.terrain.level_stats().items():
+            self.extras["log"][f"Curriculum/{key}"] = value
+        self.last_base_xy = self.base_pos_w[:, :2].clone()
         self._resample_and_push()
+        self._update_heading_commands()
         self.phase_obs = phase_observation(self._phase())
         self.last_joint_vel = self.joint_vel.clone()
         if self.camera is not None:  # just-reset envs were captured by the reset
@@ -179,8 +207,12 @@ class LocomotionEnv(VecEnv):
     def _phase(self) -> torch.Tensor:
         return gait_phase(self.episode_length_buf.float() * self.dt, self.cfg.gait_period_s)
 
-    def _refresh_base_state(self, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
-        """Derive the base quantities every observation and reward reads from [N, 13] qpos, [N, 12] qvel."""
+    def _refresh_base_state(self, qpos: torch.Tensor, qvel: torch.Tensor, ids: torch.Tensor | None = None) -> None:
+        """Derive the base quantities every observation and reward reads from [N, 13] qpos, [N, 12] qvel.
+
+        The ground under the height-map grid is re-scanned for envs ``ids`` only (default all): after
+        resets, only the reset robots moved.
+        """
         self.qpos, self.qvel = qpos, qvel
         self.base_pos_w, self.base_quat = qpos[:, :3], qpos[:, 3:7]
         self.base_lin_vel_b = quat_rotate_inverse(self.base_quat, qvel[:, :3])
@@ -189,7 +221,14 @@ class LocomotionEnv(VecEnv):
             self.base_quat, _GRAVITY_W.to(self.device).expand(self.num_envs, 3)
         )
         self.joint_pos, self.joint_vel = qpos[:, 7:], qvel[:, 6:]
-        self.base_height = self.base_pos_w[:, 2] - self.terrain.height(self.base_pos_w[:, :2])
+        if ids is None:
+            self.ground_heights = self.terrain.height(
+                scan_points_w(self.base_pos_w, self.base_quat, self.height_points_b)
+            )
+        else:
+            pts = scan_points_w(self.base_pos_w[ids], self.base_quat[ids], self.height_points_b)
+            self.ground_heights[ids] = self.terrain.height(pts, ids)
+        self.base_height = base_height_over_ground(self.base_pos_w[:, 2], self.ground_heights)
 
     def _reward_inputs(self, state: SimState) -> RewardInputs:
         """Contact bookkeeping and everything the reward terms read."""
@@ -272,23 +311,23 @@ class LocomotionEnv(VecEnv):
             sums[ids] = 0.0
         walked = torch.linalg.norm(self.base_pos_w[ids, :2] - self.episode_start_xy[ids], dim=1)
         log["Episode/distance_m"] = torch.mean(walked)
+        log["Episode/progress_m"] = torch.mean(self.path_progress_m[ids])
         log["Episode/length_s"] = torch.mean(self.episode_length_buf[ids].float()) * self.dt
-        for key, value in self.terrain.level_stats().items():
-            log[f"Curriculum/{key}"] = value
 
     def _reset_envs(self, ids: torch.Tensor, curriculum: bool = True) -> None:
         """Move robots on the curriculum, randomize physics, pose and velocity, clear buffers."""
-        k, dev, g, c = len(ids), self.device, self.generator, self.cfg.init_state
+        k, dev, g, c = len(ids), self.device, self.rng.init_state, self.cfg.init_state
         if curriculum:
             walked = torch.linalg.norm(self.base_pos_w[ids, :2] - self.episode_start_xy[ids], dim=1)
-            asked = torch.linalg.norm(self.commands[ids, :2], dim=1) * self.cfg.episode_length_s
-            self.terrain.reset(ids, walked, asked)
+            left_s = torch.clamp(self.max_episode_length - self.episode_length_buf[ids], min=0).float() * self.dt
+            asked = self.commanded_m[ids] + torch.linalg.norm(self.commands[ids, :2], dim=1) * left_s
+            self.terrain.reset(ids, walked, self.path_progress_m[ids], asked)
         self.assign_tiles(ids)
 
         def u(*shape: int) -> torch.Tensor:
             return torch.rand(*shape, generator=g, device=dev) * 2.0 - 1.0
 
-        params = sample_physics(self.cfg.randomization, k, self.cfg.sim_dt_s, g, dev)
+        params = sample_physics(self.cfg.randomization, k, self.cfg.sim_dt_s, self.rng.physics, dev)
         self.sim.set_physical_params(
             ids.tolist(),
             params.payload_kg.cpu().numpy(),
@@ -305,6 +344,7 @@ class LocomotionEnv(VecEnv):
         quat = yaw_quat(torch.pi * u(k))
         joints = self.default_joint_pos + c.joint_pos_range_rad * u(k, 6)
         qpos = torch.cat([xy, z[:, None], quat, joints], dim=1)
+        qpos[:, 2] += self._spawn_lift(ids, qpos)
         qvel = torch.cat([c.base_vel_range * u(k, 6), torch.zeros(k, 6, device=dev)], dim=1)
         self.sim.set_root_and_joints(ids, qpos, qvel)
         if self.camera is not None:
@@ -314,7 +354,10 @@ class LocomotionEnv(VecEnv):
 
         self.episode_length_buf[ids] = 0
         self.episode_start_xy[ids] = xy
-        self.commands[ids] = sample_commands(self.cfg.commands, k, g, dev)
+        self.last_base_xy[ids] = xy
+        self.path_progress_m[ids] = 0.0
+        self.commanded_m[ids] = 0.0
+        self.commands[ids], self.heading[ids] = sample_commands(self.cfg.commands, k, self.rng.commands, dev)
         for buf in (
             self.actions,
             self.last_actions,
@@ -330,6 +373,28 @@ class LocomotionEnv(VecEnv):
         self.last_contact[ids] = False
         self.foot_contact[ids] = False
 
+    def _spawn_lift(self, ids: torch.Tensor, qpos: torch.Tensor) -> torch.Tensor:
+        """[K] height (m) to raise spawning robots by so that no foot starts inside the ground.
+
+        The feet are placed by forward kinematics of the sampled pose. A foot sphere is clear of the
+        ground when its lowest point is above the highest ground within its radius (on a slope the
+        sphere touches beside the point under its centre), so the ground is sampled at the centre
+        and on the circle of the foot's radius, and a foot below it lifts its robot by the
+        difference plus ``spawn_clearance_m``.
+        """
+        feet = self.sim.site_positions(ids, qpos, self._foot_sites)  # [K, 2, 3]
+        ring = _FOOT_RING.to(feet.device) * FOOT_RADIUS_M  # [R, 2]
+        pts = feet[:, :, None, :2] + ring  # [K, 2, R, 2]
+        ground = self.terrain.height(pts.reshape(len(ids), -1, 2), ids).reshape(pts.shape[:-1]).max(dim=2).values
+        depth = ground + FOOT_RADIUS_M + self.cfg.init_state.spawn_clearance_m - feet[:, :, 2]
+        return torch.clamp(depth.max(dim=1).values, min=0.0)
+
+    def _update_heading_commands(self) -> None:
+        """With heading commands, the yaw-rate command follows the heading error (legged_gym)."""
+        if self.cfg.commands.heading_command:
+            yaw = yaw_from_quat(self.base_quat)
+            self.commands[:, 2] = heading_yaw_rate(self.cfg.commands, self.heading, yaw)
+
     def place_on_level(self, level: int) -> None:
         """Move every robot to ``level`` of its terrain column and reset it there (evaluation, videos).
 
@@ -342,6 +407,7 @@ class LocomotionEnv(VecEnv):
         levels[:] = level
         self._reset_envs(torch.arange(self.num_envs, device=self.device), curriculum=False)
         self._refresh_base_state(*self.sim.joint_state())
+        self._update_heading_commands()
 
     def assign_tiles(self, ids: torch.Tensor) -> None:
         """Put envs into the MuJoCo worlds of their (possibly new, after the curriculum) tiles."""
@@ -353,13 +419,15 @@ class LocomotionEnv(VecEnv):
         every = max(1, int(round(self.cfg.commands.resampling_time_s / self.dt)))
         ids = ((steps % every == 0) & (steps > 0)).nonzero(as_tuple=False).flatten()
         if len(ids) > 0:
-            self.commands[ids] = sample_commands(self.cfg.commands, len(ids), self.generator, self.device)
+            self.commands[ids], self.heading[ids] = sample_commands(
+                self.cfg.commands, len(ids), self.rng.commands, self.device
+            )
         r = self.cfg.randomization
         if r.enabled and r.push_interval_s > 0:
             every = max(1, int(round(r.push_interval_s / self.dt)))
             ids = ((steps % every == 0) & (steps > 0)).nonzero(as_tuple=False).flatten()
             if len(ids) > 0:
-                dv = torch.rand(len(ids), 2, generator=self.generator, device=self.device) * 2 - 1
+                dv = torch.rand(len(ids), 2, generator=self.rng.pushes, device=self.device) * 2 - 1
                 dv = torch.cat([dv * r.push_vel_xy_m_s, torch.zeros(len(ids), 1, device=self.device)], dim=1)
                 self.sim.add_base_velocity(ids, dv)
 

@@ -73,8 +73,27 @@ def _height_map(env: LocomotionEnv) -> torch.Tensor:
     return env.height_map_obs
 
 
+CATEGORY_MAPS: dict[str, tuple[int, ...]] = {
+    "types": (0, 1, 2, 3, 4, 5, 6),
+    "paper": (0, 1, 1, 2, 3, 3, 3),
+}
+"""Terrain category of each tile type (``vmts.terrain.TERRAIN_TYPES`` order), per ``env.terrain_categories``.
+
+"types": one category per type (7). "paper": the paper's 4 categories plane / slope / rough /
+stairs; slopes up and down are "slope", stairs up and down are "stairs", and the discrete obstacles
+are read as "stairs" too: like stairs they are box edges that the feet must clear (rough ground is
+a continuous surface). Flat ground (``terrain.kind = "flat"``) is category 0, "plane".
+"""
+
+
+def terrain_category(type_index: torch.Tensor, categories: str) -> torch.Tensor:
+    """[N, C] one-hot terrain category of [N] tile type indices."""
+    table = torch.tensor(CATEGORY_MAPS[categories], device=type_index.device)
+    return torch.nn.functional.one_hot(table[type_index], max(CATEGORY_MAPS[categories]) + 1).float()
+
+
 def _terrain_type(env: LocomotionEnv) -> torch.Tensor:
-    return torch.nn.functional.one_hot(env.terrain.terrain_type(), env.terrain.num_types).float()
+    return terrain_category(env.terrain.terrain_type(), env.cfg.terrain_categories)
 
 
 PROPRIOCEPTION: tuple[ObsTerm, ...] = (
@@ -112,16 +131,20 @@ TERRAIN_TYPE = ObsTerm("terrain_type", _terrain_type)
 """t_p: one-hot terrain category of the env's tile, the gate input of the teacher's experts."""
 
 
-def default_groups(with_height_map: bool) -> dict[str, ObsGroup]:
-    """The observation groups.
+def default_groups(categories: str = "types") -> dict[str, ObsGroup]:
+    """The observation groups every method picks from (``vmts.training.methods``).
 
-    - ``policy``: o_t, noisy (the blind actor);
-    - ``critic``: o_t + o_p (+ m_t on terrain), clean;
-    - ``terrain_type``: t_p, one-hot.
+    - ``policy``: o_t, noisy: what the robot itself measures (29);
+    - ``privileged``: o_p, clean (3 + 8 + 2 = 13);
+    - ``height_map``: m_t, clean (11 x 11 = 121; constant on flat ground);
+    - ``terrain_type``: t_p, one-hot (7, or 4 with ``categories="paper"``);
+    - ``critic``: o_t + o_p + m_t, clean: the value function's s_t, the same for every method.
     """
-    privileged = PRIVILEGED + ((HEIGHT_MAP,) if with_height_map else ())
+    privileged = PRIVILEGED + (HEIGHT_MAP,)
     return {
         "policy": ObsGroup(PROPRIOCEPTION, noisy=True),
+        "privileged": ObsGroup(PRIVILEGED, noisy=False),
+        "height_map": ObsGroup((HEIGHT_MAP,), noisy=False),
         "critic": ObsGroup(PROPRIOCEPTION + privileged, noisy=False),
         "terrain_type": ObsGroup((TERRAIN_TYPE,), noisy=False),
     }

@@ -157,9 +157,10 @@ def base_height_sq(s: RewardInputs, p: RewardParams) -> torch.Tensor:
 def hip_position(s: RewardInputs, p: RewardParams) -> torch.Tensor:
     """Sum |q_hip - q_hip^default| over the abduction joints (paper weight -1.5).
 
-    The P1's joints are abad (hip roll), hip (pitch) and knee. Penalising the pitch joint would
-    forbid walking, so "hip" is read as hip roll, as humanoid-gym penalises hip roll and yaw. The
-    default angle of every P1 joint is 0.
+    The P1's joints are abad (hip roll, joints 0 and 3), hip (pitch) and knee. The paper's q_hip is
+    read as the abad joint: the hip pitch joint swings every step, so penalising it would fight the
+    gait, while humanoid-gym's ``default_joint_pos`` term and LimX's point-foot configs penalise the
+    lateral (roll/yaw) hip joints only. The default angle of every P1 joint is 0.
     """
     return torch.sum(torch.abs(s.joint_pos_rad[:, list(p.hip_joint_ids)]), dim=1)
 
@@ -183,8 +184,9 @@ def joint_torque(s: RewardInputs, p: RewardParams) -> torch.Tensor:
 def torque_limits(s: RewardInputs, p: RewardParams) -> torch.Tensor:
     """Sum max(|tau| - tau_limit, 0) (paper weight -0.1).
 
-    The actuators clip at 80 N m, so the limit is the soft one, ``soft_torque_fraction`` x 80 N m,
-    as legged_gym's ``soft_torque_limit``.
+    The paper gives no tau_limit. The actuators clip at the P1's 80 N m, so a hard limit of
+    80 N m would never be exceeded; the limit is the soft one, ``soft_torque_fraction`` x 80 N m =
+    72 N m, as legged_gym's ``soft_torque_limit`` (0.9).
     """
     limit = p.soft_torque_fraction * p.effort_limit_nm
     return torch.sum(torch.clamp(torch.abs(s.joint_torque) - limit, min=0.0), dim=1)
@@ -212,7 +214,14 @@ def feet_air_time(s: RewardInputs, p: RewardParams) -> torch.Tensor:
 
 
 def feet_contact_forces(s: RewardInputs, p: RewardParams) -> torch.Tensor:
-    """Sum max(f_feet - f_max, 0)^2 (paper weight -0.01); only the excess over f_max counts."""
+    """Sum max(f_feet - f_max, 0)^2 (paper weight -0.01); only the excess over f_max counts.
+
+    The table prints ||f_feet - f_max||^2, which would also penalise a foot carrying less than
+    f_max, i.e. every swing; the field's term (legged_gym ``feet_contact_forces``) penalises the
+    excess only. f_max = 250 N (``RewardParams.max_contact_force_n``): the paper gives no value;
+    it is 1.36 x the P1's weight (18.8 kg x 9.81 = 184 N), so a foot may carry the whole robot
+    plus the usual impact at touchdown before the term acts.
+    """
     return torch.sum(torch.clamp(s.foot_force - p.max_contact_force_n, min=0.0) ** 2, dim=1)
 
 
@@ -261,8 +270,10 @@ def feet_contact_number(s: RewardInputs, p: RewardParams) -> torch.Tensor:
 def feet_velocity(s: RewardInputs, p: RewardParams) -> torch.Tensor:
     """r^fv = sum_i |v_z^foot| x (h_foot < 0.05 m) (paper weight -0.5).
 
-    The paper's formula is the signed v_z; its text describes a penalty on the vertical speed of
-    a foot near the ground, so the magnitude is used.
+    The paper's formula is the signed v_z. With the negative weight, signed v_z would *reward* a
+    foot moving down near the ground (stamping) as much as it penalises lifting; its text describes
+    a penalty on the vertical speed of a foot near the ground (soft touchdowns), so the magnitude is
+    used.
     """
     near = (s.foot_height_m < p.feet_velocity_height_m).float()
     return torch.sum(torch.abs(s.foot_vel_w[:, :, 2]) * near, dim=1)
@@ -275,10 +286,13 @@ def collision(s: RewardInputs, p: RewardParams) -> torch.Tensor:
 
 
 def survival(s: RewardInputs, p: RewardParams) -> torch.Tensor:
-    """1 per step alive (paper weight -0.05, as printed; a negative weight rewards dying early).
+    """1 per step alive (paper weight -0.05, kept as printed).
 
-    The paper's table gives t_survival the weight -0.05. It is kept as printed in the ``paper``
-    reward set; the CPU preset does not use it.
+    A negative weight on being alive would, on its own, reward dying early. It cannot here: the
+    total reward of a step is clipped at 0 from below (``RewardsCfg.only_positive``, as legged_gym),
+    so every step alive is worth >= 0 and ending an episode early never raises the return; the term
+    only lowers the reward of steps that earn more than 0.05 x dt, by 0.4% of the tracking terms'
+    combined maximum (11.5). The sign is therefore harmless and the paper's table is kept as is.
     """
     return torch.ones_like(s.base_height_m)
 

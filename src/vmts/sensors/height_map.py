@@ -52,6 +52,31 @@ def grid_points(cfg: HeightMapCfg, device: torch.device | str = "cpu") -> torch.
     return torch.stack([gx.flatten(), gy.flatten(), torch.zeros(gx.numel(), device=device)], dim=1)
 
 
+def scan_points_w(base_pos_w: torch.Tensor, base_quat_w: torch.Tensor, points_b: torch.Tensor) -> torch.Tensor:
+    """[N, P, 2] world xy of the grid points of every robot (the grid turned by the base's yaw only).
+
+    Args:
+        base_pos_w: [N, 3] base positions (m).
+        base_quat_w: [N, 4] base orientations (w, x, y, z).
+        points_b: [P, 3] grid offsets from ``grid_points``.
+    """
+    yaw = yaw_from_quat(base_quat_w)[:, None, None]
+    pts = points_b[:, :2]
+    perp = torch.stack([-pts[:, 1], pts[:, 0]], dim=1)  # the points turned by +90 deg
+    return torch.addcmul(base_pos_w[:, None, :2], torch.cos(yaw), pts).addcmul_(torch.sin(yaw), perp)
+
+
+def height_map_from_ground(
+    cfg: HeightMapCfg, base_z_m: torch.Tensor, ground_m: torch.Tensor, generator: torch.Generator | None = None
+) -> torch.Tensor:
+    """[N, P] the observation from [N] base heights and [N, P] ground heights under the grid (m)."""
+    h = ground_m
+    if cfg.noise_m > 0:
+        h = h + (torch.rand(h.shape, generator=generator, device=h.device) * 2 - 1) * cfg.noise_m
+    rel = base_z_m[:, None] - cfg.offset_m - h
+    return torch.clamp(rel, -cfg.clip_m, cfg.clip_m) * cfg.scale
+
+
 def height_map(
     cfg: HeightMapCfg,
     base_pos_w: torch.Tensor,
@@ -71,12 +96,5 @@ def height_map(
         generator: RNG of the optional noise.
 
     """
-    yaw = yaw_from_quat(base_quat_w)[:, None, None]
-    pts = points_b[:, :2]
-    perp = torch.stack([-pts[:, 1], pts[:, 0]], dim=1)  # the points turned by +90 deg
-    xy = torch.addcmul(base_pos_w[:, None, :2], torch.cos(yaw), pts).addcmul_(torch.sin(yaw), perp)  # [N, P, 2]
-    h = height_fn(xy)
-    if cfg.noise_m > 0:
-        h = h + (torch.rand(h.shape, generator=generator, device=h.device) * 2 - 1) * cfg.noise_m
-    rel = base_pos_w[:, 2:3] - cfg.offset_m - h
-    return torch.clamp(rel, -cfg.clip_m, cfg.clip_m) * cfg.scale
+    ground = height_fn(scan_points_w(base_pos_w, base_quat_w, points_b))
+    return height_map_from_ground(cfg, base_pos_w[:, 2], ground, generator)

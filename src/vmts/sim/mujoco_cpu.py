@@ -198,6 +198,33 @@ class MujocoCpuSim:
         start = self._qvel_slice.start
         self._state[ids, start : start + 3] += dv_w.to("cpu", torch.float64).numpy()
 
+    def site_ids(self, names: Sequence[str]) -> list[int]:
+        """Ids of the named sites (the same in every world: worlds differ in terrain only)."""
+        return [self.model.site(name).id for name in names]
+
+    def site_positions(self, env_ids: torch.Tensor, qpos: torch.Tensor, sites: Sequence[int]) -> torch.Tensor:
+        """[K, S, 3] world positions (m) of sites of envs ``env_ids`` posed at [K, nq] ``qpos`` (kinematics only).
+
+        The envs' state is not changed; used to place robots at reset.
+        """
+        ids = env_ids.to("cpu").numpy()
+        q = qpos.detach().to("cpu", torch.float64).numpy()
+        out = np.zeros((len(ids), len(sites), 3))
+        for k, i in enumerate(ids.tolist()):
+            model, data = self.models[i], self._datas[self.env_layout[i]][0]
+            data.qpos[:] = q[k]
+            mujoco.mj_kinematics(model, data)
+            out[k] = data.site_xpos[sites]
+        return torch.as_tensor(out, dtype=torch.float32, device=self.device)
+
+    def data_of(self, env_id: int) -> mujoco.MjData:
+        """A fresh ``MjData`` of env ``env_id`` holding its current state, forward dynamics computed."""
+        model = self.models[env_id]
+        data = mujoco.MjData(model)
+        mujoco.mj_setState(model, data, self._state[env_id], _STATE_SPEC)
+        mujoco.mj_forward(model, data)
+        return data
+
     # ------------------------------------------------------------------ parameters
     def set_physical_params(
         self,

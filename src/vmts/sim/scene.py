@@ -17,9 +17,18 @@ class TerrainGeometry(Protocol):
         """Add the terrain's geoms to the world body of ``spec``."""
 
 
-def build_scene(terrain: TerrainGeometry, robot: str = "p1", tile_id: int | None = None) -> mujoco.MjModel:
-    """Compile robot + terrain (one tile of it where ``tile_id`` is given) + light and framebuffer."""
+def build_scene(
+    terrain: TerrainGeometry, robot: str = "p1", tile_id: int | None = None, timestep_s: float | None = None
+) -> mujoco.MjModel:
+    """Compile robot + terrain (one tile of it where ``tile_id`` is given) + light and framebuffer.
+
+    ``timestep_s`` overrides the physics step of the robot's MJCF (the env passes ``sim_dt_s``).
+    """
     spec = load_robot_spec(robot)
+    if timestep_s is not None:
+        if not timestep_s > 0:
+            raise ValueError(f"timestep_s must be > 0, got {timestep_s!r}")
+        spec.option.timestep = timestep_s
     if tile_id is None:
         terrain.add_to_spec(spec)
     else:
@@ -35,11 +44,11 @@ def build_scene(terrain: TerrainGeometry, robot: str = "p1", tile_id: int | None
     return spec.compile()
 
 
-def build_tile_models(terrain: TileTerrain, robot: str = "p1") -> list[mujoco.MjModel]:
+def build_tile_models(terrain: TileTerrain, robot: str = "p1", timestep_s: float | None = None) -> list[mujoco.MjModel]:
     """One compiled model per tile of a tile terrain (index = tile id)."""
     models = []
     for t in range(len(terrain.tiles)):
-        model = build_scene(terrain, robot, t)
+        model = build_scene(terrain, robot, t, timestep_s)
         terrain.write_heightfields(model, t)
         models.append(model)
     return models

@@ -1,13 +1,44 @@
-"""The terrain curriculum rule of Rudin et al. (2022), as a pure function."""
+"""The terrain curriculum rule of Rudin et al. (2022), measured along the commanded path.
+
+legged_gym promotes a robot that walked more than half a tile from its spawn and demotes one whose
+straight-line distance from the spawn is below half the commanded distance. With a yaw-rate
+command a perfect tracker walks an arc, whose chord can be far below its path length, so that rule
+demotes robots for tracking well. Here promotion keeps legged_gym's test (the robot left the easy
+centre of its tile) and demotion compares the progress made *along the commanded direction*
+(:func:`command_progress`, summed over the episode) with half the commanded distance: a robot that
+tracks its command exactly is never demoted, one that falls or stalls is.
+"""
 
 from __future__ import annotations
 
 import torch
 
 
+def command_progress(delta_xy_w: torch.Tensor, yaw: torch.Tensor, command_xy_b: torch.Tensor) -> torch.Tensor:
+    """[N] progress (m) of one step along the commanded direction.
+
+    Args:
+        delta_xy_w: [N, 2] world-frame displacement of the base over the step (m).
+        yaw: [N] base yaw (rad) during the step.
+        command_xy_b: [N, 2] commanded (v_x, v_y) in the yaw frame (m/s).
+
+    Returns:
+        The displacement projected on the unit commanded direction in the world frame (0 where
+        the command is zero). An ideal tracker makes |v_cmd| dt per step.
+    """
+    c, s = torch.cos(yaw), torch.sin(yaw)
+    dir_w = torch.stack(
+        [c * command_xy_b[:, 0] - s * command_xy_b[:, 1], s * command_xy_b[:, 0] + c * command_xy_b[:, 1]], 1
+    )
+    norm = torch.linalg.norm(dir_w, dim=1)
+    along = torch.sum(delta_xy_w * dir_w, dim=1) / torch.clamp(norm, min=1e-9)
+    return torch.where(norm > 1e-9, along, torch.zeros_like(along))
+
+
 def update_levels(
     levels: torch.Tensor,
     distance_m: torch.Tensor,
+    progress_m: torch.Tensor,
     command_distance_m: torch.Tensor,
     tile_size_m: float,
     num_levels: int,
@@ -15,21 +46,24 @@ def update_levels(
 ) -> torch.Tensor:
     """New levels of robots at reset.
 
-    Promote a robot that walked more than half a tile from its spawn; demote one that walked less
-    than half its commanded distance (and was not promoted). Robots that solve the top level are
-    sent to a random level; levels never go below 0.
+    Promote a robot that ended more than half a tile from its spawn; demote one whose progress
+    along its commanded path is below half its commanded distance (and was not promoted). Robots
+    that solve the top level are sent to a random level; levels never go below 0.
 
     Args:
         levels: [K] current levels.
-        distance_m: [K] distance walked from the spawn point this episode.
-        command_distance_m: [K] |v_cmd_xy| x episode length: the distance the command asked for.
+        distance_m: [K] straight-line distance from the spawn point at the end of the episode.
+        progress_m: [K] progress along the commanded direction, summed over the episode.
+        command_distance_m: [K] the distance the commands asked for over a whole episode
+            (|v_cmd_xy| integrated over the time lived, plus the current |v_cmd_xy| over the time
+            left, so a robot that falls early is measured against the full episode).
         tile_size_m: Tile side.
         num_levels: Number of levels.
-        generator: RNG for the random level of top-level robots.
+        generator: RNG of the random level of top-level robots.
 
     """
     up = distance_m > 0.5 * tile_size_m
-    down = (distance_m < 0.5 * command_distance_m) & ~up
+    down = (progress_m < 0.5 * command_distance_m) & ~up
     new = levels + up.long() - down.long()
     solved = new >= num_levels
     if solved.any():

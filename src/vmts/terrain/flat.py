@@ -52,7 +52,13 @@ class FlatTerrain:
         """[N] terrain category index of each env (always 0, "plane")."""
         return torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
 
-    def reset(self, env_ids: torch.Tensor, distance_m: torch.Tensor, command_distance_m: torch.Tensor) -> None:
+    def reset(
+        self,
+        env_ids: torch.Tensor,
+        distance_m: torch.Tensor,
+        progress_m: torch.Tensor,
+        command_distance_m: torch.Tensor,
+    ) -> None:
         """No curriculum on flat ground."""
 
     def level_stats(self) -> dict[str, float]:

@@ -106,12 +106,22 @@ class TileTerrain:
         return torch.stack([torch.zeros_like(z), torch.zeros_like(z), z], dim=1).to(device)
 
     # ------------------------------------------------------------------ curriculum
-    def reset(self, env_ids: torch.Tensor, distance_m: torch.Tensor, command_distance_m: torch.Tensor) -> None:
-        """Apply the curriculum to envs being reset (the env then swaps in their new tiles' models)."""
+    def reset(
+        self,
+        env_ids: torch.Tensor,
+        distance_m: torch.Tensor,
+        progress_m: torch.Tensor,
+        command_distance_m: torch.Tensor,
+    ) -> None:
+        """Apply the curriculum to envs being reset (the env then swaps in their new tiles' models).
+
+        See :func:`vmts.terrain.curriculum.update_levels` for the arguments.
+        """
         if self.cfg.curriculum:
             self.levels[env_ids] = update_levels(
                 self.levels[env_ids],
                 distance_m,
+                progress_m,
                 command_distance_m,
                 self.cfg.tile_size_m,
                 self.cfg.num_levels,
