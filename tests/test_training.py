@@ -40,7 +40,7 @@ def test_checkpoint_round_trip_and_resume(trained, tmp_path):
     cfg = preset("smoke")
     cfg.env.nthread = 1
     cfg.resume = str(last)
-    cfg.max_iterations = 1
+    cfg.max_iterations = 3  # the total: one more iteration after the checkpoint's 2
     t = Trainer(cfg, run_dir=tmp_path)
     for k, v in t.alg.save()["actor_state_dict"].items():
         torch.testing.assert_close(v, data["actor_state_dict"][k])

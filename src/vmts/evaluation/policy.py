@@ -11,24 +11,43 @@ from tensordict import TensorDict
 from vmts.envs.config import EnvCfg
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.training.cfg_io import from_dict
-from vmts.training.checkpoint import load_checkpoint
+from vmts.training.checkpoint import CheckpointError, check_compatible, checkpoint_method, load_checkpoint
 from vmts.training.config import TrainCfg
-from vmts.training.runner import build_ppo
+from vmts.training.methods import get_method
+from vmts.training.runner import build_algorithm_for
 
 Policy = Callable[[TensorDict], torch.Tensor]
 """obs -> [N, 6] actions."""
 
 
 def load_train_cfg(checkpoint: str | Path) -> tuple[TrainCfg, dict]:
-    """The training config stored in a checkpoint, and the checkpoint itself."""
+    """The training config stored in a checkpoint (its method included), and the checkpoint itself.
+
+    Checkpoints written before the method registry hold no method: they are ``blind``.
+    """
     data = load_checkpoint(checkpoint)
-    return from_dict(TrainCfg, data["train_cfg"]), data
+    cfg = from_dict(TrainCfg, data["train_cfg"])
+    cfg.method = checkpoint_method(data)
+    get_method(cfg.method)
+    data.setdefault("_path", str(checkpoint))
+    return cfg, data
 
 
 def load_policy(data: dict, train_cfg: TrainCfg, env: LocomotionEnv) -> Policy:
-    """The deterministic actor (mean action, normalizer included) of a loaded checkpoint."""
-    alg = build_ppo(env, _on_device(train_cfg, str(env.device)))
-    alg.load(data, {"actor": True}, strict=True)
+    """The deterministic actor (mean action, normalizer included) of a loaded checkpoint.
+
+    The model is rebuilt from the checkpoint's method and config alone.
+
+    Raises:
+        CheckpointError: the env's observation layout is not the one the actor was trained on.
+    """
+    path = data.get("_path", "<checkpoint>")
+    check_compatible(data, path, train_cfg.method, env, get_method(train_cfg.method).actor_groups)
+    alg = build_algorithm_for(env, _on_device(train_cfg, str(env.device)))
+    try:
+        alg.load(data, {"actor": True}, strict=True)
+    except RuntimeError as exc:
+        raise CheckpointError(f"checkpoint {path!r} does not fit the {train_cfg.method!r} actor: {exc}") from exc
     alg.eval_mode()
     actor = alg.get_policy()
 

@@ -29,17 +29,48 @@ class PPOCfg:
 
 
 @dataclass
-class TrainCfg:
-    """One training run: the env, the networks, PPO and the run bookkeeping."""
+class TeacherCfg:
+    """Sizes of the privileged teachers (``ts_teacher``, ``vmts_teacher``); the paper gives none but K = 4.
 
+    The defaults follow extreme-parkour's scan encoder ([128] hidden, 32-dim latent), sized for 2 CPU cores.
+    """
+
+    encoding_dim: int = 32
+    """Size of the teacher encoding z_T (and of each expert's encoding)."""
+    encoder_hidden_dims: tuple[int, ...] = (128,)
+    """Hidden layers of the TS teacher's encoder of (o_p, m_t)."""
+    num_experts: int = 4
+    """Experts of the VMTS teacher (paper: 4)."""
+    expert_hidden_dims: tuple[int, ...] = (64,)
+    """Hidden layers of each expert MLP of s_t (4 x 64 = 256 hidden units in all, twice the TS encoder's
+    128; [128] experts double the PPO update's cost on 2 cores, see benchmarks/methods.py)."""
+    gate_hidden_dims: tuple[int, ...] = (128, 64)
+    """Hidden layers of the gate network g (with its output layer, the paper's three layers)."""
+    gate_dim: int = 32
+    """Output size of g: the embedding size of the gate's multi-head attention."""
+    num_heads: int = 4
+    """Heads of the gate's multi-head attention."""
+    load_balance_coef: float = 0.0
+    """Weight of the load-balancing loss mean_i (u_i - 1/K)^2 on the gate's mean usage u (0 = off)."""
+
+
+@dataclass
+class TrainCfg:
+    """One training run: the method, the env, the networks, the algorithm and the run bookkeeping."""
+
+    method: str = "blind"
+    """What to train (``vmts.training.methods.METHODS``): blind, ts_teacher, vmts_teacher."""
     env: EnvCfg = field(default_factory=EnvCfg)
     ppo: PPOCfg = field(default_factory=PPOCfg)
-    experiment: str = "p1_flat_blind"
-    """Runs go to ``<log_root>/<experiment>/<timestamp>``."""
+    teacher: TeacherCfg = field(default_factory=TeacherCfg)
+    """Encoder and mixture-of-experts sizes of the teacher methods."""
+    experiment: str = ""
+    """Runs go to ``<log_root>/<experiment>/<timestamp>``; "" = ``p1_<terrain kind>_<method>``."""
     log_root: str = "logs"
     """Folder of all runs."""
     max_iterations: int = 1500
-    """PPO iterations (each num_envs x num_steps_per_env samples)."""
+    """Total iterations of the run (each num_envs x num_steps_per_env samples); a resumed run
+    continues from its checkpoint's iteration up to this total."""
     max_minutes: float = 0.0
     """Stop (and save) after this much wall time; 0 = no limit."""
     num_steps_per_env: int = 24
@@ -59,15 +90,21 @@ class TrainCfg:
     torch_threads: int = 0
     """torch intra-op threads; 0 = all cores."""
     resume: str = ""
-    """Checkpoint (model_*.pt) to continue from."""
+    """Checkpoint (model_*.pt) to continue from, in its own run folder (metrics.csv goes on from
+    the checkpoint's iteration, wall time included)."""
 
     def to_dict(self) -> dict:
         """Plain dict (for the dumped config and the checkpoint)."""
         return asdict(self)
 
+    @property
+    def experiment_name(self) -> str:
+        """``experiment``, or ``p1_<terrain kind>_<method>`` when it is empty."""
+        return self.experiment or f"{self.env.robot}_{self.env.terrain.kind}_{self.method}"
+
 
 def _cpu() -> TrainCfg:
-    """2-core CPU: 1024 envs, compact reward set, [128, 128] networks so the PPO update stays cheap.
+    """2-core CPU: 1024 envs, [128, 128] networks so the PPO update stays cheap.
 
     With the field's [512, 256, 128] the update takes ~1.7 s of a 2.6 s iteration on 2 cores;
     [128, 128] cuts it to ~0.4 s (benchmarks/env_throughput.py measures both).
@@ -82,10 +119,9 @@ def _cpu() -> TrainCfg:
 
 
 def _cpu_terrain() -> TrainCfg:
-    """2-core CPU, blind policy on the terrain curriculum (critic sees the height map)."""
+    """2-core CPU on the terrain curriculum (any method; ``--method`` picks the model)."""
     cfg = _cpu()
     cfg.env.terrain.kind = "curriculum"
-    cfg.experiment = "p1_terrain_blind"
     return cfg
 
 
@@ -130,6 +166,18 @@ def preset(name: str) -> TrainCfg:
 def validate_train_cfg(cfg: TrainCfg) -> TrainCfg:
     """Check the run's values; raise ``ValueError`` naming the bad one."""
     validate_env_cfg(cfg.env)
+    from vmts.training.methods import get_method
+
+    get_method(cfg.method)
+    t = cfg.teacher
+    for name in ("encoding_dim", "num_experts", "gate_dim", "num_heads"):
+        v = getattr(t, name)
+        if not isinstance(v, int) or v < 1:
+            raise ValueError(f"teacher.{name} must be an integer >= 1, got {v!r}")
+    if t.gate_dim % t.num_heads:
+        raise ValueError(f"teacher.gate_dim {t.gate_dim} must be a multiple of teacher.num_heads {t.num_heads}")
+    if not t.load_balance_coef >= 0:
+        raise ValueError(f"teacher.load_balance_coef must be >= 0, got {t.load_balance_coef!r}")
     for name in ("max_iterations", "num_steps_per_env", "save_interval"):
         v = getattr(cfg, name)
         if not isinstance(v, int) or v < 1:

@@ -1,69 +1,44 @@
-"""The PPO training loop: rsl_rl's PPO, our run folder, progress line, logs and checkpoints."""
+"""The training loop: any algorithm of the method registry, our run folder, progress line, logs, checkpoints."""
 
 from __future__ import annotations
 
-import csv
 import json
 import math
-import sys
 import time
 from datetime import datetime
 from pathlib import Path
 
 import torch
-from rsl_rl.algorithms import PPO
 from torch.utils.tensorboard import SummaryWriter
 
+from vmts.algorithms import build_algorithm
 from vmts.envs.locomotion import LocomotionEnv
-from vmts.training.checkpoint import load_checkpoint, save_checkpoint
+from vmts.terrain import TERRAIN_TYPES
+from vmts.training.checkpoint import (
+    CheckpointError,
+    check_compatible,
+    load_checkpoint,
+    observation_layout,
+    save_checkpoint,
+)
 from vmts.training.config import TrainCfg, validate_train_cfg
+from vmts.training.gate_stats import GateStats
+from vmts.training.methods import get_method, rsl_rl_cfg
+from vmts.training.metrics_csv import MetricsCsv
 
 
-def rsl_rl_cfg(cfg: TrainCfg) -> dict:
-    """The dict rsl_rl's ``PPO.construct_algorithm`` expects."""
-    gaussian = {"class_name": "GaussianDistribution", "init_std": cfg.init_noise_std}
-    return {
-        "algorithm": {"class_name": "PPO", **vars(cfg.ppo)},
-        "actor": {
-            "class_name": "MLPModel",
-            "hidden_dims": list(cfg.actor_hidden_dims),
-            "activation": "elu",
-            "obs_normalization": cfg.obs_normalization,
-            "distribution_cfg": gaussian,
-        },
-        "critic": {
-            "class_name": "MLPModel",
-            "hidden_dims": list(cfg.critic_hidden_dims),
-            "activation": "elu",
-            "obs_normalization": cfg.obs_normalization,
-        },
-        "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
-        "num_steps_per_env": cfg.num_steps_per_env,
-        "multi_gpu": None,
-    }
-
-
-def build_ppo(env: LocomotionEnv, cfg: TrainCfg) -> PPO:
-    """Construct rsl_rl's PPO (actor, critic, storage) for the env."""
-    with _Quiet():
-        return PPO.construct_algorithm(env.get_observations(), env, rsl_rl_cfg(cfg), cfg.device)
-
-
-class _Quiet:  # rsl_rl prints whole model reprs while constructing
-    def __enter__(self) -> None:
-        self._stdout = sys.stdout
-        sys.stdout = open("/dev/null", "w")  # noqa: SIM115
-
-    def __exit__(self, *exc: object) -> None:
-        sys.stdout.close()
-        sys.stdout = self._stdout
+def build_algorithm_for(env: LocomotionEnv, cfg: TrainCfg):  # noqa: ANN201 (an rsl_rl algorithm)
+    """The config's method's algorithm, models and storage for ``env``."""
+    return build_algorithm(env, rsl_rl_cfg(cfg), cfg.device)
 
 
 class Trainer:
-    """Runs PPO on a :class:`LocomotionEnv`, writing everything into one run folder.
+    """Trains a method of the registry on a :class:`LocomotionEnv`, writing everything into one run folder.
 
-    The run folder holds ``config.json``, ``metrics.csv`` (one row per iteration), tensorboard
-    events and ``model_<it>.pt`` checkpoints.
+    The loop knows the algorithm only through rsl_rl's interface (act, process_env_step,
+    compute_returns, update). The run folder holds ``config.json``, ``metrics.csv`` (one row per
+    iteration), tensorboard events and ``model_<it>.pt`` checkpoints; a mixture-of-experts actor
+    adds its gate's entropy and mean weights per terrain type to the logs.
     """
 
     def __init__(self, cfg: TrainCfg, run_dir: str | Path | None = None) -> None:
@@ -72,17 +47,25 @@ class Trainer:
             torch.set_num_threads(cfg.torch_threads)
         torch.manual_seed(cfg.env.seed)
         stamp = datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
-        self.run_dir = Path(run_dir) if run_dir else Path(cfg.log_root) / cfg.experiment / stamp
-        self.run_dir.mkdir(parents=True, exist_ok=True)
+        if run_dir:
+            self.run_dir = Path(run_dir)
+        elif cfg.resume:
+            self.run_dir = Path(cfg.resume).parent  # a resumed run goes on in its own folder
+        else:
+            self.run_dir = Path(cfg.log_root) / cfg.experiment_name / stamp
+        self.method = get_method(cfg.method)
         self.env = LocomotionEnv(cfg.env, device=cfg.device)
-        self.alg = build_ppo(self.env, cfg)
+        self.alg = build_algorithm_for(self.env, cfg)
         self.iteration = 0
         if cfg.resume:
             self.load(cfg.resume)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
         (self.run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
         self.writer = SummaryWriter(str(self.run_dir))
-        self._csv_file = open(self.run_dir / "metrics.csv", "a", newline="")  # noqa: SIM115
-        self._csv: csv.DictWriter | None = None
+        self._csv = MetricsCsv(self.run_dir / "metrics.csv")
+        self.wall_offset_s = self._csv.truncate_after(self.iteration) if cfg.resume else 0.0
+        policy = self.alg.get_policy()
+        self._gate = GateStats(TERRAIN_TYPES, policy.num_experts) if hasattr(policy, "last_gate") else None
 
     # ------------------------------------------------------------------ checkpoints
     def checkpoint_payload(self) -> dict:
@@ -90,6 +73,8 @@ class Trainer:
         payload = self.alg.save()
         payload["iter"] = self.iteration
         payload["train_cfg"] = self.cfg.to_dict()
+        payload["method"] = self.cfg.method
+        payload["obs_layout"] = observation_layout(self.env)
         return payload
 
     def save(self, path: str | Path | None = None) -> Path:
@@ -99,9 +84,20 @@ class Trainer:
         return path
 
     def load(self, path: str | Path) -> None:
-        """Restore networks, optimizer and iteration from a checkpoint."""
+        """Restore networks, optimizer and iteration from a checkpoint of the same method and layout.
+
+        Raises:
+            CheckpointError: another method, observation layout or network size (both named).
+        """
         data = load_checkpoint(path, map_location=self.cfg.device)
-        self.alg.load(data, None, strict=True)
+        method = self.method
+        check_compatible(data, path, self.cfg.method, self.env, method.actor_groups + method.critic_groups)
+        try:
+            self.alg.load(data, None, strict=True)
+        except RuntimeError as exc:
+            raise CheckpointError(
+                f"checkpoint {str(path)!r} does not fit this run's networks: {_first_line(exc)}"
+            ) from exc
         self.iteration = int(data["iter"])
 
     # ------------------------------------------------------------------ loop
@@ -111,7 +107,8 @@ class Trainer:
         Ctrl-C (or any exception) saves a checkpoint of the current networks before leaving.
         """
         cfg, env, alg = self.cfg, self.env, self.alg
-        end_it = self.iteration + cfg.max_iterations
+        end_it = cfg.max_iterations
+        start_it = self.iteration
         start_wall = time.time()
         obs = env.get_observations()
         alg.train_mode()
@@ -126,6 +123,8 @@ class Trainer:
                 with torch.inference_mode():
                     for _ in range(cfg.num_steps_per_env):
                         actions = alg.act(obs)
+                        if self._gate is not None:
+                            self._gate.add(alg.get_policy().last_gate, env.terrain.terrain_type())
                         obs, rewards, dones, extras = env.step(actions)
                         alg.process_env_step(obs, rewards, dones, extras)
                         ep_return += rewards
@@ -145,7 +144,9 @@ class Trainer:
                 self.iteration += 1
                 finished_returns = finished_returns[-200:]
                 finished_lengths = finished_lengths[-200:]
-                self._log(t1 - t0, t2 - t1, losses, logs, finished_returns, finished_lengths, start_wall, end_it)
+                self._log(
+                    t1 - t0, t2 - t1, losses, logs, finished_returns, finished_lengths, start_wall, start_it, end_it
+                )
                 if self.iteration % cfg.save_interval == 0:
                     self.save()
                 if cfg.max_minutes > 0 and time.time() - start_wall > 60.0 * cfg.max_minutes:
@@ -156,7 +157,6 @@ class Trainer:
         finally:
             last = self.save()
             self.writer.flush()
-            self._csv_file.flush()
         return last
 
     def _log(
@@ -168,12 +168,13 @@ class Trainer:
         returns: list[float],
         lengths: list[float],
         start_wall: float,
+        start_it: int,
         end_it: int,
     ) -> None:
         it, n = self.iteration, self.env.num_envs * self.cfg.num_steps_per_env
         row: dict[str, float] = {
             "iteration": it,
-            "wall_s": round(time.time() - start_wall, 2),
+            "wall_s": round(self.wall_offset_s + time.time() - start_wall, 2),
             "samples_per_s": n / (collect_s + learn_s),
             "collect_s": collect_s,
             "learn_s": learn_s,
@@ -184,17 +185,17 @@ class Trainer:
         }
         row.update({f"loss/{k}": float(v) for k, v in losses.items()})
         row.update({k: sum(v) / len(v) for k, v in logs.items()})
+        if self._gate is not None:
+            row.update(self._gate.summary())
+            balance = getattr(self.alg.get_policy(), "last_balance_loss", None)
+            if balance is not None:
+                row["loss/load_balance"] = float(balance)
         for k, v in row.items():
             if k != "iteration" and not (isinstance(v, float) and math.isnan(v)):
                 self.writer.add_scalar(k if "/" in k else f"Train/{k}", v, it)
-        if self._csv is None:
-            self._csv = csv.DictWriter(self._csv_file, fieldnames=list(row), extrasaction="ignore")
-            if self._csv_file.tell() == 0:
-                self._csv.writeheader()
-        self._csv.writerow(row)
-        self._csv_file.flush()
+        self._csv.write(row)
         elapsed = time.time() - start_wall
-        done = it - (end_it - self.cfg.max_iterations)
+        done = it - start_it
         eta = elapsed / max(done, 1) * (end_it - it)
         if self.cfg.max_minutes > 0:
             eta = min(eta, max(0.0, 60 * self.cfg.max_minutes - elapsed))
@@ -209,5 +210,11 @@ class Trainer:
     def close(self) -> None:
         """Close logs and physics threads."""
         self.writer.close()
-        self._csv_file.close()
+        self._csv.close()
         self.env.close()
+
+
+def _first_line(exc: Exception) -> str:
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    sizes = [ln for ln in lines if ln.startswith("size mismatch")]
+    return (sizes or lines or [type(exc).__name__])[0]

@@ -1,0 +1,96 @@
+"""Training samples/s of each method's model at 1024 envs on the terrain curriculum, in one run.
+
+Run:  python benchmarks/methods.py [--envs 1024] [--iters 6] [--methods blind ts_teacher vmts_teacher]
+
+For each method it builds the CPU-terrain preset's trainer (same env, same critic, the method's
+actor), runs ``--iters`` PPO iterations (after one warm-up iteration) and reports the mean
+collection time (env steps + acting), update time, samples/s end to end and the actor's parameter
+count: the cost of the mixture of experts against the plain teacher and Blind. All methods run in
+the same process, one after another, so their ratios are comparable; absolute figures on a shared
+2-core machine vary by ~10% between runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import tempfile
+from pathlib import Path
+
+import torch
+
+from vmts.training.config import preset
+from vmts.training.methods import METHODS
+from vmts.training.runner import Trainer
+
+
+def measure(method: str, envs: int, iters: int) -> dict:
+    cfg = preset("cpu_terrain")
+    cfg.method = method
+    cfg.env.num_envs = envs
+    cfg.max_iterations = iters + 1
+    cfg.save_interval = 10_000
+    cfg.max_minutes = 0.0
+    with tempfile.TemporaryDirectory() as run:
+        t = Trainer(cfg, run_dir=run)
+        t.learn()
+        t.close()
+        rows = (Path(run) / "metrics.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    data = [dict(zip(header, r.split(","), strict=False)) for r in rows[2:]]  # drop the warm-up iteration
+    collect = sum(float(r["collect_s"]) for r in data) / len(data)
+    learn = sum(float(r["learn_s"]) for r in data) / len(data)
+    samples = envs * cfg.num_steps_per_env
+    actor = t.alg.get_policy()
+    return {
+        "method": method,
+        "collect_s": round(collect, 3),
+        "update_s": round(learn, 3),
+        "samples_per_s": round(samples / (collect + learn)),
+        "actor_parameters": sum(p.numel() for p in actor.parameters()),
+        "iterations_measured": len(data),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--envs", type=int, default=1024)
+    ap.add_argument("--iters", type=int, default=6)
+    ap.add_argument("--methods", nargs="+", default=list(METHODS))
+    ap.add_argument("--out", default="results/methods_bench.json")
+    args = ap.parse_args()
+    if args.iters < 1:
+        raise SystemExit(f"--iters must be >= 1, got {args.iters}")
+    rows = []
+    for m in args.methods:
+        r = measure(m, args.envs, args.iters)
+        rows.append(r)
+        print(
+            f"{m:14s} collect {r['collect_s']:.2f} s  update {r['update_s']:.2f} s  "
+            f"{r['samples_per_s']:6d} samples/s  actor {r['actor_parameters']} params",
+            flush=True,
+        )
+    base = rows[0]["samples_per_s"]
+    for r in rows:
+        r["samples_per_s_over_first"] = round(r["samples_per_s"] / base, 3)
+    out = {
+        "settings": {"num_envs": args.envs, "steps_per_env": 24, "iters": args.iters, "preset": "cpu_terrain"},
+        "machine": {
+            "cpu": platform.machine(),
+            "cores": os.cpu_count(),
+            "python": platform.python_version(),
+            "torch": torch.__version__,
+            "torch_threads": torch.get_num_threads(),
+        },
+        "methods": rows,
+    }
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
+    print(json.dumps(out["settings"]), json.dumps(out["machine"]))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# The teacher comparison of issue 8: three methods, paper reward table, 600 iterations each, then the
+# TS teacher with the compact CPU reward set for the same budget. Sequential: one run owns the 2 cores.
+set -u
+cd "$(dirname "$0")/.."
+N=${N:-600}
+run() {  # name, extra args
+  name=$1; shift
+  .venv/bin/vmts train --preset cpu_terrain --max-iterations "$N" --max-minutes 0 --log-root runs/logs \
+    --experiment "$name" "$@" > "runs/$name.log" 2>&1
+}
+run vmts_teacher --method vmts_teacher
+run ts_teacher --method ts_teacher
+run blind --method blind
+run ts_teacher_cpu_rewards --method ts_teacher --env.rewards.reward-set cpu

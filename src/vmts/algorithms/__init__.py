@@ -1,0 +1,30 @@
+"""Learning algorithms: rsl_rl's PPO now (distillation with Barlow Twins comes next), built by name.
+
+The trainer knows an algorithm only through rsl_rl's interface (``act``, ``process_env_step``,
+``compute_returns``, ``update``, ``save``, ``load``, ``get_policy``); the method registry
+(``vmts.training.methods``) says which algorithm and models a method uses.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+
+from rsl_rl.algorithms import PPO
+from rsl_rl.env import VecEnv
+
+ALGORITHMS: dict[str, type] = {"PPO": PPO}
+"""Algorithms by the ``class_name`` of their config block."""
+
+
+def build_algorithm(env: VecEnv, rsl_rl_cfg: dict, device: str) -> PPO:
+    """Construct the algorithm, its models and storage for ``env`` from an rsl_rl config dict.
+
+    Raises:
+        ValueError: the algorithm is unknown.
+    """
+    name = rsl_rl_cfg["algorithm"]["class_name"]
+    if name not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {name!r}; expected one of {sorted(ALGORITHMS)}")
+    with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints whole model reprs while constructing
+        return ALGORITHMS[name].construct_algorithm(env.get_observations(), env, rsl_rl_cfg, device)
