@@ -1,0 +1,181 @@
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from vmts.cli import main
+from vmts.evaluation.evaluate import EvalCfg, make_eval_env
+from vmts.evaluation.policy import load_policy, load_train_cfg
+from vmts.policies import MoETeacher, TSTeacher, gate_entropy, load_balance_loss
+from vmts.policies.experts import AddAuxiliaryLoss, ExpertAttention
+from vmts.training.checkpoint import CheckpointError
+from vmts.training.config import preset
+from vmts.training.methods import METHODS, get_method
+from vmts.training.runner import Trainer
+
+GAUSS = {"class_name": "GaussianDistribution", "init_std": 1.0}
+GROUPS = ["policy", "privileged", "height_map", "terrain_type"]
+
+
+def _obs(b: int = 64, seed: int = 0) -> TensorDict:
+    g = torch.Generator().manual_seed(seed)
+    types = torch.randint(0, 7, (b,), generator=g)
+    return TensorDict(
+        {
+            "policy": torch.randn(b, 29, generator=g),
+            "privileged": torch.randn(b, 13, generator=g),
+            "height_map": torch.randn(b, 121, generator=g),
+            "terrain_type": torch.nn.functional.one_hot(types, 7).float(),
+        },
+        batch_size=[b],
+    )
+
+
+def _moe(**kw) -> MoETeacher:
+    torch.manual_seed(0)
+    return MoETeacher(_obs(), {"actor": GROUPS}, "actor", 6, distribution_cfg=GAUSS, **kw)
+
+
+def test_gate_weights_sum_to_one_and_shapes():
+    m = _moe()
+    obs = _obs(32, seed=1)
+    gate = m.gate(obs)
+    assert gate.shape == (32, 4) and (gate >= 0).all()
+    torch.testing.assert_close(gate.sum(dim=1), torch.ones(32))
+    assert m(obs).shape == (32, 6) and m.encode(obs).shape == (32, 32)
+    ts = TSTeacher(_obs(), {"actor": GROUPS[:3]}, "actor", 6, distribution_cfg=GAUSS)
+    assert ts(obs).shape == (32, 6) and ts.encode(obs).shape == (32, 32)  # z_T of the same size
+
+
+def test_gradient_reaches_every_expert_and_the_gate():
+    m = _moe()
+    m.train()
+    m.update_normalization(_obs(256, seed=2))
+    m(_obs(128, seed=3)).square().sum().backward()
+    for name, p in m.named_parameters():
+        if name.startswith("distribution"):
+            continue  # the std gets no gradient from the mean
+        assert p.grad is not None and p.grad.abs().sum() > 0, f"no gradient reaches {name}"
+    w = m.encoder.moe.experts[0].weight.grad  # [K, in, hidden]: every expert's own slice
+    assert all(w[k].abs().sum() > 0 for k in range(4))
+
+
+def test_load_balance_loss_hand_values():
+    assert float(load_balance_loss(torch.tensor([[1.0, 0.0], [1.0, 0.0]]))) == pytest.approx(0.25)
+    collapsed = torch.zeros(5, 4)
+    collapsed[:, 2] = 1.0
+    assert float(load_balance_loss(collapsed)) == pytest.approx((1 - 1 / 4) / 4)
+    # per-sample one-hot gates that use every expert equally are balanced: specialization is allowed
+    assert float(load_balance_loss(torch.eye(4))) == pytest.approx(0.0)
+    assert float(gate_entropy(torch.full((1, 4), 0.25))[0]) == pytest.approx(math.log(4))
+    assert float(gate_entropy(torch.eye(4))[0]) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_auxiliary_loss_adds_its_gradient():
+    x = torch.tensor([1.0, 2.0], requires_grad=True)
+    y = AddAuxiliaryLoss.apply(x * 3.0, (x**2).sum() * 0.5)
+    y.sum().backward()
+    torch.testing.assert_close(x.grad, torch.tensor([3.0 + 1.0, 3.0 + 2.0]))  # d(3x) + d(x^2 / 2)
+
+
+def test_load_balancing_applies_only_in_training():
+    m = _moe(load_balance_coef=0.1)
+    m.train()
+    m(_obs()).sum().backward()
+    assert m.last_balance_loss is not None and float(m.last_balance_loss) >= 0.0
+    m.eval()
+    m.last_balance_loss = None
+    with torch.no_grad():
+        m(_obs())
+    assert m.last_balance_loss is None
+
+
+def test_expert_attention_is_multi_head_attention():
+    torch.manual_seed(0)
+    att = ExpertAttention(16, 4, num_tokens=4)
+    ref = torch.nn.MultiheadAttention(16, 4, batch_first=True)
+    with torch.no_grad():
+        ref.in_proj_weight.copy_(torch.cat([att.q_proj.weight, att.k_proj.weight, att.v_proj.weight]))
+        ref.in_proj_bias.copy_(torch.cat([att.q_proj.bias, att.k_proj.bias, att.v_proj.bias]))
+        ref.out_proj.weight.copy_(att.out_proj.weight)
+        ref.out_proj.bias.copy_(att.out_proj.bias)
+    q = torch.randn(8, 16)
+    tokens = att.tokens.unsqueeze(0).expand(8, -1, -1)
+    expected, _ = ref(q[:, None], tokens, tokens)
+    torch.testing.assert_close(att(q), expected[:, 0], rtol=1e-5, atol=1e-6)
+
+
+def test_export_module_matches_the_model():
+    m = _moe()
+    m.update_normalization(_obs(256, seed=4))
+    m.eval()
+    obs = _obs(16, seed=5)
+    flat = torch.cat([obs[g] for g in GROUPS], dim=-1)
+    torch.testing.assert_close(m.as_jit()(flat), m(obs))
+
+
+def test_every_method_is_registered_with_its_groups():
+    assert set(METHODS) == {"blind", "ts_teacher", "vmts_teacher"}
+    assert get_method("vmts_teacher").actor_groups == tuple(GROUPS)
+    with pytest.raises(ValueError, match="unknown method 'ppo_xl'; expected one of"):
+        get_method("ppo_xl")
+
+
+def _small_terrain(cfg):
+    cfg.env.terrain.kind = "curriculum"
+    cfg.env.terrain.num_levels, cfg.env.terrain.num_cols = 2, 7
+    cfg.env.nthread = 1
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def vmts_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("vmts")
+    cfg = _small_terrain(preset("smoke"))
+    cfg.method = "vmts_teacher"
+    t = Trainer(cfg, run_dir=run)
+    policy = t.alg.get_policy()
+    last = t.learn()
+    t.close()
+    return run, last, policy
+
+
+def test_method_round_trip_rebuilds_the_same_model(vmts_run):
+    run, last, trained = vmts_run
+    cfg, data = load_train_cfg(last)
+    assert cfg.method == "vmts_teacher" and data["method"] == "vmts_teacher"
+    env = make_eval_env(cfg.env, EvalCfg(checkpoint=str(last), num_envs=4, duration_s=0.1))
+    try:
+        policy = load_policy(data, cfg, env)
+        obs = env.get_observations()
+        trained.eval()
+        with torch.inference_mode():
+            expected = trained(obs)
+        assert torch.equal(policy(obs), expected)
+    finally:
+        env.close()
+    header = (run / "metrics.csv").read_text().splitlines()[0].split(",")
+    assert "Gate/entropy" in header and any(h.startswith("Gate/") and h.endswith("/expert_3") for h in header)
+
+
+def test_resume_with_another_method_is_refused(vmts_run, tmp_path):
+    _, last, _ = vmts_run
+    cfg = _small_terrain(preset("smoke"))
+    cfg.method, cfg.resume = "ts_teacher", str(last)
+    with pytest.raises(CheckpointError, match="is of method 'vmts_teacher', expected method 'ts_teacher'"):
+        Trainer(cfg, run_dir=tmp_path)
+
+
+def test_checkpoint_of_another_observation_layout_is_refused(vmts_run, tmp_path):
+    _, last, _ = vmts_run
+    cfg = _small_terrain(preset("smoke"))
+    cfg.method, cfg.resume = "vmts_teacher", str(last)
+    cfg.env.height_map.size_x = 7
+    with pytest.raises(CheckpointError, match=r"observation group 'height_map' = \[height_map:121\], this env has "):
+        Trainer(cfg, run_dir=tmp_path)
+
+
+def test_cli_names_an_unknown_method(capsys):
+    assert main(["train", "--preset", "smoke", "--method", "bogus"]) == 2
+    assert "unknown method 'bogus'" in capsys.readouterr().err
