@@ -3,7 +3,7 @@
 # TS teacher with the compact CPU reward set for the same budget. Sequential: one run owns the 2 cores.
 set -u
 cd "$(dirname "$0")/.."
-N=${N:-600}
+N=${N:-700}
 run() {  # name, extra args
   name=$1; shift
   .venv/bin/vmts train --preset cpu_terrain --max-iterations "$N" --max-minutes 0 --log-root runs/logs \

@@ -179,3 +179,15 @@ def test_checkpoint_of_another_observation_layout_is_refused(vmts_run, tmp_path)
 def test_cli_names_an_unknown_method(capsys):
     assert main(["train", "--preset", "smoke", "--method", "bogus"]) == 2
     assert "unknown method 'bogus'" in capsys.readouterr().err
+
+
+def test_resume_goes_on_from_the_saved_terrain_levels(vmts_run, tmp_path):
+    _, last, _ = vmts_run
+    saved = torch.load(last, weights_only=True)["terrain_levels"]
+    cfg = _small_terrain(preset("smoke"))
+    cfg.method, cfg.resume = "vmts_teacher", str(last)
+    t = Trainer(cfg, run_dir=tmp_path)
+    try:
+        assert torch.equal(t.env.terrain.levels, saved)
+    finally:
+        t.close()

@@ -404,7 +404,23 @@ class LocomotionEnv(VecEnv):
         levels = getattr(self.terrain, "levels", None)
         if levels is None or not 0 <= level < self.cfg.terrain.num_levels:
             raise ValueError(f"level {level} must be in [0, {self.cfg.terrain.num_levels}) of a curriculum terrain")
-        levels[:] = level
+        self.set_terrain_levels(torch.full_like(levels, level))
+
+    def set_terrain_levels(self, levels: torch.Tensor) -> None:
+        """Put every robot on [N] given levels of its terrain column and reset it there (resumed runs).
+
+        Raises:
+            ValueError: the terrain has no levels, or ``levels`` has another shape or leaves the grid.
+        """
+        own = getattr(self.terrain, "levels", None)
+        if own is None or levels.shape != own.shape:
+            raise ValueError(
+                f"terrain levels of shape {tuple(levels.shape)} do not fit this env "
+                f"({'no curriculum' if own is None else tuple(own.shape)})"
+            )
+        if levels.numel() and not (int(levels.min()) >= 0 and int(levels.max()) < self.cfg.terrain.num_levels):
+            raise ValueError(f"terrain levels must be in [0, {self.cfg.terrain.num_levels}), got {levels.tolist()}")
+        own[:] = levels.to(own.device)
         self._reset_envs(torch.arange(self.num_envs, device=self.device), curriculum=False)
         self._refresh_base_state(*self.sim.joint_state())
         self._update_heading_commands()

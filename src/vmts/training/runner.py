@@ -75,6 +75,9 @@ class Trainer:
         payload["train_cfg"] = self.cfg.to_dict()
         payload["method"] = self.cfg.method
         payload["obs_layout"] = observation_layout(self.env)
+        levels = getattr(self.env.terrain, "levels", None)
+        if levels is not None:  # the curriculum's state: a resumed run goes on from the same levels
+            payload["terrain_levels"] = levels.detach().cpu().clone()
         return payload
 
     def save(self, path: str | Path | None = None) -> Path:
@@ -99,6 +102,9 @@ class Trainer:
                 f"checkpoint {str(path)!r} does not fit this run's networks: {_first_line(exc)}"
             ) from exc
         self.iteration = int(data["iter"])
+        levels, own = data.get("terrain_levels"), getattr(self.env.terrain, "levels", None)
+        if levels is not None and own is not None and levels.shape == own.shape:
+            self.env.set_terrain_levels(levels)
 
     # ------------------------------------------------------------------ loop
     def learn(self) -> Path:
