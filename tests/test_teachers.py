@@ -191,3 +191,25 @@ def test_resume_goes_on_from_the_saved_terrain_levels(vmts_run, tmp_path):
         assert torch.equal(t.env.terrain.levels, saved)
     finally:
         t.close()
+
+
+def test_plot_draws_gates_and_comparisons(vmts_run, tmp_path):
+    from vmts.evaluation.curves import PlotCfg, gate_table, plot_curves, read_metrics
+
+    run, _, _ = vmts_run
+    plot_curves(PlotCfg(run=(str(run),), output=str(tmp_path / "lc.png")))
+    assert (tmp_path / "lc.png").is_file() and (run / "gates.png").is_file()
+    types, rows = gate_table(read_metrics(run), window=1.0)
+    assert types and all(abs(sum(r) - 1.0) < 1e-6 for r in rows)  # mean of distributions is one
+    out = plot_curves(PlotCfg(run=(str(run), str(run)), labels=("a", "b"), output=str(tmp_path / "cmp.png")))
+    assert out.is_file()
+    with pytest.raises(ValueError, match="--labels gives 1 labels for 2 runs"):
+        plot_curves(PlotCfg(run=(str(run), str(run)), labels=("a",)))
+
+
+def test_bad_metrics_cell_names_file_line_and_column(tmp_path):
+    from vmts.evaluation.curves import read_metrics
+
+    (tmp_path / "metrics.csv").write_text("iteration,wall_s\n1,0.5\n2,oops\n")
+    with pytest.raises(ValueError, match=r"metrics.csv' line 3, column 'wall_s': 'oops' is not a number"):
+        read_metrics(tmp_path)

@@ -1,4 +1,11 @@
-"""``vmts plot``: learning curves of a run from its ``metrics.csv``."""
+"""``vmts plot``: learning curves of runs from their ``metrics.csv``, and a mixture-of-experts gate figure.
+
+One run: return, episode length and terrain level (per type) against wall time, written to
+``<run>/learning_curve.png``; a run whose actor is the VMTS teacher also gets ``<run>/gates.png``:
+the gate's mean weight of each expert per terrain type (late in training) and the gate entropy
+against iterations. Several runs (``--run A B C``): their terrain-level and episode-length curves
+side by side in one figure, against iterations and against wall time.
+"""
 
 from __future__ import annotations
 
@@ -7,19 +14,29 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from vmts.terrain.config import TERRAIN_TYPES
+
 
 @dataclass
 class PlotCfg:
-    """``vmts plot``: draw a run's learning curves."""
+    """``vmts plot``: draw learning curves of one run, or compare several."""
 
-    run: str
-    """Run folder (holds metrics.csv) written by ``vmts train``."""
+    run: tuple[str, ...]
+    """Run folder(s) (each holds metrics.csv) written by ``vmts train``; several = a comparison."""
     output: str = ""
-    """PNG path; default <run>/learning_curve.png."""
+    """PNG path; default <run>/learning_curve.png, or comparison.png beside the first run."""
+    labels: tuple[str, ...] = ()
+    """Legend labels of the runs of a comparison (default: folder names)."""
+    gate_window: float = 0.1
+    """Fraction of the last iterations over which the gate figure averages the weights."""
 
 
 def read_metrics(run: str | Path) -> dict[str, list[float]]:
-    """Columns of a run's metrics.csv as float lists (missing values are NaN)."""
+    """Columns of a run's metrics.csv as float lists (missing values are NaN).
+
+    Raises:
+        ValueError: no metrics.csv, no rows, or a cell that is not a number (file, row and column named).
+    """
     path = Path(run) / "metrics.csv"
     if not path.is_file():
         raise ValueError(f"no metrics.csv in run folder {str(run)!r}")
@@ -28,17 +45,48 @@ def read_metrics(run: str | Path) -> dict[str, list[float]]:
     if not rows:
         raise ValueError(f"{str(path)!r} has no rows yet")
     keys = list(rows[0])
-    return {k: [float(r[k]) if r.get(k) not in (None, "") else math.nan for r in rows] for k in keys}
+    out: dict[str, list[float]] = {k: [] for k in keys}
+    for i, r in enumerate(rows, start=2):
+        for k in keys:
+            cell = r.get(k)
+            try:
+                out[k].append(float(cell) if cell not in (None, "") else math.nan)
+            except ValueError as exc:
+                raise ValueError(f"{str(path)!r} line {i}, column {k!r}: {cell!r} is not a number") from exc
+    return out
 
 
-def plot_curves(cfg: PlotCfg) -> Path:
-    """Mean reward, episode length and (on terrain) terrain level against iteration and wall time."""
+def _plt():  # noqa: ANN202
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    m = read_metrics(cfg.run)
+    return plt
+
+
+def plot_curves(cfg: PlotCfg) -> Path:
+    """Draw the figure(s) the config asks for; returns the main PNG."""
+    runs = (cfg.run,) if isinstance(cfg.run, str) else tuple(cfg.run)
+    if not runs:
+        raise ValueError("plot needs at least one --run folder")
+    if cfg.labels and len(cfg.labels) != len(runs):
+        raise ValueError(f"--labels gives {len(cfg.labels)} labels for {len(runs)} runs")
+    if not 0 < cfg.gate_window <= 1:
+        raise ValueError(f"gate_window must be in (0, 1], got {cfg.gate_window}")
+    if len(runs) > 1:
+        return plot_comparison(runs, cfg.labels or tuple(Path(r).name for r in runs), cfg.output)
+    out = plot_run(runs[0], cfg.output)
+    m = read_metrics(runs[0])
+    if "Gate/entropy" in m:
+        plot_gates(m, Path(runs[0]) / "gates.png", cfg.gate_window, Path(runs[0]).name)
+    return out
+
+
+def plot_run(run: str, output: str = "") -> Path:
+    """Mean reward, episode length and (on terrain) terrain level against wall time."""
+    plt = _plt()
+    m = read_metrics(run)
     panels = [("mean_reward", "mean episode return"), ("mean_episode_length_s", "mean episode length (s)")]
     level_keys = [k for k in m if k.startswith("Curriculum/terrain_level")]
     if level_keys:
@@ -56,9 +104,88 @@ def plot_curves(cfg: PlotCfg) -> Path:
         ax.set_xlabel("wall time (min)")
         ax.set_title(label)
         ax.grid(alpha=0.3)
-    fig.suptitle(f"{Path(cfg.run).name}: {int(m['iteration'][-1])} iterations", fontsize=10)
+    fig.suptitle(f"{Path(run).name}: {int(m['iteration'][-1])} iterations", fontsize=10)
     fig.tight_layout()
-    out = Path(cfg.output) if cfg.output else Path(cfg.run) / "learning_curve.png"
+    out = Path(output) if output else Path(run) / "learning_curve.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    print(f"wrote {out}")
+    return out
+
+
+def gate_table(m: dict[str, list[float]], window: float) -> tuple[list[str], list[list[float]]]:
+    """Terrain types and their mean gate weight per expert over the last ``window`` of the iterations."""
+    experts = sorted({int(k.rsplit("_", 1)[1]) for k in m if k.startswith("Gate/") and "/expert_" in k})
+    start = int(len(m["iteration"]) * (1 - window))
+    types, rows = [], []
+    for name in TERRAIN_TYPES:
+        cols = [m.get(f"Gate/{name}/expert_{k}") for k in experts]
+        if any(c is None for c in cols):
+            continue
+        vals = [[v for v in c[start:] if not math.isnan(v)] for c in cols]  # type: ignore[index]
+        if all(vals):
+            types.append(name)
+            rows.append([sum(v) / len(v) for v in vals])
+    return types, rows
+
+
+def plot_gates(m: dict[str, list[float]], out: Path, window: float, title: str) -> Path:
+    """Mean gate weight per terrain type and expert (late in training), and the gate entropy curve."""
+    plt = _plt()
+    types, rows = gate_table(m, window)
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(10, 3.8), gridspec_kw={"width_ratios": [1.2, 1]})
+    if rows:
+        im = ax0.imshow(rows, vmin=0.0, vmax=1.0, cmap="viridis", aspect="auto")
+        for i, row in enumerate(rows):
+            for k, w in enumerate(row):
+                ax0.text(k, i, f"{w:.2f}", ha="center", va="center", color="w" if w < 0.6 else "k", fontsize=8)
+        ax0.set_xticks(range(len(rows[0])), [f"expert {k}" for k in range(len(rows[0]))])
+        ax0.set_yticks(range(len(types)), types)
+        fig.colorbar(im, ax=ax0, fraction=0.046)
+    ax0.set_title(f"mean gate weight (last {window:.0%} of iterations)")
+    k = len(rows[0]) if rows else 4
+    ax1.plot(m["iteration"], m["Gate/entropy"], label="gate entropy")
+    ax1.axhline(math.log(k), color="gray", ls="--", lw=1, label=f"uniform (log {k})")
+    ax1.set_xlabel("iteration")
+    ax1.set_ylabel("nats")
+    ax1.set_title("gate entropy")
+    ax1.legend(fontsize=8)
+    ax1.grid(alpha=0.3)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    print(f"wrote {out}")
+    return out
+
+
+def plot_comparison(runs: tuple[str, ...], labels: tuple[str, ...], output: str = "") -> Path:
+    """Terrain level and episode length of several runs, against iterations and wall time."""
+    plt = _plt()
+    data = [read_metrics(r) for r in runs]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 3.8))
+    for m, label in zip(data, labels, strict=True):
+        level = m.get("Curriculum/terrain_level", [math.nan] * len(m["iteration"]))
+        axes[0].plot(m["iteration"], level, label=label)
+        axes[1].plot([w / 60 for w in m["wall_s"]], level, label=label)
+        axes[2].plot(m["iteration"], m["mean_episode_length_s"], label=label)
+    for ax, (x, title) in zip(
+        axes,
+        [
+            ("iteration", "terrain level (mean)"),
+            ("wall time (min)", "terrain level (mean)"),
+            ("iteration", "episode length (s)"),
+        ],
+        strict=True,
+    ):
+        ax.set_xlabel(x)
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    out = Path(output) if output else Path(runs[0]).parent / "comparison.png"
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=90)
     plt.close(fig)

@@ -67,7 +67,8 @@ def zero_policy(env: LocomotionEnv) -> Policy:
 def single_robot_setup(checkpoint: str, duration_s: float, seed: int) -> tuple[TrainCfg | None, dict | None, EnvCfg]:
     """Config of a one-robot recording: the checkpoint's env (or the default env), nominal physics.
 
-    Commands are not resampled and no timeout falls within ``duration_s``.
+    Commands are not resampled, the yaw rate is not driven by a heading, and no timeout falls within
+    ``duration_s``.
 
     Returns:
         The training config and checkpoint (None, None without a checkpoint) and the env config.
@@ -81,6 +82,7 @@ def single_robot_setup(checkpoint: str, duration_s: float, seed: int) -> tuple[T
     env_cfg.episode_length_s = duration_s + 1.0
     env_cfg.randomization.enabled = False
     env_cfg.commands.resampling_time_s = 1e9
+    env_cfg.commands.heading_command = False  # the recording's fixed (v_x, v_y, yaw rate) command stands
     return train_cfg, data, env_cfg
 
 
