@@ -213,3 +213,37 @@ def test_bad_metrics_cell_names_file_line_and_column(tmp_path):
     (tmp_path / "metrics.csv").write_text("iteration,wall_s\n1,0.5\n2,oops\n")
     with pytest.raises(ValueError, match=r"metrics.csv' line 3, column 'wall_s': 'oops' is not a number"):
         read_metrics(tmp_path)
+
+
+def test_resume_refuses_other_settings_and_restores_random_streams(vmts_run, tmp_path):
+    _, last, _ = vmts_run
+    data = torch.load(last, weights_only=True)
+    cfg = _small_terrain(preset("smoke"))
+    cfg.method, cfg.resume = "vmts_teacher", str(last)
+    cfg.env.rewards.reward_set = "cpu"
+    with pytest.raises(CheckpointError, match=r"these settings differ from it: env.rewards.reward_set"):
+        Trainer(cfg, run_dir=tmp_path / "a")
+    cfg.env.rewards.reward_set = "paper"
+    t = Trainer(cfg, run_dir=tmp_path / "b")
+    try:
+        state = t.env.rng.get_state()
+        assert all(torch.equal(state[k], data["rng_state"][k]) for k in state)
+    finally:
+        t.close()
+
+
+def test_a_fresh_run_never_appends_to_another_runs_metrics(vmts_run):
+    run, _, _ = vmts_run
+    cfg = _small_terrain(preset("smoke"))
+    with pytest.raises(ValueError, match="already holds a run's metrics.csv"):
+        Trainer(cfg, run_dir=run)
+
+
+@pytest.mark.filterwarnings("ignore:`torch.jit.script` is deprecated:DeprecationWarning")
+def test_teacher_export_scripts():
+    m = _moe()
+    m.eval()
+    scripted = torch.jit.script(m.as_jit())
+    obs = _obs(8, seed=6)
+    flat = torch.cat([obs[g] for g in GROUPS], dim=-1)
+    torch.testing.assert_close(scripted(flat), m(obs))

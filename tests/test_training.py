@@ -125,3 +125,14 @@ def test_terrain_training_and_per_type_eval(tmp_path):
         "obstacles",
     }
     assert sum(v["num_robots"] for v in per_type.values()) == 14
+
+
+@pytest.mark.parametrize("name", ["flat_blind/model_2609.pt", "terrain_blind/model_2096.pt"])
+def test_committed_checkpoints_keep_loading(name):
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "results" / name
+    if not path.is_file():
+        pytest.skip(f"{path} is not in this checkout")
+    out = evaluate(EvalCfg(checkpoint=str(path), num_envs=7, duration_s=0.1, zero_action_baseline=False))
+    assert out["policy"]["survival_time_s"] > 0.0  # written before the method registry: rebuilt as blind

@@ -13,20 +13,23 @@ import tyro
 
 
 def _train(argv: list[str]) -> int:
-    from vmts.training.config import PRESETS, preset
+    from vmts.training.checkpoint import load_train_cfg
+    from vmts.training.config import PRESETS, TrainCfg, preset
     from vmts.training.runner import Trainer
 
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--preset", default="cpu")
+    pre.add_argument("--resume", default="")
     known, rest = pre.parse_known_args(argv)
     if known.preset not in PRESETS:
         raise ValueError(f"unknown preset {known.preset!r}; expected one of {sorted(PRESETS)}")
-    cfg = tyro.cli(
-        type(preset(known.preset)),
-        default=preset(known.preset),
-        args=rest,
-        prog=f"vmts train --preset {known.preset}",
-    )
+    if known.resume:  # a resumed run starts from its checkpoint's config; only bookkeeping may change
+        base, _ = load_train_cfg(known.resume)
+        base.resume = known.resume
+        prog = f"vmts train --resume {known.resume}"
+    else:
+        base, prog = preset(known.preset), f"vmts train --preset {known.preset}"
+    cfg = tyro.cli(TrainCfg, default=base, args=rest, prog=prog)
     trainer = Trainer(cfg)
     print(f"run folder: {trainer.run_dir}", flush=True)
     try:

@@ -141,7 +141,8 @@ class LocomotionEnv(VecEnv):
         self._update_heading_commands()
         self.phase_obs = phase_observation(self._phase())
         if self.camera is not None:  # [N, L, D]: D measured on the policy group, not kept by hand
-            width = obs_lib.compute_group(self, self.obs_groups["policy"], self.rng.noise).shape[1]
+            probe = torch.Generator(device=dev)  # not rng.noise: the camera must not shift the noise draws
+            width = obs_lib.compute_group(self, self.obs_groups["policy"], probe).shape[1]
             self.proprio_history = z(n, cfg.depth_camera.history_length, width)
 
     # ------------------------------------------------------------------ VecEnv API

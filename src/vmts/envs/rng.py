@@ -43,6 +43,16 @@ class RngStreams:
     init_state: torch.Generator
     """Spawn position, yaw, joint angles and velocities."""
 
+    def get_state(self) -> dict[str, torch.Tensor]:
+        """{stream: generator state}, for checkpoints."""
+        return {f.name: getattr(self, f.name).get_state() for f in fields(self)}
+
+    def set_state(self, state: dict[str, torch.Tensor]) -> None:
+        """Restore the streams saved by :meth:`get_state` (streams it lacks keep their state)."""
+        for f in fields(self):
+            if f.name in state:
+                getattr(self, f.name).set_state(state[f.name])
+
     @classmethod
     def from_seed(cls, seed: int, device: torch.device | str = "cpu") -> RngStreams:
         """All streams of env seed ``seed`` on ``device``."""

@@ -82,13 +82,14 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
     target = env.cfg.rewards.params.base_height_target_m
     obs = env.get_observations()
     for t in range(steps):
+        command = env.commands.clone()  # the command this step is taken under (heading commands update it)
         obs, _, dones, _ = env.step(policy(obs))
         # Errors are read before the env resets a fallen robot: step() reports the pre-reset
         # state through its done flags, so only still-alive, not-done robots are counted.
         counted = alive & ~dones
-        v_err = torch.linalg.norm(env.commands[:, :2] - env.base_lin_vel_b[:, :2], dim=1)
+        v_err = torch.linalg.norm(command[:, :2] - env.base_lin_vel_b[:, :2], dim=1)
         sums["vel"] += torch.where(counted, v_err, 0.0)
-        sums["yaw"] += torch.where(counted, torch.abs(env.commands[:, 2] - env.base_ang_vel_b[:, 2]), 0.0)
+        sums["yaw"] += torch.where(counted, torch.abs(command[:, 2] - env.base_ang_vel_b[:, 2]), 0.0)
         sums["height"] += torch.where(counted, torch.abs(env.base_height - target), 0.0)
         alive_steps += counted.float()
         newly_dead = alive & dones

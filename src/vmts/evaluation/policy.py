@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from pathlib import Path
 
 import torch
 from tensordict import TensorDict
 
 from vmts.envs.config import EnvCfg
 from vmts.envs.locomotion import LocomotionEnv
-from vmts.training.cfg_io import from_dict
-from vmts.training.checkpoint import CheckpointError, check_compatible, checkpoint_method, load_checkpoint
+from vmts.training.checkpoint import CheckpointError, check_compatible, load_train_cfg
 from vmts.training.config import TrainCfg
 from vmts.training.methods import get_method
 from vmts.training.runner import build_algorithm_for
@@ -19,18 +17,7 @@ from vmts.training.runner import build_algorithm_for
 Policy = Callable[[TensorDict], torch.Tensor]
 """obs -> [N, 6] actions."""
 
-
-def load_train_cfg(checkpoint: str | Path) -> tuple[TrainCfg, dict]:
-    """The training config stored in a checkpoint (its method included), and the checkpoint itself.
-
-    Checkpoints written before the method registry hold no method: they are ``blind``.
-    """
-    data = load_checkpoint(checkpoint)
-    cfg = from_dict(TrainCfg, data["train_cfg"])
-    cfg.method = checkpoint_method(data)
-    get_method(cfg.method)
-    data.setdefault("_path", str(checkpoint))
-    return cfg, data
+__all__ = ["Policy", "load_policy", "load_train_cfg", "make_policy", "single_robot_setup", "zero_policy"]
 
 
 def load_policy(data: dict, train_cfg: TrainCfg, env: LocomotionEnv) -> Policy:

@@ -59,7 +59,8 @@ class MujocoCpuSim:
         self.models: list[mujoco.MjModel] = [_copy_model(model) for _ in range(num_envs)]
         self._array_names = array_names(model)
         self._layouts: list[tuple] = [layout_key(model, self._array_names)]
-        self._datas = [[mujoco.MjData(model) for _ in range(self.nthread)]]  # per layout
+        self._datas = [[mujoco.MjData(model) for _ in range(self.nthread)]]  # per layout, one per worker
+        self._scratch = [mujoco.MjData(model)]  # per layout: kinematics outside the step (site_positions)
         self.env_layout = np.zeros(num_envs, dtype=int)
         self._set_runs([(0, num_envs, 0)])
         self._worlds: list[mujoco.MjModel] = []  # see set_worlds
@@ -211,7 +212,7 @@ class MujocoCpuSim:
         q = qpos.detach().to("cpu", torch.float64).numpy()
         out = np.zeros((len(ids), len(sites), 3))
         for k, i in enumerate(ids.tolist()):
-            model, data = self.models[i], self._datas[self.env_layout[i]][0]
+            model, data = self.models[i], self._scratch[self.env_layout[i]]
             data.qpos[:] = q[k]
             mujoco.mj_kinematics(model, data)
             out[k] = data.site_xpos[sites]
@@ -284,6 +285,7 @@ class MujocoCpuSim:
             if key not in self._layouts:
                 self._layouts.append(key)
                 self._datas.append([mujoco.MjData(w) for _ in range(self.nthread)])
+                self._scratch.append(mujoco.MjData(w))
             world_layout.append(self._layouts.index(key))
         self._worlds = list(worlds)
         self._world_layout = np.array(world_layout, dtype=int)

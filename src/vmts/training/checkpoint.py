@@ -11,6 +11,7 @@ import torch
 
 if TYPE_CHECKING:
     from vmts.envs.locomotion import LocomotionEnv
+    from vmts.training.config import TrainCfg
 
 
 class CheckpointError(ValueError):
@@ -91,3 +92,51 @@ def check_compatible(data: dict, path: str | Path, method: str, env: LocomotionE
 
 def _fmt(layout: list[list]) -> str:
     return "[" + ", ".join(f"{t}:{k}" for t, k in layout) + "]" if layout else "(absent)"
+
+
+RESUME_OVERRIDES = frozenset(
+    {"max_iterations", "max_minutes", "save_interval", "log_root", "experiment", "resume", "device", "torch_threads"}
+    | {"env.nthread"}
+)
+"""Settings a resumed run may change: bookkeeping only (a resumed run trains what its checkpoint trained)."""
+
+
+def load_train_cfg(checkpoint: str | Path) -> tuple[TrainCfg, dict]:
+    """The training config stored in a checkpoint (its method included), and the checkpoint itself.
+
+    Checkpoints written before the method registry hold no method: they are ``blind``; those written
+    before heading commands trained with uniform yaw-rate commands and keep them.
+    """
+    from vmts.training.cfg_io import from_dict
+    from vmts.training.config import TrainCfg
+    from vmts.training.methods import get_method
+
+    data = load_checkpoint(checkpoint)
+    cfg = from_dict(TrainCfg, data["train_cfg"])
+    if "heading_command" not in data["train_cfg"].get("env", {}).get("commands", {}):
+        cfg.env.commands.heading_command = False
+    cfg.method = checkpoint_method(data)
+    get_method(cfg.method)
+    data.setdefault("_path", str(checkpoint))
+    return cfg, data
+
+
+def config_differences(a: dict, b: dict, prefix: str = "") -> list[str]:
+    """Dotted names of the settings in which two config dicts differ (tuples and lists compare equal)."""
+    out = []
+    for key in sorted(set(a) | set(b)):
+        name = f"{prefix}{key}"
+        x, y = a.get(key), b.get(key)
+        if isinstance(x, dict) and isinstance(y, dict) and key not in ("proportions", "weights"):
+            out += config_differences(x, y, name + ".")
+        elif _plain(x) != _plain(y):
+            out.append(name)
+    return out
+
+
+def _plain(v: object) -> object:
+    if isinstance(v, list | tuple):
+        return [_plain(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    return v

@@ -15,9 +15,12 @@ from vmts.algorithms import build_algorithm
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.terrain import TERRAIN_TYPES
 from vmts.training.checkpoint import (
+    RESUME_OVERRIDES,
     CheckpointError,
     check_compatible,
+    config_differences,
     load_checkpoint,
+    load_train_cfg,
     observation_layout,
     save_checkpoint,
 )
@@ -59,6 +62,12 @@ class Trainer:
         self.iteration = 0
         if cfg.resume:
             self.load(cfg.resume)
+        metrics = self.run_dir / "metrics.csv"
+        if not cfg.resume and metrics.is_file() and metrics.stat().st_size > 0:
+            raise ValueError(
+                f"run folder {str(self.run_dir)!r} already holds a run's metrics.csv; resume from one of its "
+                "checkpoints (--resume) or train into another folder"
+            )
         self.run_dir.mkdir(parents=True, exist_ok=True)
         (self.run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
         self.writer = SummaryWriter(str(self.run_dir))
@@ -75,6 +84,7 @@ class Trainer:
         payload["train_cfg"] = self.cfg.to_dict()
         payload["method"] = self.cfg.method
         payload["obs_layout"] = observation_layout(self.env)
+        payload["rng_state"] = {"torch": torch.get_rng_state(), **self.env.rng.get_state()}
         levels = getattr(self.env.terrain, "levels", None)
         if levels is not None:  # the curriculum's state: a resumed run goes on from the same levels
             payload["terrain_levels"] = levels.detach().cpu().clone()
@@ -95,6 +105,14 @@ class Trainer:
         data = load_checkpoint(path, map_location=self.cfg.device)
         method = self.method
         check_compatible(data, path, self.cfg.method, self.env, method.actor_groups + method.critic_groups)
+        theirs, _ = load_train_cfg(path)
+        changed = [d for d in config_differences(self.cfg.to_dict(), theirs.to_dict()) if d not in RESUME_OVERRIDES]
+        if changed:
+            raise CheckpointError(
+                f"a resumed run trains what its checkpoint {str(path)!r} trained; these settings differ from it: "
+                f"{', '.join(changed[:8])}{' ...' if len(changed) > 8 else ''} "
+                f"(only {sorted(RESUME_OVERRIDES)} may change)"
+            )
         try:
             self.alg.load(data, None, strict=True)
         except RuntimeError as exc:
@@ -102,9 +120,13 @@ class Trainer:
                 f"checkpoint {str(path)!r} does not fit this run's networks: {_first_line(exc)}"
             ) from exc
         self.iteration = int(data["iter"])
-        levels, own = data.get("terrain_levels"), getattr(self.env.terrain, "levels", None)
-        if levels is not None and own is not None and levels.shape == own.shape:
+        levels = data.get("terrain_levels")
+        if levels is not None:
             self.env.set_terrain_levels(levels)
+        rng = data.get("rng_state")
+        if rng is not None:  # the random sequences go on where the checkpoint left them
+            torch.set_rng_state(rng["torch"])
+            self.env.rng.set_state(rng)
 
     # ------------------------------------------------------------------ loop
     def learn(self) -> Path:
