@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The teacher comparison of issue 8: three methods, paper reward table, 600 iterations each, then the
+# The teacher comparison: three methods, the paper reward table, N (700) iterations each, then the
 # TS teacher with the compact CPU reward set for the same budget. Sequential: one run owns the 2 cores.
 set -u
 cd "$(dirname "$0")/.."
