@@ -107,18 +107,23 @@ def load_train_cfg(checkpoint: str | Path) -> tuple[TrainCfg, dict]:
     Checkpoints written before the method registry hold no method: they are ``blind``; those written
     before heading commands trained with uniform yaw-rate commands and keep them.
     """
+    data = load_checkpoint(checkpoint)
+    data.setdefault("_path", str(checkpoint))
+    return train_cfg_of(data), data
+
+
+def train_cfg_of(data: dict) -> TrainCfg:
+    """The training config of a loaded checkpoint (see :func:`load_train_cfg` for old checkpoints)."""
     from vmts.training.cfg_io import from_dict
     from vmts.training.config import TrainCfg
     from vmts.training.methods import get_method
 
-    data = load_checkpoint(checkpoint)
     cfg = from_dict(TrainCfg, data["train_cfg"])
     if "heading_command" not in data["train_cfg"].get("env", {}).get("commands", {}):
         cfg.env.commands.heading_command = False
     cfg.method = checkpoint_method(data)
     get_method(cfg.method)
-    data.setdefault("_path", str(checkpoint))
-    return cfg, data
+    return cfg
 
 
 def config_differences(a: dict, b: dict, prefix: str = "") -> list[str]:

@@ -20,9 +20,9 @@ from vmts.training.checkpoint import (
     check_compatible,
     config_differences,
     load_checkpoint,
-    load_train_cfg,
     observation_layout,
     save_checkpoint,
+    train_cfg_of,
 )
 from vmts.training.config import TrainCfg, validate_train_cfg
 from vmts.training.gate_stats import GateStats
@@ -105,7 +105,7 @@ class Trainer:
         data = load_checkpoint(path, map_location=self.cfg.device)
         method = self.method
         check_compatible(data, path, self.cfg.method, self.env, method.actor_groups + method.critic_groups)
-        theirs, _ = load_train_cfg(path)
+        theirs = train_cfg_of(data)
         changed = [d for d in config_differences(self.cfg.to_dict(), theirs.to_dict()) if d not in RESUME_OVERRIDES]
         if changed:
             raise CheckpointError(
