@@ -13,11 +13,11 @@ from vmts.envs.rng import RngStreams, stream_seed
 from vmts.robots.p1 import FOOT_NAMES, FOOT_RADIUS_M
 from vmts.sensors.height_map import HeightMapCfg, grid_points, scan_points_w
 from vmts.terrain import TERRAIN_TYPES, TerrainCfg, TileTerrain
-from vmts.terrain.curriculum import command_progress, update_levels
+from vmts.terrain.curriculum import command_progress, credited_progress, update_levels
 
 
-def _ideal_tracker_episodes(num: int, heading: bool, seed: int = 0):
-    """Robots that track their commands exactly (body velocity = command, yaw rate = command) for 20 s."""
+def _ideal_tracker_episodes(num: int, heading: bool, seed: int = 0, speed_factor: float = 1.0):
+    """Robots that track their commands (body velocity = speed_factor x command, yaw rate = command) for 20 s."""
     cfg = CommandsCfg(heading_command=heading)
     g = torch.Generator().manual_seed(seed)
     dt, steps, every = 0.02, 1000, 500  # 50 Hz, 20 s, commands resampled after 10 s
@@ -30,11 +30,11 @@ def _ideal_tracker_episodes(num: int, heading: bool, seed: int = 0):
         if heading:
             cmd[:, 2] = heading_yaw_rate(cfg, head, yaw)
         c, s = torch.cos(yaw), torch.sin(yaw)
-        v_w = torch.stack([c * cmd[:, 0] - s * cmd[:, 1], s * cmd[:, 0] + c * cmd[:, 1]], dim=1)
+        v_w = speed_factor * torch.stack([c * cmd[:, 0] - s * cmd[:, 1], s * cmd[:, 0] + c * cmd[:, 1]], dim=1)
         yaw = wrap_to_pi(yaw + cmd[:, 2] * dt)
         step = v_w * dt
         xy = xy + step
-        progress += command_progress(step, yaw - cmd[:, 2] * dt, cmd[:, :2])
+        progress += credited_progress(step, yaw - cmd[:, 2] * dt, cmd[:, :2], dt)
         asked += torch.linalg.norm(cmd[:, :2], dim=1) * dt
     return torch.linalg.norm(xy, dim=1), progress, asked
 
@@ -49,6 +49,31 @@ def test_ideal_tracker_is_never_demoted_and_promoted_past_half_a_tile(heading):
     assert torch.equal(new == 5, distance > 4.0)  # promoted exactly when the command carried it past 4 m
     if heading:  # heading commands walk (nearly) straight: most commands carry the robot off the centre
         assert (new == 5).float().mean() > 0.3
+
+
+def test_overshooting_or_drifting_robot_is_not_promoted_for_it():
+    # twice the commanded speed: twice as far from the spawn, but only the commanded distance is credited
+    distance, progress, asked = _ideal_tracker_episodes(4000, heading=True, speed_factor=2.0)
+    torch.testing.assert_close(progress, asked, rtol=1e-4, atol=1e-4)
+    new = update_levels(torch.full((4000,), 4), distance, progress, asked, tile_size_m=8.0, num_levels=10)
+    overshot_only = (distance > 4.0) & (asked <= 4.0)
+    assert overshot_only.sum() > 100  # the case exists in the sampler's commands
+    assert (new[overshot_only] == 4).all()  # left the centre, but only by walking faster than asked
+    # a robot walking 6 m sideways of a forward command (or with no command) is credited nothing
+    credit = credited_progress(
+        torch.tensor([[0.0, 6.0], [6.0, 0.0]]), torch.zeros(2), torch.tensor([[0.5, 0.0], [0.0, 0.0]]), 20.0
+    )
+    torch.testing.assert_close(credit, torch.tensor([0.0, 0.0]))
+    new = update_levels(torch.tensor([4, 4]), torch.tensor([6.0, 6.0]), credit, torch.tensor([10.0, 0.0]), 8.0, 10)
+    assert new.tolist() == [3, 4]  # sideways drift: no progress, demoted; no command: stays
+
+
+def test_credited_progress_hand_values():
+    # command 0.5 m/s along +x, dt 0.02 s: cap 0.01 m; steps of 0.03 (overshoot), 0.004, -0.01 (backwards)
+    credit = credited_progress(
+        torch.tensor([[0.03, 0.0], [0.004, 0.02], [-0.01, 0.0]]), torch.zeros(3), torch.tensor([[0.5, 0.0]] * 3), 0.02
+    )
+    torch.testing.assert_close(credit, torch.tensor([0.01, 0.004, -0.01]))
 
 
 def test_stalled_or_fallen_robot_is_demoted():

@@ -119,16 +119,17 @@ def test_top_level_reaches_paper_claims():
 
 
 def test_curriculum_promote_demote():
-    levels = torch.tensor([3, 3, 3, 0, 9])
-    walked = torch.tensor([4.5, 1.0, 1.0, 0.0, 5.0])  # straight-line distance from the spawn
-    progress = torch.tensor([4.5, 1.0, 6.0, 0.0, 5.0])  # along the commanded path
-    asked = torch.tensor([10.0, 10.0, 10.0, 10.0, 10.0])
+    levels = torch.tensor([3, 3, 3, 0, 9, 3])
+    walked = torch.tensor([4.5, 1.0, 1.0, 0.0, 5.0, 4.5])  # straight-line distance from the spawn
+    progress = torch.tensor([4.5, 1.0, 6.0, 0.0, 5.0, 3.5])  # credited along the commanded path
+    asked = torch.tensor([10.0, 10.0, 10.0, 10.0, 10.0, 6.0])
     new = update_levels(
         levels, walked, progress, asked, tile_size_m=8.0, num_levels=10, generator=torch.Generator().manual_seed(0)
     )
     # up, down (1 < 5), stay (an arc: 1 m from the spawn but 6 >= 5 m along the command), clipped at 0
     assert new[:4].tolist() == [4, 2, 3, 0]
     assert 0 <= int(new[4]) < 10  # solved the top level -> a random level
+    assert int(new[5]) == 3  # 4.5 m from the spawn but credited only 3.5 m (< 4): not promoted, 3.5 >= 3: stays
 
 
 def test_height_map_layout_and_yaw_on_a_hand_built_slope():

@@ -27,7 +27,7 @@ from vmts.sensors.raycaster import MeshRaycaster
 from vmts.sim import MujocoCpuSim, SimState, build_scene
 from vmts.sim.scene import build_tile_models
 from vmts.terrain import FlatTerrain, TileTerrain, make_terrain
-from vmts.terrain.curriculum import command_progress
+from vmts.terrain.curriculum import credited_progress
 
 _TERMINATION_LINKS = [_LINKS.index(n) for n in TERMINATION_CONTACT_SENSORS]
 _GRAVITY_W = torch.tensor([0.0, 0.0, -1.0])
@@ -176,7 +176,9 @@ class LocomotionEnv(VecEnv):
 
         self._refresh_base_state(state.qpos, state.qvel)
         yaw = yaw_from_quat(self.base_quat)
-        self.path_progress_m += command_progress(self.base_pos_w[:, :2] - self.last_base_xy, yaw, self.commands[:, :2])
+        self.path_progress_m += credited_progress(
+            self.base_pos_w[:, :2] - self.last_base_xy, yaw, self.commands[:, :2], self.dt
+        )
         self.commanded_m += torch.linalg.norm(self.commands[:, :2], dim=1) * self.dt
         inputs = self._reward_inputs(state)
         terminated = self._terminated(state)

@@ -3,10 +3,19 @@
 legged_gym promotes a robot that walked more than half a tile from its spawn and demotes one whose
 straight-line distance from the spawn is below half the commanded distance. With a yaw-rate
 command a perfect tracker walks an arc, whose chord can be far below its path length, so that rule
-demotes robots for tracking well. Here promotion keeps legged_gym's test (the robot left the easy
-centre of its tile) and demotion compares the progress made *along the commanded direction*
-(:func:`command_progress`, summed over the episode) with half the commanded distance: a robot that
-tracks its command exactly is never demoted, one that falls or stalls is.
+demotes robots for tracking well; and a robot that overshoots its command (or drifts without one)
+walks off the tile's centre and is promoted for tracking badly. Here both tests use the progress
+*credited along the commanded direction* (:func:`credited_progress`, summed over the episode): each
+policy step credits the displacement projected on the commanded direction, capped at the commanded
+|v_cmd| dt, so walking faster than asked, sideways, or without a command earns nothing.
+
+- promotion: legged_gym's test (ended more than half a tile from the spawn, i.e. left the easy
+  centre of its tile) *and* a credited progress above half a tile;
+- demotion: credited progress below half the commanded distance (and not promoted).
+
+A robot that tracks its command exactly has credited progress = commanded distance >= its distance
+from the spawn (an arc is longer than its chord), so it is never demoted and is promoted exactly
+when legged_gym would promote it; one that falls, stalls or only overshoots is not.
 """
 
 from __future__ import annotations
@@ -35,6 +44,25 @@ def command_progress(delta_xy_w: torch.Tensor, yaw: torch.Tensor, command_xy_b: 
     return torch.where(norm > 1e-9, along, torch.zeros_like(along))
 
 
+def credited_progress(
+    delta_xy_w: torch.Tensor, yaw: torch.Tensor, command_xy_b: torch.Tensor, dt_s: float
+) -> torch.Tensor:
+    """[N] curriculum credit (m) of one step: :func:`command_progress` capped at |v_cmd| dt.
+
+    Args:
+        delta_xy_w: [N, 2] world-frame displacement of the base over the step (m).
+        yaw: [N] base yaw (rad) during the step.
+        command_xy_b: [N, 2] commanded (v_x, v_y) in the yaw frame (m/s).
+        dt_s: Policy step (s).
+
+    Returns:
+        min(progress along the command, |v_cmd| dt): overshoot is not credited, going backwards
+        is (negatively); 0 where the command is zero.
+    """
+    cap = torch.linalg.norm(command_xy_b, dim=1) * dt_s
+    return torch.minimum(command_progress(delta_xy_w, yaw, command_xy_b), cap)
+
+
 def update_levels(
     levels: torch.Tensor,
     distance_m: torch.Tensor,
@@ -46,14 +74,16 @@ def update_levels(
 ) -> torch.Tensor:
     """New levels of robots at reset.
 
-    Promote a robot that ended more than half a tile from its spawn; demote one whose progress
-    along its commanded path is below half its commanded distance (and was not promoted). Robots
-    that solve the top level are sent to a random level; levels never go below 0.
+    Promote a robot that ended more than half a tile from its spawn *and* was credited more than
+    half a tile along its commands; demote one whose credited progress is below half its
+    commanded distance (and was not promoted). Robots that solve the top level are sent to a
+    random level; levels never go below 0.
 
     Args:
         levels: [K] current levels.
         distance_m: [K] straight-line distance from the spawn point at the end of the episode.
-        progress_m: [K] progress along the commanded direction, summed over the episode.
+        progress_m: [K] credited progress along the commands (:func:`credited_progress`),
+            summed over the episode.
         command_distance_m: [K] the distance the commands asked for over a whole episode
             (|v_cmd_xy| integrated over the time lived, plus the current |v_cmd_xy| over the time
             left, so a robot that falls early is measured against the full episode).
@@ -62,7 +92,8 @@ def update_levels(
         generator: RNG of the random level of top-level robots.
 
     """
-    up = distance_m > 0.5 * tile_size_m
+    half_tile = 0.5 * tile_size_m
+    up = (distance_m > half_tile) & (progress_m > half_tile)
     down = (progress_m < 0.5 * command_distance_m) & ~up
     new = levels + up.long() - down.long()
     solved = new >= num_levels
