@@ -2,9 +2,17 @@
 # Continue the committed teacher comparison with --resume: each method from its committed checkpoint
 # in results/teachers/NAME to N (1400) iterations in total, one after the other (one run owns the 2
 # cores). The runs write into runs/logs/NAME/resumed/; runs/finish.sh NAME... collects them.
+# VMTS_SRC=path/to/src runs a frozen copy of the code (so that editing the tree cannot touch a queue).
 set -u
 cd "$(dirname "$0")/.."
 N=${N:-1400}
+vmts() {
+  if [ -n "${VMTS_SRC:-}" ]; then
+    .venv/bin/python -c "import sys; sys.path.insert(0, '$VMTS_SRC'); from vmts.cli import main; sys.exit(main())" "$@"
+  else
+    .venv/bin/vmts "$@"
+  fi
+}
 for name in ${NAMES:-vmts_teacher ts_teacher blind}; do
   src=results/teachers/$name
   ckpt=$(ls "$src"/model_*.pt | sort -t_ -k2 -n | tail -1)
@@ -12,5 +20,5 @@ for name in ${NAMES:-vmts_teacher ts_teacher blind}; do
   mkdir -p "$dst"
   [ -e "$dst/$(basename "$ckpt")" ] || cp "$ckpt" "$src/metrics.csv" "$src/config.json" "$dst/"
   last=$(ls "$dst"/model_*.pt | sort -t_ -k2 -n | tail -1)
-  .venv/bin/vmts train --resume "$last" --max-iterations "$N" --max-minutes 0 > "runs/$name.resume.log" 2>&1
+  vmts train --resume "$last" --max-iterations "$N" --max-minutes 0 > "runs/$name.resume.log" 2>&1
 done

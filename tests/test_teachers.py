@@ -172,8 +172,13 @@ def test_checkpoint_of_another_observation_layout_is_refused(vmts_run, tmp_path)
     cfg = _small_terrain(preset("smoke"))
     cfg.method, cfg.resume = "vmts_teacher", str(last)
     cfg.env.height_map.size_x = 7
+    with pytest.raises(CheckpointError, match=r"env.height_map.size_x = 11 in the checkpoint, 7 asked"):
+        Trainer(cfg, run_dir=tmp_path)  # resuming: the setting is named before any env is built
+    cfg.resume = ""
+    t = Trainer(cfg, run_dir=tmp_path)
     with pytest.raises(CheckpointError, match=r"observation group 'height_map' = \[height_map:121\], this env has "):
-        Trainer(cfg, run_dir=tmp_path)
+        t.load(last)  # loading into an env of another layout
+    t.close()
 
 
 def test_cli_names_an_unknown_method(capsys):

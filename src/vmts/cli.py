@@ -29,7 +29,14 @@ def _train(argv: list[str]) -> int:
         prog = f"vmts train --resume {known.resume}"
     else:
         base, prog = preset(known.preset), f"vmts train --preset {known.preset}"
-    cfg = tyro.cli(TrainCfg, default=base, args=rest, prog=prog)
+    description = (
+        f"Train a method of the registry. --preset {{{','.join(PRESETS)}}} (default cpu) picks the starting "
+        "config: cpu = 1024 robots on flat ground and small networks for 2 CPU cores, cpu_terrain = the same on "
+        "the terrain curriculum, gpu = 4096 robots and the field's networks on CUDA, smoke = a few seconds. "
+        "--resume CKPT continues a run from its checkpoint's config, in its folder, up to --max-iterations in "
+        "total. The options below override the preset."
+    )
+    cfg = tyro.cli(TrainCfg, default=base, args=rest, prog=prog, description=description)
     trainer = Trainer(cfg)
     print(f"run folder: {trainer.run_dir}", flush=True)
     try:
@@ -37,7 +44,7 @@ def _train(argv: list[str]) -> int:
     finally:
         trainer.close()
     print(f"last checkpoint: {last}")
-    return 0
+    return 0 if trainer.stop_signal is None else 128 + int(trainer.stop_signal)  # the shell's convention
 
 
 def _eval(argv: list[str]) -> int:

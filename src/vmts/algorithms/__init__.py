@@ -1,4 +1,4 @@
-"""Learning algorithms: rsl_rl's PPO now (distillation with Barlow Twins comes next), built by name.
+"""Learning algorithms: rsl_rl's PPO (with the env's void transitions masked), built by name.
 
 The trainer knows an algorithm only through rsl_rl's interface (``act``, ``process_env_step``,
 ``compute_returns``, ``update``, ``save``, ``load``, ``get_policy``); the method registry
@@ -13,8 +13,10 @@ import io
 from rsl_rl.algorithms import PPO
 from rsl_rl.env import VecEnv
 
-ALGORITHMS: dict[str, type] = {"PPO": PPO}
-"""Algorithms by the ``class_name`` of their config block."""
+from vmts.algorithms.ppo import MaskedPPO
+
+ALGORITHMS: dict[str, type[PPO]] = {"PPO": MaskedPPO}
+"""Algorithms by the ``class_name`` of their config block (``PPO`` is rsl_rl's, masking void steps)."""
 
 
 def build_algorithm(env: VecEnv, rsl_rl_cfg: dict, device: str) -> PPO:
@@ -26,5 +28,6 @@ def build_algorithm(env: VecEnv, rsl_rl_cfg: dict, device: str) -> PPO:
     name = rsl_rl_cfg["algorithm"]["class_name"]
     if name not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {name!r}; expected one of {sorted(ALGORITHMS)}")
+    cfg = {**rsl_rl_cfg, "algorithm": {**rsl_rl_cfg["algorithm"], "class_name": ALGORITHMS[name]}}
     with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints whole model reprs while constructing
-        return ALGORITHMS[name].construct_algorithm(env.get_observations(), env, rsl_rl_cfg, device)
+        return ALGORITHMS[name].construct_algorithm(env.get_observations(), env, cfg, device)

@@ -7,6 +7,7 @@ paper is silent, legged_gym / LimX's point-foot configs.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 
 from vmts.envs.rewards import REWARD_SETS, REWARD_TERMS, RewardParams
@@ -196,6 +197,34 @@ def _check_range(name: str, value: tuple[float, float]) -> None:
         raise ValueError(f"{name} must have low <= high, got {value!r}")
 
 
+BYTES_PER_ENV = 125e3
+"""Resident memory of one env on the CPU backend (flat ground), as ``benchmarks/env_throughput.py``
+measures it (123-125 KB per env at 1024-4096 envs, ``results/env_throughput.json``)."""
+
+
+def machine_memory_bytes() -> int | None:
+    """Physical memory of this machine (None where the OS does not say)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_env_memory(num_envs: int, what: str = "env.num_envs") -> None:
+    """Refuse an env count whose estimated memory exceeds this machine's.
+
+    Raises:
+        ValueError: naming the count, the estimate and the machine's memory.
+    """
+    total = machine_memory_bytes()
+    need = num_envs * BYTES_PER_ENV
+    if total is not None and need > total:
+        raise ValueError(
+            f"{what} {num_envs} needs about {need / 2**30:.1f} GiB ({BYTES_PER_ENV / 1e3:.0f} KB per env), "
+            f"more than this machine's {total / 2**30:.1f} GiB"
+        )
+
+
 def validate_env_cfg(cfg: EnvCfg) -> EnvCfg:
     """Check every value a user can set; raise ``ValueError`` naming the bad one.
 
@@ -207,6 +236,7 @@ def validate_env_cfg(cfg: EnvCfg) -> EnvCfg:
 
     if not isinstance(cfg.num_envs, int) or cfg.num_envs < 1:
         raise ValueError(f"env.num_envs must be a positive integer, got {cfg.num_envs!r}")
+    check_env_memory(cfg.num_envs)
     if cfg.robot not in ROBOTS:
         raise ValueError(f"unknown robot {cfg.robot!r}; expected one of {sorted(ROBOTS)}")
     for name in ("episode_length_s", "sim_dt_s", "gait_period_s"):

@@ -7,6 +7,8 @@ randomization, each defined and tested in its own module.
 
 from __future__ import annotations
 
+import dataclasses
+
 import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
@@ -165,15 +167,29 @@ class LocomotionEnv(VecEnv):
         return TensorDict(groups, batch_size=[self.num_envs], device=self.device)
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        """Apply [N, 6] actions for one policy step (4 physics steps of 5 ms)."""
+        """Apply [N, 6] actions for one policy step (4 physics steps of 5 ms).
+
+        NaN guard: an env whose action, physics state, reward or observation is not finite (or
+        whose physics MuJoCo had to reset) is reset; its transition gets reward 0 and ``done``,
+        is flagged in ``extras["invalid"]`` (the trainer masks it out of the update) and counted
+        in ``extras["log"]["Episode/nan_resets"]``. A non-finite action is not applied (zeros).
+        """
         if actions.shape != (self.num_envs, self.num_actions):
             raise ValueError(f"actions must have shape {(self.num_envs, self.num_actions)}, got {tuple(actions.shape)}")
+        actions = actions.to(self.device)
+        invalid = ~torch.isfinite(actions).all(dim=1)
         self.last_actions = self.actions
-        self.actions = torch.clamp(actions.to(self.device), -100.0, 100.0)
+        self.actions = torch.clamp(torch.where(invalid[:, None], 0.0, actions), -100.0, 100.0)
         targets = self.default_joint_pos + P1.action_scale * self.actions
+        last_qpos, last_qvel = self.qpos, self.qvel
         state = self.sim.step(targets, self.delay_substeps)
         self.episode_length_buf += 1
 
+        invalid |= ~(torch.isfinite(state.qpos).all(dim=1) & torch.isfinite(state.qvel).all(dim=1))
+        if state.diverged is not None:
+            invalid |= state.diverged
+        if invalid.any():  # keep the void envs' numbers finite until they are reset below
+            state = _sanitized(state, invalid, last_qpos, last_qvel)
         self._refresh_base_state(state.qpos, state.qvel)
         yaw = yaw_from_quat(self.base_quat)
         self.path_progress_m += credited_progress(
@@ -185,14 +201,19 @@ class LocomotionEnv(VecEnv):
         time_outs = self.episode_length_buf >= self.max_episode_length
         inputs.terminated = terminated
         rewards = self._rewards(inputs)
+        invalid |= ~torch.isfinite(rewards)
 
-        dones = terminated | time_outs
-        self.extras = {"time_outs": time_outs, "log": {}}
-        done_ids = dones.nonzero(as_tuple=False).flatten()
+        dones = terminated | time_outs | invalid
+        time_outs = time_outs & ~invalid
+        self.extras = {"time_outs": time_outs, "invalid": invalid, "log": {}}
+        done_ids = (dones & ~invalid).nonzero(as_tuple=False).flatten()
         if len(done_ids) > 0:
             self._log_episodes(done_ids)
             self._reset_envs(done_ids)
             self._refresh_base_state(*self.sim.joint_state(), ids=done_ids)
+        if invalid.any():
+            self._reset_void(invalid.nonzero(as_tuple=False).flatten())
+        rewards = torch.where(invalid, 0.0, rewards)
         for key, value in self.terrain.level_stats().items():
             self.extras["log"][f"Curriculum/{key}"] = value
         self.last_base_xy = self.base_pos_w[:, :2].clone()
@@ -204,7 +225,16 @@ class LocomotionEnv(VecEnv):
             count = torch.where(dones, -1, self.episode_length_buf)
             legs = (state.leg_pos_w, state.leg_axis_w)  # reset envs are not refreshed here
             self.camera.step(count, self.terrain.mesh_index(), self.base_pos_w, self.base_quat, legs)
-        return self._observe(update_history=True), rewards, dones, self.extras
+        obs = self._observe(update_history=True)
+        bad_obs = ~_finite_rows(obs)
+        if bad_obs.any():  # observations of a finite state should be finite; reset what is not
+            self._reset_void(bad_obs.nonzero(as_tuple=False).flatten())
+            obs = self._observe(update_history=False)
+            rewards = torch.where(bad_obs, 0.0, rewards)
+            dones, invalid = dones | bad_obs, invalid | bad_obs
+            self.extras["invalid"], self.extras["time_outs"] = invalid, self.extras["time_outs"] & ~bad_obs
+        self.extras["log"]["Episode/nan_resets"] = invalid.sum()
+        return obs, rewards, dones, self.extras
 
     # ------------------------------------------------------------------ state
     def _phase(self) -> torch.Tensor:
@@ -376,6 +406,13 @@ class LocomotionEnv(VecEnv):
         self.last_contact[ids] = False
         self.foot_contact[ids] = False
 
+    def _reset_void(self, ids: torch.Tensor) -> None:
+        """Reset envs whose step was void (non-finite numbers): no curriculum move, no episode log."""
+        for sums in self.episode_sums.values():
+            sums[ids] = 0.0
+        self._reset_envs(ids, curriculum=False)
+        self._refresh_base_state(*self.sim.joint_state(), ids=ids)
+
     def _spawn_lift(self, ids: torch.Tensor, qpos: torch.Tensor) -> torch.Tensor:
         """[K] height (m) to raise spawning robots by so that no foot starts inside the ground.
 
@@ -453,3 +490,31 @@ class LocomotionEnv(VecEnv):
     def close(self) -> None:
         """Release the physics threads."""
         self.sim.close()
+
+
+def _sanitized(state: SimState, invalid: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> SimState:
+    """``state`` with the rows of the ``invalid`` envs made finite.
+
+    Their qpos and qvel become [N, nq] ``qpos`` and [N, nv] ``qvel`` of before the step, and
+    non-finite sensor values 0 (those envs are reset before anyone reads them).
+    """
+    rows = invalid[:, None]
+    fields = {}
+    for f in dataclasses.fields(state):
+        v = getattr(state, f.name)
+        if f.name == "qpos":
+            v = torch.where(rows, qpos, v)
+        elif f.name == "qvel":
+            v = torch.where(rows, qvel, v)
+        elif v is not None and v.is_floating_point():
+            v = torch.where(invalid.view(-1, *([1] * (v.dim() - 1))), torch.nan_to_num(v, 0.0, 0.0, 0.0), v)
+        fields[f.name] = v
+    return SimState(**fields)
+
+
+def _finite_rows(obs: TensorDict) -> torch.Tensor:
+    """[N] bool: every observation value of the env is finite."""
+    ok = torch.ones(obs.batch_size[0], dtype=torch.bool, device=obs.device)
+    for v in obs.values(include_nested=True, leaves_only=True):
+        ok &= torch.isfinite(v.reshape(v.shape[0], -1)).all(dim=1)
+    return ok

@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from vmts.outputs import atomic_write, check_output
 from vmts.terrain.config import TERRAIN_TYPES
 
 
@@ -74,6 +75,8 @@ def plot_curves(cfg: PlotCfg) -> Path:
         raise ValueError(f"--labels gives {len(cfg.labels)} labels for {len(runs)} runs")
     if not 0 < cfg.gate_window <= 1:
         raise ValueError(f"gate_window must be in (0, 1], got {cfg.gate_window}")
+    if cfg.output:
+        check_output(cfg.output, (".png",), "--output")
     if len(runs) > 1:
         return plot_comparison(runs, cfg.labels or tuple(Path(r).name for r in runs), cfg.output)
     out = plot_run(runs[0], cfg.output)
@@ -107,8 +110,7 @@ def plot_run(run: str, output: str = "") -> Path:
     fig.suptitle(f"{Path(run).name}: {int(m['iteration'][-1])} iterations", fontsize=10)
     fig.tight_layout()
     out = Path(output) if output else Path(run) / "learning_curve.png"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
+    atomic_write(out, lambda p: fig.savefig(p, dpi=90))
     plt.close(fig)
     print(f"wrote {out}")
     return out
@@ -154,8 +156,7 @@ def plot_gates(m: dict[str, list[float]], out: Path, window: float, title: str) 
     ax1.grid(alpha=0.3)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
+    atomic_write(out, lambda p: fig.savefig(p, dpi=90))
     plt.close(fig)
     print(f"wrote {out}")
     return out
@@ -186,8 +187,7 @@ def plot_comparison(runs: tuple[str, ...], labels: tuple[str, ...], output: str 
         ax.legend(fontsize=8)
     fig.tight_layout()
     out = Path(output) if output else Path(runs[0]).parent / "comparison.png"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
+    atomic_write(out, lambda p: fig.savefig(p, dpi=90))
     plt.close(fig)
     print(f"wrote {out}")
     return out

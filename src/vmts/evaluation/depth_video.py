@@ -7,6 +7,7 @@ offscreen renderer only the depth images are written.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,8 +15,11 @@ import numpy as np
 import torch
 
 from vmts.envs.locomotion import LocomotionEnv
-from vmts.evaluation.play import _make_renderer, _render
+from vmts.evaluation.play import MAX_RECORDING_S, _make_renderer, _render, write_image, write_video
 from vmts.evaluation.policy import make_policy, single_robot_setup
+from vmts.outputs import VIDEO_SUFFIXES, check_output, check_recording
+from vmts.sensors.depth_camera import DepthCameraCfg
+from vmts.sim.scene import OFFSCREEN_MAX
 from vmts.terrain import TERRAIN_TYPES
 
 
@@ -48,11 +52,32 @@ def _colorize(depth_m: np.ndarray, far_m: float, height: int) -> np.ndarray:
     return (img * 255).astype(np.uint8)
 
 
-def record_depth(cfg: DepthVideoCfg) -> list[Path]:
-    """Run the rollout and write the video and PNG strip; returns the written paths."""
+def check_depth_cfg(cfg: DepthVideoCfg, camera: DepthCameraCfg) -> Path:
+    """Refuse bad settings before any work; returns the video path.
+
+    Raises:
+        ValueError: naming the option, its value and what was expected.
+    """
     if cfg.terrain_type not in TERRAIN_TYPES:
         raise ValueError(f"unknown terrain type {cfg.terrain_type!r}; expected one of {list(TERRAIN_TYPES)}")
-    train_cfg, data, env_cfg = single_robot_setup(cfg.checkpoint, cfg.duration_s, cfg.seed)
+    frame_s = camera.update_period_steps * 0.02
+    if cfg.duration_s < frame_s:
+        raise ValueError(f"--duration-s must hold at least one depth frame ({frame_s:g} s), got {cfg.duration_s}")
+    # the scene is rendered 4:3 beside the depth image, which is scaled up to --height
+    check_recording(cfg.duration_s, MAX_RECORDING_S, [("--height", cfg.height, camera.height, OFFSCREEN_MAX[1])])
+    if not all(math.isfinite(c) for c in cfg.command):
+        raise ValueError(
+            f"--command must be three finite numbers (v_x m/s, v_y m/s, yaw rate rad/s), got {cfg.command}"
+        )
+    out = check_output(cfg.output, VIDEO_SUFFIXES, "--output")
+    check_output(out.with_name(out.stem + "_strip.png"), (".png",), "--output's side file")
+    return out
+
+
+def record_depth(cfg: DepthVideoCfg) -> list[Path]:
+    """Run the rollout and write the video and PNG strip; returns the written paths."""
+    train_cfg, data, env_cfg = single_robot_setup(cfg.checkpoint, max(cfg.duration_s, 0.1), cfg.seed)
+    out = check_depth_cfg(cfg, env_cfg.depth_camera)
     env_cfg.terrain.kind = "curriculum"
     env_cfg.terrain.curriculum = False
     env_cfg.terrain.proportions = {cfg.terrain_type: 1.0}
@@ -64,14 +89,9 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
     policy = make_policy(data, train_cfg, env)
     env.commands[:] = torch.tensor(cfg.command)
 
-    out = Path(cfg.output)
-    out.parent.mkdir(parents=True, exist_ok=True)
     cam = env.camera
     width = int(cfg.height * 4 / 3)
     renderer = _make_renderer(env.sim.models[0], width, cfg.height)
-    from mujoco import MjData
-
-    scratch = MjData(env.sim.models[0])
     frames = []
     obs = env.get_observations()
     for step in range(int(round(cfg.duration_s / env.dt))):
@@ -81,19 +101,15 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
             continue
         depth = _colorize(cam.latest[0].numpy(), cam.cfg.far_m, cfg.height)
         if renderer is not None:
-            scene = _render(renderer, env, scratch)
+            scene = _render(renderer, env)
             pad = np.zeros((cfg.height, depth.shape[1], 3), np.uint8)
             pad[: depth.shape[0]] = depth
             frames.append(np.concatenate([scene, pad], axis=1))
         else:
             frames.append(depth)
     env.close()
-    import imageio.v2 as imageio
-
-    imageio.mimsave(out, frames, fps=10, macro_block_size=8)
     strip = np.concatenate([f for f in frames[:: max(1, len(frames) // 4)][:4]], axis=0)
-    strip_path = out.with_name(out.stem + "_strip.png")
-    imageio.imwrite(strip_path, strip)
-    for p in (out, strip_path):
+    written = [write_video(out, frames, 10), write_image(out.with_name(out.stem + "_strip.png"), strip)]
+    for p in written:
         print(f"wrote {p}")
-    return [out, strip_path]
+    return written

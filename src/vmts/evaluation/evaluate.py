@@ -10,15 +10,19 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 import platform
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import torch
 
-from vmts.envs.config import EnvCfg
+from vmts.envs.config import EnvCfg, check_env_memory
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.evaluation.policy import Policy, load_policy, load_train_cfg, zero_policy
+from vmts.outputs import atomic_write_text, check_output
+
+MAX_DURATION_S = 3600.0
+"""Longest evaluation accepted (the paper's runs are 100 s)."""
 
 
 @dataclass
@@ -49,8 +53,9 @@ def eval_env_cfg(base: EnvCfg, cfg: EvalCfg) -> EnvCfg:
     """The training env config turned into the evaluation one."""
     if cfg.num_envs < 1:
         raise ValueError(f"num_envs must be >= 1, got {cfg.num_envs}")
-    if not cfg.duration_s > 0:
-        raise ValueError(f"duration_s must be > 0, got {cfg.duration_s}")
+    check_env_memory(cfg.num_envs, "num_envs")
+    if not (math.isfinite(cfg.duration_s) and 0 < cfg.duration_s <= MAX_DURATION_S):
+        raise ValueError(f"duration_s must be a number of seconds in (0, {MAX_DURATION_S:g}], got {cfg.duration_s}")
     base.num_envs = cfg.num_envs
     base.seed = cfg.seed
     base.episode_length_s = cfg.duration_s + 1.0  # no timeout inside the window
@@ -58,8 +63,17 @@ def eval_env_cfg(base: EnvCfg, cfg: EvalCfg) -> EnvCfg:
     if not cfg.pushes:
         base.randomization.push_interval_s = 0.0
     base.terrain.curriculum = False
-    if cfg.terrain_level >= base.terrain.num_levels:
-        raise ValueError(f"terrain_level {cfg.terrain_level} must be < num_levels {base.terrain.num_levels}")
+    if cfg.terrain_level != -1:
+        if base.terrain.kind == "flat":
+            raise ValueError(
+                f"terrain_level {cfg.terrain_level} given, but the checkpoint was trained on flat ground, which has "
+                "no levels; expected -1 (the default)"
+            )
+        if not 0 <= cfg.terrain_level < base.terrain.num_levels:
+            raise ValueError(
+                f"terrain_level {cfg.terrain_level} must be -1 (training's initial levels) or in "
+                f"[0, {base.terrain.num_levels - 1}]"
+            )
     return base
 
 
@@ -120,6 +134,7 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
 def evaluate(cfg: EvalCfg) -> dict:
     """Evaluate a checkpoint (and the zero-action baseline) under the protocol."""
     train_cfg, data = load_train_cfg(cfg.checkpoint)
+    eval_env_cfg(copy.deepcopy(train_cfg.env), cfg)  # every setting checked before an env is built
     env = make_eval_env(copy.deepcopy(train_cfg.env), cfg)
     try:
         result: dict = {"checkpoint": cfg.checkpoint, "iteration": int(data["iter"])}
@@ -138,10 +153,15 @@ def evaluate(cfg: EvalCfg) -> dict:
 
 def run_eval_cli(cfg: EvalCfg) -> int:
     """``vmts eval``: print (and optionally write) the JSON."""
+    if cfg.output:  # refused before the (long) evaluation, not after it
+        check_output(cfg.output, (".json",), "--output", json_keys=EVAL_JSON_KEYS)
     result = evaluate(cfg)
     text = json.dumps(result, indent=2)
     print(text)
     if cfg.output:
-        Path(cfg.output).parent.mkdir(parents=True, exist_ok=True)
-        Path(cfg.output).write_text(text + "\n")
+        atomic_write_text(cfg.output, text + "\n")
     return 0
+
+
+EVAL_JSON_KEYS = ("checkpoint", "iteration", "policy", "settings")
+"""Top-level keys of every eval JSON: ``--output`` overwrites only files that hold them."""

@@ -8,6 +8,7 @@ unless the user chose one) or
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,6 +18,11 @@ import torch
 
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.evaluation.policy import make_policy, single_robot_setup
+from vmts.outputs import VIDEO_SUFFIXES, atomic_write, check_output, check_recording
+from vmts.sim.scene import OFFSCREEN_MAX
+
+MAX_RECORDING_S = 600.0
+"""Longest ``play``/``depth`` recording (every frame is kept in memory)."""
 
 
 @dataclass
@@ -39,21 +45,41 @@ class PlayCfg:
     """Seed of the spawn state."""
 
 
+def check_play_cfg(cfg: PlayCfg) -> Path:
+    """Refuse bad settings before any work; returns the video path.
+
+    Raises:
+        ValueError: naming the option, its value and what was expected.
+    """
+    w, h = OFFSCREEN_MAX
+    check_recording(
+        cfg.duration_s,
+        MAX_RECORDING_S,
+        [("--width", cfg.width, 16, w), ("--height", cfg.height, 16, h), ("--fps", cfg.fps, 1, 50)],
+    )
+    if not all(math.isfinite(c) for c in cfg.command):
+        raise ValueError(
+            f"--command must be three finite numbers (v_x m/s, v_y m/s, yaw rate rad/s), got {cfg.command}"
+        )
+    out = check_output(cfg.output, VIDEO_SUFFIXES, "--output")
+    for side in ("_traj.png", "_strip.png"):
+        check_output(out.with_name(out.stem + side), (".png",), "--output's side file")
+    return out
+
+
 def play(cfg: PlayCfg) -> list[Path]:
     """Run one robot and write video, PNG strip and trajectory plot; returns the written paths."""
+    out = check_play_cfg(cfg)
     train_cfg, data, env_cfg = single_robot_setup(cfg.checkpoint, cfg.duration_s, cfg.seed)
     env = LocomotionEnv(env_cfg, device="cpu")
     policy = make_policy(data, train_cfg, env)
     env.commands[:] = torch.tensor(cfg.command)
 
-    out = Path(cfg.output)
-    out.parent.mkdir(parents=True, exist_ok=True)
     renderer = _make_renderer(env.sim.models[0], cfg.width, cfg.height)
     frames: list[np.ndarray] = []
     traj: dict[str, list] = {k: [] for k in ("t", "height", "vx", "vy", "cmd", "foot_h")}
     render_every = max(1, int(round(1.0 / (cfg.fps * env.dt))))
     obs = env.get_observations()
-    data_r = mujoco.MjData(env.sim.models[0])
     for step in range(int(round(cfg.duration_s / env.dt))):
         obs, _, dones, _ = env.step(policy(obs))
         env.commands[:] = torch.tensor(cfg.command)
@@ -65,19 +91,12 @@ def play(cfg: PlayCfg) -> list[Path]:
         foot_z = env.sim.state().foot_pos_w[0, :, 2].numpy() - 0.032
         traj["foot_h"].append(foot_z)
         if renderer is not None and step % render_every == 0:
-            frames.append(_render(renderer, env, data_r))
+            frames.append(_render(renderer, env))
     env.close()
-    written = [_plot_trajectory(traj, out.with_name(out.stem + "_traj.png"))]
+    written = [atomic_write(out.with_name(out.stem + "_traj.png"), lambda p: _plot_trajectory(traj, p))]
     if frames:
-        import imageio.v2 as imageio
-
-        imageio.mimsave(out, frames, fps=cfg.fps) if out.suffix == ".gif" else imageio.mimsave(
-            out, frames, fps=cfg.fps, macro_block_size=8
-        )
         strip = np.concatenate(frames[:: max(1, len(frames) // 6)][:6], axis=1)
-        strip_path = out.with_name(out.stem + "_strip.png")
-        imageio.imwrite(strip_path, strip)
-        written += [out, strip_path]
+        written += [write_video(out, frames, cfg.fps), write_image(out.with_name(out.stem + "_strip.png"), strip)]
     else:
         print("no offscreen renderer (set MUJOCO_GL=egl or osmesa); wrote trajectory plots only")
     for p in written:
@@ -93,10 +112,34 @@ def _make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Ren
         return None
 
 
-def _render(renderer: mujoco.Renderer, env: LocomotionEnv, data: mujoco.MjData) -> np.ndarray:
-    model = env.sim.models[0]
-    mujoco.mj_setState(model, data, env.sim._state[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    mujoco.mj_forward(model, data)
+def write_video(path: Path, frames: list[np.ndarray], fps: int) -> Path:
+    """Write [H, W, 3] uint8 frames as an .mp4 (ffmpeg, sides padded to multiples of 8) or .gif, atomically."""
+    import imageio.v2 as imageio
+
+    def write(tmp: Path) -> None:
+        if tmp.suffix.lower() == ".gif":
+            imageio.mimsave(tmp, frames, fps=fps)
+        else:
+            imageio.mimsave(tmp, [_pad8(f) for f in frames], fps=fps, macro_block_size=1)
+
+    return atomic_write(path, write)
+
+
+def write_image(path: Path, image: np.ndarray) -> Path:
+    """Write an [H, W, 3] uint8 image (format from the suffix), atomically."""
+    import imageio.v2 as imageio
+
+    return atomic_write(path, lambda tmp: imageio.imwrite(tmp, image))
+
+
+def _pad8(frame: np.ndarray) -> np.ndarray:
+    """Pad a frame with black to sides that are multiples of 8 (what video codecs want)."""
+    h, w = frame.shape[:2]
+    return np.pad(frame, ((0, -h % 8), (0, -w % 8), (0, 0)))
+
+
+def _render(renderer: mujoco.Renderer, env: LocomotionEnv) -> np.ndarray:
+    data = env.sim.data_of(0)
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
     cam.lookat[:] = data.qpos[:3] - np.array([0.0, 0.0, 0.25])

@@ -8,6 +8,8 @@ from a small thread pool; Warp's CPU launches release the GIL, so the chunks run
 from __future__ import annotations
 
 import os
+import sys
+import tempfile
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 
@@ -15,7 +17,33 @@ import numpy as np
 import torch
 import warp as wp
 
-wp.config.quiet = True
+
+def init_warp() -> None:
+    """Initialize Warp quietly.
+
+    Warp's banner is turned off, and the "no CUDA driver" warning its native library writes to
+    the process's stderr on every CPU-only machine is filtered out (``resolve_device`` warns
+    where CUDA is asked for and missing); anything else it writes is passed on.
+    """
+    level = wp.config.log_level
+    wp.config.log_level = wp.LOG_WARNING  # no banner
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with tempfile.TemporaryFile() as captured:
+            os.dup2(captured.fileno(), 2)
+            try:
+                wp.init()
+            finally:
+                os.dup2(saved, 2)
+            captured.seek(0)
+            text = captured.read().decode(errors="replace")
+    finally:
+        os.close(saved)
+        wp.config.log_level = level
+    rest = [ln for ln in text.splitlines() if ln.strip() and "Could not find or load the NVIDIA CUDA driver" not in ln]
+    if rest:
+        print("\n".join(rest), file=sys.stderr)
 
 
 @wp.func
@@ -110,7 +138,7 @@ class MeshRaycaster:
     def __init__(
         self, meshes: list[tuple[np.ndarray, np.ndarray]], device: str = "cpu", num_threads: int | None = None
     ) -> None:
-        wp.init()
+        init_warp()
         self.device = resolve_device(device)
         self._meshes = [
             wp.Mesh(

@@ -11,6 +11,7 @@ centre of mass, friction, PD gains) real model parameters, exactly as the engine
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 
@@ -24,6 +25,18 @@ from vmts.sim.state import SimState
 from vmts.sim.worlds import array_names, copy_arrays, differing_arrays, layout_key
 
 _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+def _mujoco_warning(message: str) -> None:
+    """Route MuJoCo's warnings to Python's ``warnings``.
+
+    MuJoCo's default prints them and appends them to ``MUJOCO_LOG.TXT`` in the working directory;
+    the env detects and resets unstable worlds itself (``SimState.diverged``).
+    """
+    warnings.warn(f"MuJoCo: {message}", RuntimeWarning, stacklevel=1)
+
+
+mujoco.set_mju_user_warning(_mujoco_warning)
 
 
 class MujocoCpuSim:
@@ -115,12 +128,19 @@ class MujocoCpuSim:
             delay = delay_substeps.to("cpu").numpy()[:, None]
             use_old = np.arange(self.decimation)[None, :] < delay
             self._ctrl[:] = np.where(use_old[..., None], self._ctrl[:, -1:, :], new[:, None, :])
+        expected_time = self._state[:, 0] + self.decimation * self.model.opt.timestep
         if self._workers is None:
             self._step_share(0)
         else:
             list(self._workers.map(self._step_share, range(self.nthread)))
         self._state[:] = self._out_state[:, -1]
-        return self.state()
+        # MuJoCo resets a world whose qpos, qvel or qacc became non-finite or huge (its time
+        # restarts at 0); either way the step's physics is void.
+        time_lost = np.abs(self._state[:, 0] - expected_time) > 0.5 * self.model.opt.timestep
+        bad = ~np.isfinite(self._state).all(axis=1) | ~np.isfinite(self._out_sens).all(axis=(1, 2))
+        state = self.state()
+        state.diverged = torch.as_tensor(time_lost | bad, device=self.device)
+        return state
 
     def _set_runs(self, runs: list[tuple[int, int, int]]) -> None:
         """Set the runs of envs of one layout, (start, stop, layout), and each worker's share of every run."""

@@ -9,6 +9,9 @@ import mujoco
 from vmts.robots.p1 import load_robot_spec
 from vmts.terrain.tiles import TileTerrain
 
+OFFSCREEN_MAX = (1280, 720)
+"""Largest (width, height) in pixels of the offscreen framebuffer, i.e. of ``play``/``depth`` frames."""
+
 
 class TerrainGeometry(Protocol):
     """What the scene builder needs from a terrain."""
@@ -39,8 +42,7 @@ def build_scene(
     light.castshadow = False
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
     spec.visual.headlight.diffuse = [0.6, 0.6, 0.6]
-    spec.visual.global_.offwidth = 640
-    spec.visual.global_.offheight = 480
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = OFFSCREEN_MAX
     return spec.compile()
 
 

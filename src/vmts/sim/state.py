@@ -39,3 +39,6 @@ class SimState:
     """[N, 4, 3] centres of the thigh and shank capsules (L thigh, L shank, R thigh, R shank), world (m)."""
     leg_axis_w: torch.Tensor
     """[N, 4, 3] unit axes of those capsules, world frame."""
+    diverged: torch.Tensor | None = None
+    """[N] bool, the physics of the env blew up during the step (non-finite or huge state, which
+    MuJoCo answers by resetting the world to its default pose); ``None`` = not checked."""

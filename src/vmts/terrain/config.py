@@ -83,12 +83,24 @@ class TerrainCfg:
     """Obstacle height at d = 1."""
     curriculum: bool = True
     """Move robots between levels at reset (promote > half a tile, demote < half the command)."""
-    max_init_level: int = 5
-    """Initial levels are drawn from 0 .. max_init_level."""
+    max_init_level: int | None = None
+    """Initial levels are drawn from 0 .. max_init_level; None = min(5, num_levels - 1) (legged_gym
+    starts robots on the lower 6 of its 10 rows)."""
+
+    @property
+    def init_level_cap(self) -> int:
+        """The highest initial level: ``max_init_level``, or its default."""
+        return min(5, self.num_levels - 1) if self.max_init_level is None else self.max_init_level
 
     def difficulty(self, level: int) -> float:
         """D of a row."""
         return 0.0 if self.num_levels == 1 else level / (self.num_levels - 1)
+
+
+MAX_TILES = 2000
+"""Most tiles (num_levels x num_cols) a world may have: 10 x the default 10 x 20 grid. Each tile is
+a MuJoCo model and a height grid; the bound keeps a typo (``num_levels 1000000``) from building
+for minutes instead of failing at once."""
 
 
 def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
@@ -99,6 +111,11 @@ def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
         raise ValueError(f"terrain.num_levels must be an integer >= 1, got {cfg.num_levels!r}")
     if not isinstance(cfg.num_cols, int) or cfg.num_cols < 1:
         raise ValueError(f"terrain.num_cols must be an integer >= 1, got {cfg.num_cols!r}")
+    if cfg.num_levels * cfg.num_cols > MAX_TILES:
+        raise ValueError(
+            f"terrain.num_levels x terrain.num_cols = {cfg.num_levels} x {cfg.num_cols} = "
+            f"{cfg.num_levels * cfg.num_cols} tiles, more than the {MAX_TILES} a world may have"
+        )
     for name, share in cfg.proportions.items():
         if name not in TERRAIN_TYPES:
             raise ValueError(f"unknown terrain type {name!r}; expected one of {list(TERRAIN_TYPES)}")
@@ -126,6 +143,11 @@ def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
             f"terrain.tile_size_m {cfg.tile_size_m} is too small for a staircase: it needs >= {min_tile} m "
             f"(platform {2 * cfg.platform_half_m} m, two {cfg.step_width_m} m steps and a 0.5 m rim per side)"
         )
-    if not cfg.max_init_level >= 0:
-        raise ValueError(f"terrain.max_init_level must be >= 0, got {cfg.max_init_level!r}")
+    if cfg.max_init_level is not None and (
+        not isinstance(cfg.max_init_level, int) or not 0 <= cfg.max_init_level < cfg.num_levels
+    ):
+        raise ValueError(
+            f"terrain.max_init_level must be None or an integer in [0, num_levels - 1 = {cfg.num_levels - 1}], "
+            f"got {cfg.max_init_level!r}"
+        )
     return cfg

@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from vmts.terrain.config import TERRAIN_TYPES, TerrainCfg
+from vmts.outputs import atomic_write, check_output
+from vmts.terrain.config import TERRAIN_TYPES, TerrainCfg, validate_terrain_cfg
 from vmts.terrain.generator import column_types
 from vmts.terrain.tiles import TileTerrain
 
@@ -46,14 +47,29 @@ def tile_height_image(terrain: TileTerrain, tile_id: int, res: float) -> np.ndar
 
 
 def draw_world(cfg: TerrainPictureCfg) -> Path:
-    """Render the picture; returns its path."""
+    """Render the picture; returns its path.
+
+    Raises:
+        ValueError: a bad terrain config, resolution, level or output path (named), before any work.
+    """
+    tc = cfg.terrain
+    if tc.kind != "curriculum":
+        raise ValueError(f"--terrain.kind {tc.kind!r}: vmts terrain draws the tile grid, expected 'curriculum'")
+    validate_terrain_cfg(tc)
+    if not 0.01 <= cfg.resolution_m <= tc.tile_size_m / 4:
+        raise ValueError(
+            f"--resolution-m must be in [0.01, tile_size_m / 4 = {tc.tile_size_m / 4:g}] m, got {cfg.resolution_m}"
+        )
+    if not -1 <= cfg.perspective_level < tc.num_levels:
+        raise ValueError(
+            f"--perspective-level must be -1 (top level) or in [0, {tc.num_levels - 1}], got {cfg.perspective_level}"
+        )
+    out = check_output(cfg.output, (".png",), "--output")
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    tc = cfg.terrain
-    tc.kind = "curriculum"
     terrain = TileTerrain(tc, 1, "cpu", torch.Generator().manual_seed(0))
     rows, cols = tc.num_levels, tc.num_cols
     images = [[tile_height_image(terrain, r * cols + c, cfg.resolution_m) for c in range(cols)] for r in range(rows)]
@@ -76,7 +92,7 @@ def draw_world(cfg: TerrainPictureCfg) -> Path:
     ax.set_title(f"{rows} x {cols} tiles of {size:g} m, seed {tc.seed}: height (m)")
     fig.colorbar(im, ax=ax, fraction=0.025, pad=0.01)
 
-    level = rows - 1 if cfg.perspective_level < 0 else min(cfg.perspective_level, rows - 1)
+    level = rows - 1 if cfg.perspective_level < 0 else cfg.perspective_level
     shown = [t for t in range(len(TERRAIN_TYPES)) if t in types]
     for k, t in enumerate(shown):
         col = types.index(t)
@@ -101,9 +117,7 @@ def draw_world(cfg: TerrainPictureCfg) -> Path:
         ax3.set_box_aspect((1, 1, max(0.15, (img.max() - img.min()) / size)))
         ax3.view_init(elev=35, azim=-60)
         ax3.set_axis_off()
-    out = Path(cfg.output)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=80)
+    atomic_write(out, lambda p: fig.savefig(p, dpi=80))
     plt.close(fig)
     print(f"wrote {out}")
     return out

@@ -50,7 +50,7 @@ class TileTerrain:
         self.col_types = torch.tensor(column_types(cfg), device=self.device)
         ids = torch.arange(num_envs, device=self.device)
         self.cols = torch.div(ids * cfg.num_cols, num_envs, rounding_mode="floor")
-        top = min(cfg.max_init_level, cfg.num_levels - 1)
+        top = cfg.init_level_cap
         self.levels = torch.randint(0, top + 1, (num_envs,), generator=generator, device=self.device)
 
     # ------------------------------------------------------------------ MuJoCo

@@ -37,6 +37,10 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
 
     """
     path = Path(path)
+    if path.is_dir():
+        found = sorted(path.glob("model_*.pt"), key=lambda p: (len(p.name), p.name))
+        hint = f"; it holds {', '.join(p.name for p in found[-3:])}" if found else "; it holds no model_*.pt"
+        raise CheckpointError(f"checkpoint {str(path)!r} is a folder, expected a model_*.pt file{hint}")
     if not path.is_file():
         raise CheckpointError(f"checkpoint {str(path)!r} does not exist")
     try:

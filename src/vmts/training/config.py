@@ -195,6 +195,30 @@ def validate_train_cfg(cfg: TrainCfg) -> TrainCfg:
         )
     if not cfg.ppo.learning_rate > 0:
         raise ValueError(f"ppo.learning_rate must be > 0, got {cfg.ppo.learning_rate!r}")
-    if not (cfg.device == "cpu" or cfg.device.startswith("cuda")):
-        raise ValueError(f"device must be 'cpu' or 'cuda[:i]', got {cfg.device!r}")
+    check_device(cfg.device)
+    from vmts.outputs import check_folder
+
+    check_folder(cfg.log_root, "--log-root")
     return cfg
+
+
+def check_device(device: str) -> None:
+    """Refuse a torch device that is not ``cpu`` or an available ``cuda[:i]``.
+
+    Raises:
+        ValueError: naming the device and what this torch build offers.
+    """
+    import torch
+
+    if device == "cpu":
+        return
+    if not (device == "cuda" or (device.startswith("cuda:") and device[5:].isdigit())):
+        raise ValueError(f"device must be 'cpu' or 'cuda[:i]', got {device!r}")
+    if not torch.cuda.is_available():
+        raise ValueError(
+            f"device {device!r} asked, but torch {torch.__version__} sees no CUDA GPU "
+            f"(torch.version.cuda = {torch.version.cuda}); use --device cpu"
+        )
+    index = int(device[5:]) if ":" in device else 0
+    if index >= torch.cuda.device_count():
+        raise ValueError(f"device {device!r} asked, but only {torch.cuda.device_count()} CUDA GPU(s) are visible")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import signal
+import threading
 import time
 from datetime import datetime
 from pathlib import Path
@@ -18,6 +20,7 @@ from vmts.training.checkpoint import (
     RESUME_OVERRIDES,
     CheckpointError,
     check_compatible,
+    checkpoint_method,
     config_differences,
     load_checkpoint,
     observation_layout,
@@ -28,6 +31,12 @@ from vmts.training.config import TrainCfg, validate_train_cfg
 from vmts.training.gate_stats import GateStats
 from vmts.training.methods import get_method, rsl_rl_cfg
 from vmts.training.metrics_csv import MetricsCsv
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+"""Signals after which training saves a checkpoint, flushes its logs and stops (Ctrl-C, preemption)."""
+
+SUMMED_LOGS = frozenset({"Episode/nan_resets"})
+"""Env log entries summed over an iteration's steps (the others are averaged)."""
 
 
 def build_algorithm_for(env: LocomotionEnv, cfg: TrainCfg):  # noqa: ANN201 (an rsl_rl algorithm)
@@ -57,18 +66,24 @@ class Trainer:
         else:
             self.run_dir = Path(cfg.log_root) / cfg.experiment_name / stamp
         self.method = get_method(cfg.method)
-        self.env = LocomotionEnv(cfg.env, device=cfg.device)
-        self.alg = build_algorithm_for(self.env, cfg)
-        self.iteration = 0
-        if cfg.resume:
-            self.load(cfg.resume)
         metrics = self.run_dir / "metrics.csv"
         if not cfg.resume and metrics.is_file() and metrics.stat().st_size > 0:
             raise ValueError(
                 f"run folder {str(self.run_dir)!r} already holds a run's metrics.csv; resume from one of its "
                 "checkpoints (--resume) or train into another folder"
             )
+        # Everything that can be refused is checked before the env is built and the run folder made.
+        resume_data = self._resume_checkpoint(cfg.resume) if cfg.resume else None
+        self.env = LocomotionEnv(cfg.env, device=cfg.device)
+        self.alg = build_algorithm_for(self.env, cfg)
+        self.iteration = 0
+        if resume_data is not None:
+            self.load(cfg.resume, resume_data)
         self.run_dir.mkdir(parents=True, exist_ok=True)
+        for leftover in self.run_dir.glob("*.tmp"):  # half-written files of a killed run
+            leftover.unlink()
+        self.stop_signal: int | None = None
+        """The signal that stopped :meth:`learn` early (``None``: it ran to its end)."""
         (self.run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
         self.writer = SummaryWriter(str(self.run_dir))
         self._csv = MetricsCsv(self.run_dir / "metrics.csv")
@@ -96,23 +111,47 @@ class Trainer:
         save_checkpoint(path, self.checkpoint_payload())
         return path
 
-    def load(self, path: str | Path) -> None:
+    def _resume_checkpoint(self, path: str | Path) -> dict:
+        """Load the checkpoint to resume and refuse it if it trained other settings than this run.
+
+        Raises:
+            CheckpointError: unreadable, or settings other than :data:`RESUME_OVERRIDES` differ
+                (each named with both values).
+        """
+        data = load_checkpoint(path, map_location=self.cfg.device)
+        method = checkpoint_method(data)
+        if method != self.cfg.method:
+            raise CheckpointError(
+                f"checkpoint {str(path)!r} is of method {method!r}, expected method {self.cfg.method!r}"
+            )
+        theirs = train_cfg_of(data)
+        mine_d, theirs_d = self.cfg.to_dict(), theirs.to_dict()
+        changed = [d for d in config_differences(mine_d, theirs_d) if d not in RESUME_OVERRIDES]
+        if changed:
+            diffs = "; ".join(
+                f"{d} = {_value_at(theirs_d, d)!r} in the checkpoint, {_value_at(mine_d, d)!r} asked"
+                for d in changed[:4]
+            )
+            raise CheckpointError(
+                f"a resumed run trains what its checkpoint {str(path)!r} trained; these settings differ from it: "
+                f"{diffs}{' ...' if len(changed) > 4 else ''} (only {sorted(RESUME_OVERRIDES)} may change)"
+            )
+        return data
+
+    def load(self, path: str | Path, data: dict | None = None) -> None:
         """Restore networks, optimizer and iteration from a checkpoint of the same method and layout.
+
+        Args:
+            path: The checkpoint.
+            data: Its content, if already loaded.
 
         Raises:
             CheckpointError: another method, observation layout or network size (both named).
         """
-        data = load_checkpoint(path, map_location=self.cfg.device)
+        if data is None:
+            data = load_checkpoint(path, map_location=self.cfg.device)
         method = self.method
         check_compatible(data, path, self.cfg.method, self.env, method.actor_groups + method.critic_groups)
-        theirs = train_cfg_of(data)
-        changed = [d for d in config_differences(self.cfg.to_dict(), theirs.to_dict()) if d not in RESUME_OVERRIDES]
-        if changed:
-            raise CheckpointError(
-                f"a resumed run trains what its checkpoint {str(path)!r} trained; these settings differ from it: "
-                f"{', '.join(changed[:8])}{' ...' if len(changed) > 8 else ''} "
-                f"(only {sorted(RESUME_OVERRIDES)} may change)"
-            )
         try:
             self.alg.load(data, None, strict=True)
         except RuntimeError as exc:
@@ -132,7 +171,9 @@ class Trainer:
     def learn(self) -> Path:
         """Train until ``max_iterations`` or ``max_minutes``; returns the last checkpoint.
 
-        Ctrl-C (or any exception) saves a checkpoint of the current networks before leaving.
+        SIGINT (Ctrl-C), SIGTERM and SIGHUP (preemption) stop the run at the next env step: the
+        networks of the last finished iteration are saved, the logs flushed and ``stop_signal``
+        set (a second signal interrupts at once). Any exception also saves a checkpoint.
         """
         cfg, env, alg = self.cfg, self.env, self.alg
         end_it = cfg.max_iterations
@@ -144,8 +185,9 @@ class Trainer:
         ep_len = torch.zeros(env.num_envs, device=env.device)
         finished_returns: list[float] = []
         finished_lengths: list[float] = []
+        previous = self._catch_stop_signals()
         try:
-            while self.iteration < end_it:
+            while self.iteration < end_it and self.stop_signal is None:
                 t0 = time.time()
                 logs: dict[str, list[float]] = {}
                 with torch.inference_mode():
@@ -165,6 +207,11 @@ class Trainer:
                             ep_len[done_ids] = 0.0
                         for k, v in extras.get("log", {}).items():
                             logs.setdefault(k, []).append(float(v))
+                        if self.stop_signal is not None:
+                            break
+                    if self.stop_signal is not None:  # an unfinished rollout is dropped, not learned from
+                        alg.storage.clear()
+                        break
                     alg.compute_returns(obs)
                 t1 = time.time()
                 losses = alg.update()
@@ -181,11 +228,28 @@ class Trainer:
                     print(f"\nreached max_minutes={cfg.max_minutes}; stopping", flush=True)
                     break
         except KeyboardInterrupt:
-            print("\ninterrupted; saving a checkpoint", flush=True)
+            self.stop_signal = self.stop_signal or signal.SIGINT
         finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+            if self.stop_signal is not None:
+                name = signal.Signals(self.stop_signal).name
+                print(f"\n{name}: saving a checkpoint of iteration {self.iteration} and stopping", flush=True)
             last = self.save()
-            self.writer.flush()
+            self.writer.flush()  # metrics.csv is flushed row by row
         return last
+
+    def _catch_stop_signals(self) -> dict[int, object]:
+        """Install the stop handlers (main thread only); returns the handlers they replace."""
+        if threading.current_thread() is not threading.main_thread():
+            return {}
+
+        def stop(signum: int, frame: object) -> None:
+            if self.stop_signal is not None:  # second signal: stop now
+                raise KeyboardInterrupt
+            self.stop_signal = signum
+
+        return {sig: signal.signal(sig, stop) for sig in STOP_SIGNALS}
 
     def _log(
         self,
@@ -212,7 +276,7 @@ class Trainer:
             "action_std": float(self.alg.get_policy().output_std.detach().mean()),
         }
         row.update({f"loss/{k}": float(v) for k, v in losses.items()})
-        row.update({k: sum(v) / len(v) for k, v in logs.items()})
+        row.update({k: sum(v) if k in SUMMED_LOGS else sum(v) / len(v) for k, v in logs.items()})
         if self._gate is not None:
             row.update(self._gate.summary())
             balance = getattr(self.alg.get_policy(), "last_balance_loss", None)
@@ -246,3 +310,11 @@ def _first_line(exc: Exception) -> str:
     lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
     sizes = [ln for ln in lines if ln.startswith("size mismatch")]
     return (sizes or lines or [type(exc).__name__])[0]
+
+
+def _value_at(config: dict, dotted: str) -> object:
+    """The value of a dotted setting name in a nested config dict (tuples shown as lists)."""
+    value: object = config
+    for key in dotted.split("."):
+        value = value.get(key) if isinstance(value, dict) else None
+    return list(value) if isinstance(value, tuple) else value
