@@ -21,12 +21,12 @@ import warp as wp
 def init_warp() -> None:
     """Initialize Warp quietly.
 
-    Warp's banner is turned off, and the "no CUDA driver" warning its native library writes to
-    the process's stderr on every CPU-only machine is filtered out (``resolve_device`` warns
-    where CUDA is asked for and missing); anything else it writes is passed on.
+    Warp's banner and module-load lines (its info level) are turned off, and the "no CUDA driver"
+    warning its native library writes to the process's stderr on every CPU-only machine is
+    filtered out (``resolve_device`` warns where CUDA is asked for and missing); warnings and
+    anything else it writes are passed on.
     """
-    level = wp.config.log_level
-    wp.config.log_level = wp.LOG_WARNING  # no banner
+    wp.config.log_level = max(wp.config.log_level, wp.LOG_WARNING)
     sys.stderr.flush()
     saved = os.dup(2)
     try:
@@ -40,7 +40,6 @@ def init_warp() -> None:
             text = captured.read().decode(errors="replace")
     finally:
         os.close(saved)
-        wp.config.log_level = level
     rest = [ln for ln in text.splitlines() if ln.strip() and "Could not find or load the NVIDIA CUDA driver" not in ln]
     if rest:
         print("\n".join(rest), file=sys.stderr)
