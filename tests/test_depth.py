@@ -147,11 +147,11 @@ def test_student_env_survives_falls_and_resets():
 def test_student_group_and_history():
     env = _student_env(n=2, history_length=3)
     obs = env.get_observations()
-    assert obs["student", "depth"].shape == (2, 1, 16, 24)
-    assert obs["student", "depth"].min() >= -0.5 and obs["student", "depth"].max() <= 0.5
+    assert obs["depth"].shape == (2, 1, 16, 24)
+    assert obs["depth"].min() >= -0.5 and obs["depth"].max() <= 0.5
     first = env.step(torch.zeros(2, 6))[0]
     second = env.step(torch.zeros(2, 6))[0]
-    h = second["student", "proprio_history"]
+    h = second["proprio_history"]
     assert h.shape == (2, 3, 29)
     torch.testing.assert_close(h[:, -1], second["policy"])
     torch.testing.assert_close(h[:, -2], first["policy"])

@@ -160,10 +160,9 @@ class LocomotionEnv(VecEnv):
         if self.camera is not None:
             if update_history:
                 self.proprio_history = torch.cat([self.proprio_history[:, 1:], groups["policy"][:, None]], dim=1)
-            groups["student"] = TensorDict(
-                {"depth": self.camera.observation(), "proprio_history": self.proprio_history},
-                batch_size=[self.num_envs],
-            )
+            # top-level groups (rsl_rl's models read top-level groups): [N, 1, H, W] and [N, L, D]
+            groups["depth"] = self.camera.observation()
+            groups["proprio_history"] = self.proprio_history.clone()
         return TensorDict(groups, batch_size=[self.num_envs], device=self.device)
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:

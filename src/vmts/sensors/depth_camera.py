@@ -33,7 +33,7 @@ class DepthCameraCfg:
     """Depth camera of the student."""
 
     enabled: bool = False
-    """Compute depth images (the ``student`` observation group)."""
+    """Compute depth images (the ``depth`` and ``proprio_history`` observation groups)."""
     width: int = 64
     """Pixels across."""
     height: int = 40
