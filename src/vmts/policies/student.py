@@ -1,0 +1,221 @@
+"""The depth student: a CNN on the depth image and an MLP on the proprioceptive history, fused into a GRU.
+
+The paper's student (Sec. II "Student Policy") sees only what the robot has: the last L frames of
+o_t and the current depth image. Its layout follows extreme-parkour's phase-2 student, sized for a
+64 x 40 image and 2 CPU cores:
+
+    depth [1, H, W] --DepthEncoder--> 32 ─┐
+    history [L, 29] --MLP-----------> 64 ─┴─ MLP -> fusion (64) -> GRU (128) -> Linear -> z_S (32)
+    action head: MLP on [o_t, z_S] -> mean of one Gaussian with learned std (as the teachers')
+
+The student encoding z_S has the size of the teacher encoding z_T, so the Barlow Twins loss can
+align them and the teacher's action head fits the student's ([o_t, z] of the same size):
+:meth:`DepthStudent.init_head_from` copies it (extreme-parkour starts its student from the
+teacher's actor). Proprioception (o_t and every history frame) is normalized by one running
+normalizer of o_t; the depth image comes normalized to [-0.5, 0.5] from the camera.
+
+The GRU runs one policy step at a time in rollouts and in rsl_rl's distillation update (which
+walks the stored steps in order); its hidden state is zeroed for envs that are done
+(``reset(dones)``) and detached for truncated backpropagation (``detach_hidden_state``).
+"""
+
+from __future__ import annotations
+
+import torch
+from rsl_rl.models import MLPModel
+from rsl_rl.modules import MLP, RNN, HiddenState
+from tensordict import TensorDict
+from torch import nn
+
+
+class DepthEncoder(nn.Module):
+    """extreme-parkour's depth backbone at 64 x 40: Conv 5x5 - MaxPool 2 - ELU - Conv 3x3 - MaxPool 2 - ELU - FC - FC.
+
+    extreme-parkour's second stage has no pooling on its 87 x 58 image; a second pooling here keeps
+    the first fully connected layer at 32 x 8 x 14 = 3584 inputs for 64 x 40 (instead of 28 k).
+
+    Args:
+        height: Image rows.
+        width: Image columns.
+        output_dim: Size of the depth latent.
+        channels: Channels of the two convolutions.
+        hidden_dim: Width of the fully connected layer before the output.
+    """
+
+    def __init__(
+        self, height: int, width: int, output_dim: int = 32, channels: tuple[int, int] = (16, 32), hidden_dim: int = 128
+    ) -> None:
+        super().__init__()
+        if height < 12 or width < 12:
+            raise ValueError(f"the depth encoder needs images of at least 12 x 12 pixels, got {width} x {height}")
+        self.conv = nn.Sequential(
+            nn.Conv2d(1, channels[0], kernel_size=5),
+            nn.MaxPool2d(2),
+            nn.ELU(),
+            nn.Conv2d(channels[0], channels[1], kernel_size=3),
+            nn.MaxPool2d(2),
+            nn.ELU(),
+            nn.Flatten(),
+        )
+        with torch.no_grad():
+            flat = self.conv(torch.zeros(1, 1, height, width)).shape[1]
+        self.fc = nn.Sequential(nn.Linear(flat, hidden_dim), nn.ELU(), nn.Linear(hidden_dim, output_dim))
+        self.image_shape = (1, height, width)
+
+    def forward(self, depth: torch.Tensor) -> torch.Tensor:
+        """[B, 1, H, W] depth (normalized) -> [B, output_dim]."""
+        return self.fc(self.conv(depth))
+
+
+class DepthStudent(MLPModel):
+    """Recurrent Gaussian actor on depth and proprioceptive history (rsl_rl's model interface).
+
+    Args:
+        obs: Observation groups (their sizes are read here).
+        obs_groups: rsl_rl's map of observation sets to groups.
+        obs_set: This model's set ("student" in distillation, "actor" for export and evaluation).
+        output_dim: Number of actions.
+        hidden_dims: Hidden layers of the action head (the teacher's, to copy its head).
+        activation: Activation of the MLPs.
+        obs_normalization: Running mean/std normalization of o_t (and of the history frames).
+        distribution_cfg: rsl_rl distribution of the actions (a Gaussian).
+        proprio_group: The group o_t [B, D].
+        history_group: The group of the last L frames of o_t [B, L, D].
+        depth_group: The depth image group [B, 1, H, W].
+        encoding_dim: Size of z_S (= the teacher's z_T).
+        depth_dim: Size of the depth latent.
+        history_hidden_dims: Hidden layers of the history MLP.
+        history_dim: Size of the history latent.
+        fusion_dim: Size of the fused input of the GRU.
+        rnn_hidden_dim: GRU hidden size.
+    """
+
+    is_recurrent: bool = True
+
+    def __init__(
+        self,
+        obs: TensorDict,
+        obs_groups: dict[str, list[str]],
+        obs_set: str,
+        output_dim: int,
+        hidden_dims: tuple[int, ...] | list[int] = (128, 128),
+        activation: str = "elu",
+        obs_normalization: bool = True,
+        distribution_cfg: dict | None = None,
+        proprio_group: str = "policy",
+        history_group: str = "proprio_history",
+        depth_group: str = "depth",
+        encoding_dim: int = 32,
+        depth_dim: int = 32,
+        history_hidden_dims: tuple[int, ...] | list[int] = (128,),
+        history_dim: int = 64,
+        fusion_dim: int = 64,
+        rnn_hidden_dim: int = 128,
+    ) -> None:
+        self._groups = (proprio_group, history_group, depth_group)
+        self.encoding_dim = encoding_dim
+        super().__init__(
+            obs, obs_groups, obs_set, output_dim, hidden_dims, activation, obs_normalization, distribution_cfg
+        )
+        hist, depth = obs[history_group], obs[depth_group]
+        self.history_length = int(hist.shape[1])
+        self.depth_shape = tuple(int(s) for s in depth.shape[1:])
+        self.depth_encoder = DepthEncoder(self.depth_shape[1], self.depth_shape[2], depth_dim)
+        self.history_encoder = MLP(
+            self.history_length * self.obs_dim, history_dim, list(history_hidden_dims), activation
+        )
+        self.fusion = nn.Sequential(nn.Linear(depth_dim + history_dim, fusion_dim), nn.ELU())
+        self.rnn = RNN(fusion_dim, rnn_hidden_dim, 1, "gru")
+        self.to_encoding = nn.Linear(rnn_hidden_dim, encoding_dim)
+        self.last_encoding: torch.Tensor | None = None
+        """[B, encoding_dim] z_S of the last forward pass (with its graph, for the Barlow Twins loss)."""
+
+    # ------------------------------------------------------------------ MLPModel interface
+    def _get_obs_dim(self, obs: TensorDict, obs_groups: dict[str, list[str]], obs_set: str) -> tuple[list[str], int]:
+        """The normalized 1-D group is o_t; check the history and depth groups against it."""
+        proprio, history, depth = self._groups
+        groups = list(obs_groups[obs_set])
+        missing = [g for g in self._groups if g not in groups]
+        if missing:
+            raise ValueError(
+                f"the depth student needs observation groups {list(self._groups)}; {obs_set!r} lacks {missing}"
+            )
+        d = obs[proprio].shape[-1]
+        if obs[proprio].dim() != 2 or obs[history].dim() != 3 or obs[history].shape[-1] != d:
+            raise ValueError(
+                f"the student needs {proprio!r} [B, D] and {history!r} [B, L, D], got {tuple(obs[proprio].shape)} "
+                f"and {tuple(obs[history].shape)}"
+            )
+        if obs[depth].dim() != 4 or obs[depth].shape[1] != 1:
+            raise ValueError(f"the student needs {depth!r} [B, 1, H, W], got {tuple(obs[depth].shape)}")
+        return [proprio], int(d)
+
+    def _get_latent_dim(self) -> int:
+        return self.obs_dim + self.encoding_dim
+
+    def get_latent(
+        self, obs: TensorDict, masks: torch.Tensor | None = None, hidden_state: HiddenState = None
+    ) -> torch.Tensor:
+        """[B, |o_t| + encoding_dim]: normalized o_t and z_S of one step; advances the GRU by that step.
+
+        The student runs step by step (rollouts, rsl_rl's distillation update); padded recurrent
+        batches (``masks``, PPO's recurrent mini-batches) are not supported.
+        """
+        if masks is not None:
+            raise NotImplementedError("the depth student runs one step at a time (distillation), not padded batches")
+        proprio, history, depth = self._groups
+        o_t = self.obs_normalizer(obs[proprio])
+        hist = self.obs_normalizer(obs[history]).flatten(1)
+        fused = self.fusion(torch.cat([self.depth_encoder(obs[depth]), self.history_encoder(hist)], dim=-1))
+        z = self.to_encoding(self.rnn(fused).squeeze(0))
+        self.last_encoding = z
+        return torch.cat([o_t, z], dim=-1)
+
+    def encode(self, obs: TensorDict) -> torch.Tensor:
+        """[B, encoding_dim] z_S of one step (advances the hidden state like a forward pass)."""
+        self.get_latent(obs)
+        return self.last_encoding  # type: ignore[return-value]
+
+    def reset(self, dones: torch.Tensor | None = None, hidden_state: HiddenState = None) -> None:
+        """Zero the GRU state of done envs (all envs without ``dones``; or set it to ``hidden_state``)."""
+        self.rnn.reset(dones, hidden_state)
+
+    def get_hidden_state(self) -> HiddenState:
+        """[1, B, rnn_hidden_dim] GRU state (None before the first step)."""
+        return self.rnn.hidden_state  # type: ignore[return-value]
+
+    def detach_hidden_state(self, dones: torch.Tensor | None = None) -> None:
+        """Cut the graph through the hidden state (truncated backpropagation through time)."""
+        self.rnn.detach_hidden_state(dones)
+
+    def update_normalization(self, obs: TensorDict) -> None:
+        """Update the o_t normalizer from a batch of observations."""
+        if self.obs_normalization:
+            self.obs_normalizer.update(obs[self._groups[0]].reshape(-1, self.obs_dim))  # type: ignore[operator]
+
+    # ------------------------------------------------------------------ teacher initialization
+    def init_head_from(self, teacher: MLPModel) -> None:
+        """Copy the teacher's action head, action std and o_t normalizer statistics into the student.
+
+        Raises:
+            ValueError: the heads do not have the same shapes (other hidden sizes or encoding size).
+        """
+        mine, theirs = self.mlp.state_dict(), teacher.mlp.state_dict()
+        shapes = {k: tuple(v.shape) for k, v in mine.items()}
+        if shapes != {k: tuple(v.shape) for k, v in theirs.items()}:
+            raise ValueError(
+                f"the teacher's action head {_shapes(theirs)} does not fit the student's {_shapes(mine)}: "
+                "use the teacher's hidden dims and encoding size"
+            )
+        self.mlp.load_state_dict(theirs)
+        if self.distribution is not None and teacher.distribution is not None:
+            self.distribution.load_state_dict(teacher.distribution.state_dict())
+        if self.obs_normalization and getattr(teacher, "obs_normalization", False):
+            d = self.obs_dim
+            for name, buf in self.obs_normalizer.named_buffers():
+                src = dict(teacher.obs_normalizer.named_buffers())[name]
+                buf.copy_(src[..., :d] if src.dim() > 0 and src.shape[-1] >= d else src)
+
+
+def _shapes(state: dict[str, torch.Tensor]) -> str:
+    return "[" + ", ".join(f"{k}: {tuple(v.shape)}" for k, v in state.items()) + "]"
