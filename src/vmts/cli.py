@@ -16,17 +16,24 @@ def _train(argv: list[str]) -> int:
     from vmts.training.checkpoint import load_train_cfg
     from vmts.training.config import PRESETS, TrainCfg, preset
     from vmts.training.runner import Trainer
+    from vmts.training.students import student_train_cfg
 
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--preset", default="cpu")
     pre.add_argument("--resume", default="")
+    pre.add_argument("--teacher", default="")
     known, rest = pre.parse_known_args(argv)
     if known.preset not in PRESETS:
         raise ValueError(f"unknown preset {known.preset!r}; expected one of {sorted(PRESETS)}")
     if known.resume:  # a resumed run starts from its checkpoint's config; only bookkeeping may change
+        if known.teacher:
+            raise ValueError("--resume goes on with the checkpoint's own teacher; drop --teacher")
         base, _ = load_train_cfg(known.resume)
         base.resume = known.resume
         prog = f"vmts train --resume {known.resume}"
+    elif known.teacher:  # a student starts from its teacher's env and network sizes
+        base = student_train_cfg(_option(rest, "--method") or "vmts_student", known.teacher)
+        prog = f"vmts train --teacher {known.teacher}"
     else:
         base, prog = preset(known.preset), f"vmts train --preset {known.preset}"
     description = (
@@ -34,7 +41,8 @@ def _train(argv: list[str]) -> int:
         "config: cpu = 1024 robots on flat ground and small networks for 2 CPU cores, cpu_terrain = the same on "
         "the terrain curriculum, gpu = 4096 robots and the field's networks on CUDA, smoke = a few seconds. "
         "--resume CKPT continues a run from its checkpoint's config, in its folder, up to --max-iterations in "
-        "total. The options below override the preset."
+        "total. --method <student> --teacher CKPT distils a teacher checkpoint into a depth student (starting "
+        "from the teacher's env with the depth camera on and 256 robots). The options below override the preset."
     )
     cfg = tyro.cli(TrainCfg, default=base, args=rest, prog=prog, description=description)
     trainer = Trainer(cfg)
@@ -45,6 +53,17 @@ def _train(argv: list[str]) -> int:
         trainer.close()
     print(f"last checkpoint: {last}")
     return 0 if trainer.stop_signal is None else 128 + int(trainer.stop_signal)  # the shell's convention
+
+
+def _option(argv: list[str], name: str) -> str | None:
+    """The value of ``--name VALUE`` or ``--name=VALUE`` in ``argv`` (the last one), or None."""
+    value = None
+    for i, a in enumerate(argv):
+        if a == name and i + 1 < len(argv):
+            value = argv[i + 1]
+        elif a.startswith(name + "="):
+            value = a.split("=", 1)[1]
+    return value
 
 
 def _eval(argv: list[str]) -> int:

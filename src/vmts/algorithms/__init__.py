@@ -1,4 +1,4 @@
-"""Learning algorithms: rsl_rl's PPO (with the env's void transitions masked), built by name.
+"""Learning algorithms, built by name: rsl_rl's PPO (void transitions masked) and distillation with Barlow Twins.
 
 The trainer knows an algorithm only through rsl_rl's interface (``act``, ``process_env_step``,
 ``compute_returns``, ``update``, ``save``, ``load``, ``get_policy``); the method registry
@@ -13,13 +13,14 @@ import io
 from rsl_rl.algorithms import PPO
 from rsl_rl.env import VecEnv
 
+from vmts.algorithms.distillation import BarlowTwinsDistillation
 from vmts.algorithms.ppo import MaskedPPO
 
-ALGORITHMS: dict[str, type[PPO]] = {"PPO": MaskedPPO}
+ALGORITHMS: dict[str, type] = {"PPO": MaskedPPO, "BarlowTwinsDistillation": BarlowTwinsDistillation}
 """Algorithms by the ``class_name`` of their config block (``PPO`` is rsl_rl's, masking void steps)."""
 
 
-def build_algorithm(env: VecEnv, rsl_rl_cfg: dict, device: str) -> PPO:
+def build_algorithm(env: VecEnv, rsl_rl_cfg: dict, device: str) -> PPO | BarlowTwinsDistillation:
     """Construct the algorithm, its models and storage for ``env`` from an rsl_rl config dict.
 
     Raises:

@@ -96,6 +96,8 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
     obs = env.get_observations()
     for step in range(int(round(cfg.duration_s / env.dt))):
         obs, _, dones, _ = env.step(policy(obs))
+        if hasattr(policy, "reset"):
+            policy.reset(dones)
         env.commands[:] = torch.tensor(cfg.command)
         if step % cam.cfg.update_period_steps:
             continue

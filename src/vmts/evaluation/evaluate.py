@@ -98,6 +98,8 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
     for t in range(steps):
         command = env.commands.clone()  # the command this step is taken under (heading commands update it)
         obs, _, dones, _ = env.step(policy(obs))
+        if hasattr(policy, "reset"):
+            policy.reset(dones)
         # Errors are read before the env resets a fallen robot: step() reports the pre-reset
         # state through its done flags, so only still-alive, not-done robots are counted.
         counted = alive & ~dones

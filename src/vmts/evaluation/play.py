@@ -82,6 +82,8 @@ def play(cfg: PlayCfg) -> list[Path]:
     obs = env.get_observations()
     for step in range(int(round(cfg.duration_s / env.dt))):
         obs, _, dones, _ = env.step(policy(obs))
+        if hasattr(policy, "reset"):
+            policy.reset(dones)
         env.commands[:] = torch.tensor(cfg.command)
         traj["t"].append(step * env.dt)
         traj["height"].append(float(env.base_height[0]))

@@ -15,7 +15,7 @@ from vmts.training.methods import get_method
 from vmts.training.runner import build_algorithm_for
 
 Policy = Callable[[TensorDict], torch.Tensor]
-"""obs -> [N, 6] actions."""
+"""obs -> [N, 6] actions; a recurrent policy also has ``reset(dones)`` (call it after each env step)."""
 
 __all__ = ["Policy", "load_policy", "load_train_cfg", "make_policy", "single_robot_setup", "zero_policy"]
 
@@ -30,19 +30,30 @@ def load_policy(data: dict, train_cfg: TrainCfg, env: LocomotionEnv) -> Policy:
     """
     path = data.get("_path", "<checkpoint>")
     check_compatible(data, path, train_cfg.method, env, get_method(train_cfg.method).actor_groups)
+    method = get_method(train_cfg.method)
     alg = build_algorithm_for(env, _on_device(train_cfg, str(env.device)))
     try:
-        alg.load(data, {"actor": True}, strict=True)
+        alg.load(data, {"student": True} if method.is_student else {"actor": True}, strict=True)
     except RuntimeError as exc:
         raise CheckpointError(f"checkpoint {path!r} does not fit the {train_cfg.method!r} actor: {exc}") from exc
     alg.eval_mode()
-    actor = alg.get_policy()
+    return _ActorPolicy(alg.get_policy())
 
-    def policy(obs: TensorDict) -> torch.Tensor:
+
+class _ActorPolicy:
+    """The deterministic actor of a checkpoint; recurrent actors keep their state between calls."""
+
+    def __init__(self, actor: torch.nn.Module) -> None:
+        self.actor = actor
+
+    def __call__(self, obs: TensorDict) -> torch.Tensor:
         with torch.inference_mode():
-            return actor(obs)
+            return self.actor(obs)
 
-    return policy
+    def reset(self, dones: torch.Tensor) -> None:
+        """Zero the recurrent state of envs that were reset."""
+        with torch.inference_mode():  # the state was made under inference mode
+            self.actor.reset(dones)
 
 
 def zero_policy(env: LocomotionEnv) -> Policy:

@@ -18,7 +18,9 @@ class CheckpointError(ValueError):
     """A checkpoint is missing, unreadable or not a vmts checkpoint."""
 
 
-REQUIRED_KEYS = ("actor_state_dict", "critic_state_dict", "iter", "train_cfg")
+REQUIRED_KEYS = ("iter", "train_cfg")
+MODEL_KEYS = ("actor_state_dict", "student_state_dict")
+"""A checkpoint holds an RL actor (and critic) or a distilled student (and its teacher)."""
 
 
 def save_checkpoint(path: str | Path, payload: dict) -> None:
@@ -50,10 +52,15 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
             f"checkpoint {str(path)!r} is corrupt, not a torch file, "
             f"or holds objects other than tensors and plain data: {exc}"
         ) from exc
-    if not isinstance(data, dict) or any(k not in data for k in REQUIRED_KEYS):
+    if (
+        not isinstance(data, dict)
+        or any(k not in data for k in REQUIRED_KEYS)
+        or not any(k in data for k in MODEL_KEYS)
+    ):
         keys = sorted(data) if isinstance(data, dict) else type(data).__name__
         raise CheckpointError(
-            f"checkpoint {str(path)!r} is not a vmts checkpoint (expected keys {REQUIRED_KEYS}, got {keys})"
+            f"checkpoint {str(path)!r} is not a vmts checkpoint (expected keys {REQUIRED_KEYS} and one of "
+            f"{MODEL_KEYS}, got {keys})"
         )
     return data
 
@@ -67,7 +74,13 @@ def observation_layout(env: LocomotionEnv) -> dict[str, list[list]]:
     """{group: [[term, size], ...]} of every observation group of the env, as checkpoints record it."""
     from vmts.envs.observations import group_layout
 
-    return {name: [[t, k] for t, k in group_layout(env, group)] for name, group in env.obs_groups.items()}
+    layout = {name: [[t, k] for t, k in group_layout(env, group)] for name, group in env.obs_groups.items()}
+    camera = getattr(env, "camera", None)
+    if camera is not None:  # the student's groups: image rows and columns, history frames and their size
+        layout["depth"] = [["rows", camera.cfg.height], ["cols", camera.cfg.width]]
+        frames = env.proprio_history.shape[1:]
+        layout["proprio_history"] = [["frames", int(frames[0])], ["frame", int(frames[1])]]
+    return layout
 
 
 def check_compatible(data: dict, path: str | Path, method: str, env: LocomotionEnv, groups: Iterable[str]) -> None:
@@ -149,3 +162,11 @@ def _plain(v: object) -> object:
     if isinstance(v, dict):
         return {k: _plain(x) for k, x in v.items()}
     return v
+
+
+def setting_value(config: dict, dotted: str) -> object:
+    """The value of a dotted setting name (``config_differences``' names) in a nested config dict."""
+    value: object = config
+    for key in dotted.split("."):
+        value = value.get(key) if isinstance(value, dict) else None
+    return list(value) if isinstance(value, tuple) else value

@@ -55,6 +55,40 @@ class TeacherCfg:
 
 
 @dataclass
+class StudentCfg:
+    """The depth student and its distillation (the student methods; ``vmts.policies.student``).
+
+    The student's encoding size, action head and normalizer follow its teacher, whose checkpoint
+    ``vmts train --teacher CKPT`` names; the sizes here are the student's own.
+    """
+
+    depth_dim: int = 32
+    """Depth CNN latent (extreme-parkour: 32)."""
+    history_hidden_dims: tuple[int, ...] = (128,)
+    """Hidden layers of the proprioceptive-history MLP."""
+    history_dim: int = 64
+    """History latent."""
+    fusion_dim: int = 64
+    """Fused GRU input."""
+    rnn_hidden_dim: int = 128
+    """GRU hidden size (extreme-parkour: 512 on a GPU)."""
+    init_from_teacher: bool = True
+    """Start the action head (and std, o_t normalizer) from the teacher's (extreme-parkour's start)."""
+    bt_coef: float = 0.05
+    """beta, weight of the Barlow Twins loss against the action MSE (for the Barlow Twins students)."""
+    bt_lambda: float = 5e-3
+    """lambda, weight of the Barlow Twins redundancy-reduction term (Zbontar et al.)."""
+    learning_rate: float = 1e-3
+    """Adam learning rate (rsl_rl's default)."""
+    gradient_length: int = 24
+    """Steps per truncated backpropagation window (the whole 24-step rollout)."""
+    num_learning_epochs: int = 1
+    """Passes over each rollout."""
+    max_grad_norm: float = 1.0
+    """Gradient clipping."""
+
+
+@dataclass
 class TrainCfg:
     """One training run: the method, the env, the networks, the algorithm and the run bookkeeping."""
 
@@ -63,7 +97,11 @@ class TrainCfg:
     env: EnvCfg = field(default_factory=EnvCfg)
     ppo: PPOCfg = field(default_factory=PPOCfg)
     teacher: TeacherCfg = field(default_factory=TeacherCfg)
-    """Encoder and mixture-of-experts sizes of the teacher methods."""
+    """Encoder and mixture-of-experts sizes of the teacher methods (a student copies its teacher's)."""
+    student: StudentCfg = field(default_factory=StudentCfg)
+    """The depth student and its distillation (student methods only)."""
+    teacher_checkpoint: str = ""
+    """Student methods: the teacher checkpoint to distil (``vmts train --teacher CKPT``)."""
     experiment: str = ""
     """Runs go to ``<log_root>/<experiment>/<timestamp>``; "" = ``p1_<terrain kind>_<method>``."""
     log_root: str = "logs"

@@ -11,6 +11,13 @@ paper's methods differ. ``vmts train --method NAME`` picks one; the checkpoint r
 | ``blind`` | Blind | o_t | MLP |
 | ``ts_teacher`` | teacher of TS and "w/o MoE" | o_t, o_p, m_t | MLP encoder of (o_p, m_t) + head |
 | ``vmts_teacher`` | teacher of VMTS (Ours) | o_t, o_p, m_t, t_p | terrain-gated MoE of s_t + head |
+| ``vmts_student`` | VMTS (Ours) | o_t, history, depth | CNN + GRU student of ``vmts_teacher``, MSE + Barlow Twins |
+| ``vmts_student_no_bt`` | Ours w/o Barlow | o_t, history, depth | student of ``vmts_teacher``, MSE only |
+| ``vmts_student_no_moe`` | Ours w/o MoE | o_t, history, depth | student of ``ts_teacher``, MSE + Barlow Twins |
+| ``ts_student`` | TS | o_t, history, depth | student of ``ts_teacher``, MSE only (extreme-parkour phase 2) |
+
+A student method names its teacher method; ``vmts train --method <student> --teacher CKPT`` distils
+a checkpoint of that teacher (DAgger, ``vmts.algorithms.distillation``).
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from vmts.policies.student import DepthStudent
 from vmts.policies.teachers import MoETeacher, TSTeacher
 
 if TYPE_CHECKING:
@@ -39,7 +47,16 @@ class Method:
     algorithm: str = "PPO"
     """Learning algorithm (``vmts.algorithms.ALGORITHMS``)."""
     critic_groups: tuple[str, ...] = ("critic",)
-    """Observation groups of the critic."""
+    """Observation groups of the critic (none for a student)."""
+    teacher_method: str = ""
+    """Students: the method of the teacher they distil ("" for methods trained by RL)."""
+    barlow_twins: bool = False
+    """Students: add the Barlow Twins alignment of z_S with z_T to the action loss."""
+
+    @property
+    def is_student(self) -> bool:
+        """Whether the method distils a teacher."""
+        return bool(self.teacher_method)
 
     def actor_cfg(self, cfg: TrainCfg) -> dict:
         """The actor's rsl_rl config block for a training config."""
@@ -63,8 +80,21 @@ class Method:
                 num_heads=t.num_heads,
                 load_balance_coef=t.load_balance_coef,
             )
+        elif self.actor_class is DepthStudent:
+            st = cfg.student
+            block.update(
+                encoding_dim=t.encoding_dim,
+                depth_dim=st.depth_dim,
+                history_hidden_dims=list(st.history_hidden_dims),
+                history_dim=st.history_dim,
+                fusion_dim=st.fusion_dim,
+                rnn_hidden_dim=st.rnn_hidden_dim,
+            )
         return block
 
+
+STUDENT_GROUPS = ("policy", "proprio_history", "depth")
+"""What a student sees: o_t, the last L frames of o_t and the depth image (the robot's own sensors)."""
 
 METHODS: dict[str, Method] = {
     m.name: m
@@ -81,6 +111,29 @@ METHODS: dict[str, Method] = {
             "VMTS teacher: PPO, terrain-gated mixture of 4 experts, action head on [o_t, z_T]",
             ("policy", "privileged", "height_map", "terrain_type"),
             MoETeacher,
+        ),
+        *(
+            Method(
+                name,
+                summary,
+                STUDENT_GROUPS,
+                DepthStudent,
+                "BarlowTwinsDistillation",
+                critic_groups=(),
+                teacher_method=teacher,
+                barlow_twins=bt,
+            )
+            for name, teacher, bt, summary in (
+                (
+                    "vmts_student",
+                    "vmts_teacher",
+                    True,
+                    "VMTS student: depth CNN + GRU, MoE teacher, MSE + Barlow Twins",
+                ),
+                ("vmts_student_no_bt", "vmts_teacher", False, "VMTS w/o Barlow: MoE teacher, action MSE only"),
+                ("vmts_student_no_moe", "ts_teacher", True, "VMTS w/o MoE: TS teacher, MSE + Barlow Twins"),
+                ("ts_student", "ts_teacher", False, "TS: TS teacher, action MSE only (extreme-parkour phase 2)"),
+            )
         ),
     )
 }
@@ -101,6 +154,8 @@ def get_method(name: str) -> Method:
 def rsl_rl_cfg(cfg: TrainCfg) -> dict:
     """The dict rsl_rl's ``construct_algorithm`` expects, for the config's method."""
     method = get_method(cfg.method)
+    if method.is_student:
+        return _distillation_cfg(cfg, method)
     return {
         "algorithm": {"class_name": method.algorithm, **vars(cfg.ppo)},
         "actor": method.actor_cfg(cfg),
@@ -111,6 +166,27 @@ def rsl_rl_cfg(cfg: TrainCfg) -> dict:
             "obs_normalization": cfg.obs_normalization,
         },
         "obs_groups": {"actor": list(method.actor_groups), "critic": list(method.critic_groups)},
+        "num_steps_per_env": cfg.num_steps_per_env,
+        "multi_gpu": None,
+    }
+
+
+def _distillation_cfg(cfg: TrainCfg, method: Method) -> dict:
+    st, teacher = cfg.student, get_method(method.teacher_method)
+    return {
+        "algorithm": {
+            "class_name": method.algorithm,
+            "bt_coef": st.bt_coef if method.barlow_twins else 0.0,
+            "bt_lambda": st.bt_lambda,
+            "learning_rate": st.learning_rate,
+            "gradient_length": st.gradient_length,
+            "num_learning_epochs": st.num_learning_epochs,
+            "max_grad_norm": st.max_grad_norm,
+            "loss_type": "mse",
+        },
+        "student": method.actor_cfg(cfg),
+        "teacher": teacher.actor_cfg(cfg),
+        "obs_groups": {"student": list(method.actor_groups), "teacher": list(teacher.actor_groups)},
         "num_steps_per_env": cfg.num_steps_per_env,
         "multi_gpu": None,
     }

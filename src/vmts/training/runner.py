@@ -25,12 +25,14 @@ from vmts.training.checkpoint import (
     load_checkpoint,
     observation_layout,
     save_checkpoint,
+    setting_value,
     train_cfg_of,
 )
 from vmts.training.config import TrainCfg, validate_train_cfg
 from vmts.training.gate_stats import GateStats
 from vmts.training.methods import get_method, rsl_rl_cfg
 from vmts.training.metrics_csv import MetricsCsv
+from vmts.training.students import load_teacher
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 """Signals after which training saves a checkpoint, flushes its logs and stops (Ctrl-C, preemption)."""
@@ -79,6 +81,8 @@ class Trainer:
         self.iteration = 0
         if resume_data is not None:
             self.load(cfg.resume, resume_data)
+        elif self.method.is_student:
+            load_teacher(self.alg, self.env, cfg)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         for leftover in self.run_dir.glob("*.tmp"):  # half-written files of a killed run
             leftover.unlink()
@@ -129,7 +133,7 @@ class Trainer:
         changed = [d for d in config_differences(mine_d, theirs_d) if d not in RESUME_OVERRIDES]
         if changed:
             diffs = "; ".join(
-                f"{d} = {_value_at(theirs_d, d)!r} in the checkpoint, {_value_at(mine_d, d)!r} asked"
+                f"{d} = {setting_value(theirs_d, d)!r} in the checkpoint, {setting_value(mine_d, d)!r} asked"
                 for d in changed[:4]
             )
             raise CheckpointError(
@@ -291,10 +295,18 @@ class Trainer:
         eta = elapsed / max(done, 1) * (end_it - it)
         if self.cfg.max_minutes > 0:
             eta = min(eta, max(0.0, 60 * self.cfg.max_minutes - elapsed))
+        extra = ""
+        if "behavior" in losses:  # a student: its losses
+            extra += f" | behavior {losses['behavior']:.4f}"
+            if "barlow_twins" in losses:
+                on, off = losses["bt_on_diagonal"], losses["bt_off_diagonal"]
+                extra += f" BT {losses['barlow_twins']:.3f} (on {on:.3f}, off {off:.2f})"
+        if "Curriculum/terrain_level" in row:
+            extra += f" | level {row['Curriculum/terrain_level']:4.2f}"
         print(
             f"it {it:5d}/{end_it} | {row['samples_per_s']:7.0f} steps/s "
             f"(collect {collect_s:4.2f}s, learn {learn_s:4.2f}s) | reward {row['mean_reward']:7.3f} | "
-            f"ep len {row['mean_episode_length_s']:5.2f}s | elapsed {elapsed / 60:5.1f} min | "
+            f"ep len {row['mean_episode_length_s']:5.2f}s{extra} | elapsed {elapsed / 60:5.1f} min | "
             f"ETA {eta / 60:5.1f} min",
             flush=True,
         )
@@ -310,11 +322,3 @@ def _first_line(exc: Exception) -> str:
     lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
     sizes = [ln for ln in lines if ln.startswith("size mismatch")]
     return (sizes or lines or [type(exc).__name__])[0]
-
-
-def _value_at(config: dict, dotted: str) -> object:
-    """The value of a dotted setting name in a nested config dict (tuples shown as lists)."""
-    value: object = config
-    for key in dotted.split("."):
-        value = value.get(key) if isinstance(value, dict) else None
-    return list(value) if isinstance(value, tuple) else value

@@ -1,0 +1,95 @@
+"""Teacher-student distillation with a Barlow Twins alignment of the encodings (the paper's second phase).
+
+A subclass of rsl_rl's ``Distillation`` (DAgger: the student acts, the frozen teacher labels every
+visited state from its privileged observations). Its update walks the stored steps in order,
+running the recurrent student step by step, and for every step adds
+
+    L = MSE(a_S, a_T) + beta * BT(z_S, z_T)
+
+where z_S is the student encoding of the step (with its graph) and z_T the teacher encoding of the
+same stored observations, recomputed here under ``no_grad`` (rsl_rl's storage keeps only the
+teacher's actions). beta = 0 gives the paper's "w/o Barlow" and TS students (action imitation only).
+Gradients are accumulated over ``gradient_length`` steps (truncated backpropagation through time),
+as in rsl_rl. The teacher never receives a gradient and is never updated.
+"""
+
+from __future__ import annotations
+
+import torch
+from rsl_rl.algorithms import Distillation
+from torch import nn
+
+from vmts.algorithms.barlow_twins import DEFAULT_LAMBDA, barlow_twins_loss
+
+
+class BarlowTwinsDistillation(Distillation):
+    """rsl_rl's ``Distillation`` whose loss adds ``bt_coef`` x Barlow Twins(z_S, z_T).
+
+    Args:
+        bt_coef: beta, the weight of the Barlow Twins term (0 = action imitation only).
+        bt_lambda: lambda, the weight of its redundancy-reduction term.
+        *args, **kwargs: rsl_rl's ``Distillation`` arguments.
+    """
+
+    def __init__(self, *args, bt_coef: float = 0.0, bt_lambda: float = DEFAULT_LAMBDA, **kwargs) -> None:  # noqa: ANN002, ANN003
+        super().__init__(*args, **kwargs)
+        if not bt_coef >= 0:
+            raise ValueError(f"bt_coef must be >= 0, got {bt_coef!r}")
+        self.bt_coef = float(bt_coef)
+        self.bt_lambda = float(bt_lambda)
+        for p in self.teacher.parameters():
+            p.requires_grad_(False)
+
+    def update(self) -> dict[str, float]:
+        """One pass over the rollout; returns the mean behaviour loss and Barlow Twins parts."""
+        self.num_updates += 1
+        sums = {"behavior": 0.0, "barlow_twins": 0.0, "bt_on_diagonal": 0.0, "bt_off_diagonal": 0.0}
+        count = 0
+        loss: torch.Tensor | float = 0.0
+        for _ in range(self.num_learning_epochs):
+            self.student.reset(hidden_state=self.last_hidden_states[0])
+            self.teacher.reset(hidden_state=self.last_hidden_states[1])
+            self.student.detach_hidden_state()
+            for batch in self.storage.generator():
+                actions = self.student(batch.observations)
+                behavior = self.loss_fn(actions, batch.privileged_actions)
+                step_loss = behavior
+                if self.bt_coef > 0:
+                    with torch.no_grad():
+                        z_t = self.teacher.encode(batch.observations)
+                    bt = barlow_twins_loss(self.student.last_encoding, z_t, self.bt_lambda)
+                    step_loss = behavior + self.bt_coef * bt.loss
+                    sums["barlow_twins"] += bt.loss.item()
+                    sums["bt_on_diagonal"] += bt.on_diagonal.item()
+                    sums["bt_off_diagonal"] += bt.off_diagonal.item()
+                loss = loss + step_loss
+                sums["behavior"] += behavior.item()
+                count += 1
+                if count % self.gradient_length == 0:
+                    self._step(loss)
+                    loss = 0.0
+                dones = batch.dones.view(-1)
+                self.student.reset(dones)
+                self.teacher.reset(dones)
+                self.student.detach_hidden_state(dones)
+        if isinstance(loss, torch.Tensor):  # the steps after the last full gradient_length window
+            self._step(loss)
+        self.last_hidden_states = (self.student.get_hidden_state(), self.teacher.get_hidden_state())
+        self.student.detach_hidden_state()
+        self.student.update_normalization(self.storage.observations.flatten(0, 1))
+        self.storage.clear()
+        out = {k: v / max(count, 1) for k, v in sums.items()}
+        if self.bt_coef == 0:
+            for k in ("barlow_twins", "bt_on_diagonal", "bt_off_diagonal"):
+                out.pop(k)
+        return out
+
+    def _step(self, loss: torch.Tensor) -> None:
+        self.optimizer.zero_grad()
+        loss.backward()
+        if self.is_multi_gpu:
+            self.reduce_parameters()
+        if self.max_grad_norm:
+            nn.utils.clip_grad_norm_(self.student.parameters(), self.max_grad_norm)
+        self.optimizer.step()
+        self.student.detach_hidden_state()

@@ -1,0 +1,98 @@
+"""Student runs: their config built from the teacher checkpoint, and the teacher loaded into the distillation.
+
+A student trains on its teacher's env (terrain, rewards, commands, randomization) with the depth
+camera on and ``STUDENT_NUM_ENVS`` robots, and copies the teacher's network sizes (encoding, action
+head, normalization), so that the teacher's weights load strictly and its action head fits the
+student. Everything a student needs is then in its own config: a student checkpoint is evaluated,
+played and exported without the teacher file.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import TYPE_CHECKING
+
+from vmts.training.checkpoint import (
+    CheckpointError,
+    check_compatible,
+    config_differences,
+    load_train_cfg,
+    setting_value,
+)
+from vmts.training.config import TrainCfg
+from vmts.training.methods import METHODS, get_method
+
+if TYPE_CHECKING:
+    from vmts.algorithms.distillation import BarlowTwinsDistillation
+    from vmts.envs.locomotion import LocomotionEnv
+
+STUDENT_NUM_ENVS = 256
+"""Robots of a student run (each renders a depth image; the paper's students use fewer envs than teachers)."""
+
+COPIED_FROM_TEACHER = ("teacher", "actor_hidden_dims", "obs_normalization", "init_noise_std")
+"""Settings a student takes from its teacher's config (so the teacher loads and its head fits)."""
+
+
+def student_methods() -> list[str]:
+    """Names of the student methods."""
+    return [n for n, m in METHODS.items() if m.is_student]
+
+
+def student_train_cfg(method: str, teacher_checkpoint: str) -> TrainCfg:
+    """The starting config of a student run distilling ``teacher_checkpoint``.
+
+    Raises:
+        ValueError: ``method`` is not a student method.
+        CheckpointError: the checkpoint is not of the teacher method the student distils.
+    """
+    m = get_method(method)
+    if not m.is_student:
+        raise ValueError(f"--teacher is for the student methods {student_methods()}; method {method!r} is not one")
+    theirs, _ = load_train_cfg(teacher_checkpoint)
+    if theirs.method != m.teacher_method:
+        raise CheckpointError(
+            f"{method!r} distils a {m.teacher_method!r} teacher; checkpoint {teacher_checkpoint!r} is of method "
+            f"{theirs.method!r}"
+        )
+    cfg = TrainCfg(method=method)
+    cfg.env = copy.deepcopy(theirs.env)
+    cfg.env.num_envs = STUDENT_NUM_ENVS
+    cfg.env.depth_camera.enabled = True
+    for name in COPIED_FROM_TEACHER:
+        setattr(cfg, name, copy.deepcopy(getattr(theirs, name)))
+    cfg.teacher_checkpoint = teacher_checkpoint
+    cfg.max_iterations = 1000
+    cfg.max_minutes = 60.0
+    cfg.device = theirs.device
+    return cfg
+
+
+def load_teacher(alg: BarlowTwinsDistillation, env: LocomotionEnv, cfg: TrainCfg) -> None:
+    """Load the teacher checkpoint of a fresh student run, and start the student's head from it.
+
+    Raises:
+        CheckpointError: no teacher given, a checkpoint of another method, other network sizes than
+            the student's config copies (named with both values), or another observation layout.
+    """
+    m = get_method(cfg.method)
+    if not cfg.teacher_checkpoint:
+        raise CheckpointError(f"{cfg.method!r} is a student: name its {m.teacher_method!r} teacher with --teacher CKPT")
+    theirs, data = load_train_cfg(cfg.teacher_checkpoint)
+    path = cfg.teacher_checkpoint
+    if theirs.method != m.teacher_method:
+        raise CheckpointError(
+            f"{cfg.method!r} distils a {m.teacher_method!r} teacher; {path!r} is of method {theirs.method!r}"
+        )
+    mine_d, theirs_d = cfg.to_dict(), theirs.to_dict()
+    differ = [
+        f"{d} = {setting_value(theirs_d, d)!r} in the teacher, {setting_value(mine_d, d)!r} in the student"
+        for d in config_differences(
+            {k: mine_d[k] for k in COPIED_FROM_TEACHER}, {k: theirs_d[k] for k in COPIED_FROM_TEACHER}
+        )
+    ]
+    if differ:
+        raise CheckpointError(f"the student's teacher networks differ from {path!r}: {'; '.join(differ[:4])}")
+    check_compatible(data, path, m.teacher_method, env, get_method(m.teacher_method).actor_groups)
+    alg.load(data, {"teacher": True}, strict=True)
+    if cfg.student.init_from_teacher:
+        alg.get_policy().init_head_from(alg.teacher)

@@ -1,0 +1,130 @@
+"""Distillation of a teacher into the depth student: DAgger, a frozen teacher, round trips, bad teachers."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from vmts.cli import main
+from vmts.envs.locomotion import LocomotionEnv
+from vmts.evaluation.policy import load_policy, load_train_cfg
+from vmts.training.checkpoint import CheckpointError
+from vmts.training.config import preset
+from vmts.training.runner import Trainer, build_algorithm_for
+from vmts.training.students import load_teacher, student_train_cfg
+
+
+def _small(cfg):  # noqa: ANN001, ANN202
+    cfg.env.terrain.kind = "curriculum"
+    cfg.env.terrain.num_levels, cfg.env.terrain.num_cols = 2, 7
+    cfg.env.nthread = 1
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def teachers(tmp_path_factory):
+    """A TS and a VMTS teacher checkpoint, one smoke iteration each."""
+    out = {}
+    for method in ("ts_teacher", "vmts_teacher"):
+        cfg = _small(preset("smoke"))
+        cfg.method, cfg.max_iterations = method, 1
+        t = Trainer(cfg, run_dir=tmp_path_factory.mktemp(method))
+        out[method] = str(t.learn())
+        t.close()
+    return out
+
+
+def _student_cfg(method: str, teacher: str):  # noqa: ANN202
+    cfg = student_train_cfg(method, teacher)
+    cfg.env.num_envs, cfg.env.nthread = 4, 1
+    cfg.env.depth_camera.width, cfg.env.depth_camera.height = 24, 16
+    cfg.max_iterations, cfg.num_steps_per_env, cfg.save_interval = 2, 8, 1
+    cfg.student.gradient_length = 8
+    cfg.max_minutes = 0.0
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def student_run(teachers, tmp_path_factory):
+    cfg = _student_cfg("vmts_student", teachers["vmts_teacher"])
+    t = Trainer(cfg, run_dir=tmp_path_factory.mktemp("student"))
+    teacher_before = {k: v.clone() for k, v in t.alg.teacher.state_dict().items()}
+    last = t.learn()
+    teacher_after = t.alg.teacher.state_dict()
+    t.close()
+    return cfg, last, teacher_before, teacher_after
+
+
+def test_teacher_stays_frozen_and_bit_identical(student_run):
+    _, _, before, after = student_run
+    for k, v in before.items():
+        assert torch.equal(v, after[k]), k
+
+
+def test_teacher_gets_no_gradient(teachers):
+    cfg = _student_cfg("vmts_student_no_moe", teachers["ts_teacher"])
+    env = LocomotionEnv(cfg.env)
+    alg = build_algorithm_for(env, cfg)
+    load_teacher(alg, env, cfg)
+    obs = env.get_observations()
+    with torch.inference_mode():
+        for _ in range(cfg.num_steps_per_env):
+            actions = alg.act(obs)
+            # DAgger: the env is driven by the student's sample, the teacher only labels the state
+            assert torch.equal(actions, alg.transition.actions)
+            assert not torch.allclose(actions, alg.transition.privileged_actions)
+            obs, rewards, dones, extras = env.step(actions)
+            torch.testing.assert_close(env.actions, torch.clamp(actions, -100, 100))
+            alg.process_env_step(obs, rewards, dones, extras)
+    losses = alg.update()
+    assert {"behavior", "barlow_twins", "bt_on_diagonal", "bt_off_diagonal"} <= set(losses)
+    assert all(p.grad is None for p in alg.teacher.parameters())
+    assert any(p.grad is not None for p in alg.get_policy().parameters())
+    env.close()
+
+
+def test_student_checkpoint_rebuilds_the_same_student_without_the_teacher_file(student_run):
+    cfg, last, _, _ = student_run
+    train_cfg, data = load_train_cfg(last)
+    assert train_cfg.method == "vmts_student" and "student_state_dict" in data
+    env = LocomotionEnv(train_cfg.env)
+    policy = load_policy(data, train_cfg, env)
+    for k, v in data["student_state_dict"].items():
+        torch.testing.assert_close(policy.actor.state_dict()[k], v)
+    obs = env.get_observations()
+    a = policy(obs)
+    policy.reset(torch.ones(env.num_envs, dtype=torch.bool))
+    torch.testing.assert_close(policy(obs), a)  # a reset state gives the same first action
+    env.close()
+
+
+def test_a_student_checkpoint_refuses_another_depth_size(student_run):
+    _, last, _, _ = student_run
+    train_cfg, data = load_train_cfg(last)
+    train_cfg.env.depth_camera.width = 32
+    env = LocomotionEnv(train_cfg.env)
+    with pytest.raises(CheckpointError, match=r"'depth' = \[rows:16, cols:24\], this env has \[rows:16, cols:32\]"):
+        load_policy(data, train_cfg, env)
+    env.close()
+
+
+def test_wrong_teacher_kind_is_refused(teachers, capsys):
+    argv = ["train", "--method", "ts_student", "--teacher", teachers["vmts_teacher"]]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "'ts_student' distils a 'ts_teacher' teacher" in err and "'vmts_teacher'" in err
+
+
+def test_teacher_of_another_encoding_size_is_refused(teachers, tmp_path, capsys):
+    argv = ["train", "--method", "vmts_student", "--teacher", teachers["vmts_teacher"], "--teacher.encoding-dim", "16"]
+    argv += ["--env.num-envs", "2", "--log-root", str(tmp_path), "--env.depth-camera.width", "24"]
+    argv += ["--env.depth-camera.height", "16"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "teacher.encoding_dim = 32 in the teacher, 16 in the student" in err
+    assert not any(tmp_path.iterdir())
+
+
+def test_teacher_flag_is_only_for_students(teachers, capsys):
+    assert main(["train", "--method", "blind", "--teacher", teachers["ts_teacher"]]) == 2
+    assert "--teacher is for the student methods" in capsys.readouterr().err
