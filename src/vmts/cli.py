@@ -1,4 +1,4 @@
-"""The ``vmts`` command line: ``train``, ``eval``, ``play``, ``plot``, ``terrain``, ``depth``.
+"""The ``vmts`` command line: ``train``, ``eval``, ``play``, ``plot``, ``terrain``, ``depth``, ``export``.
 
 Each subcommand's options are its config dataclass, parsed by tyro (``vmts train --help``
 lists every field with its docstring). ``--preset`` picks the starting config of ``train``.
@@ -93,6 +93,14 @@ def _depth(argv: list[str]) -> int:
     return 0
 
 
+def _export(argv: list[str]) -> int:
+    from vmts.deploy.export import ExportCfg, export_policy
+
+    for path in export_policy(tyro.cli(ExportCfg, args=argv, prog="vmts export")).values():
+        print(f"wrote {path}")
+    return 0
+
+
 def _plot(argv: list[str]) -> int:
     from vmts.evaluation.curves import PlotCfg, plot_curves
 
@@ -107,6 +115,7 @@ COMMANDS = {
     "plot": _plot,
     "terrain": _terrain,
     "depth": _depth,
+    "export": _export,
 }
 
 
@@ -117,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         if argv and argv[0] not in ("-h", "--help"):
             print(f"vmts: unknown command {argv[0]!r}; expected one of {sorted(COMMANDS)}", file=sys.stderr)
         print(
-            "usage: vmts {train,eval,play,plot,terrain,depth} [options]   (vmts <command> --help)",
+            "usage: vmts {train,eval,play,plot,terrain,depth,export} [options]   (vmts <command> --help)",
             file=sys.stderr,
         )
         return 0 if argv and argv[0] in ("-h", "--help") else 2

@@ -21,6 +21,8 @@ walks the stored steps in order); its hidden state is zeroed for envs that are d
 
 from __future__ import annotations
 
+import copy
+
 import torch
 from rsl_rl.models import MLPModel
 from rsl_rl.modules import MLP, RNN, HiddenState
@@ -193,6 +195,14 @@ class DepthStudent(MLPModel):
         if self.obs_normalization:
             self.obs_normalizer.update(obs[self._groups[0]].reshape(-1, self.obs_dim))  # type: ignore[operator]
 
+    def as_onnx(self, verbose: bool = False) -> nn.Module:
+        """The deterministic student for ONNX: (o_t, history, depth, h_in) -> (actions, h_out)."""
+        return _OnnxStudent(self)
+
+    def as_jit(self) -> nn.Module:
+        """The same module (TorchScript-traceable; the hidden state is an input and an output)."""
+        return _OnnxStudent(self)
+
     # ------------------------------------------------------------------ teacher initialization
     def init_head_from(self, teacher: MLPModel) -> None:
         """Copy the teacher's action head, action std and o_t normalizer statistics into the student.
@@ -215,6 +225,55 @@ class DepthStudent(MLPModel):
             for name, buf in self.obs_normalizer.named_buffers():
                 src = dict(teacher.obs_normalizer.named_buffers())[name]
                 buf.copy_(src[..., :d] if src.dim() > 0 and src.shape[-1] >= d else src)
+
+
+class _OnnxStudent(nn.Module):
+    """One deterministic step of the student with its GRU state as input and output (normalizer inside)."""
+
+    is_recurrent: bool = True
+
+    def __init__(self, model: DepthStudent) -> None:
+        super().__init__()
+        self.obs_normalizer = copy.deepcopy(model.obs_normalizer)
+        self.depth_encoder = copy.deepcopy(model.depth_encoder)
+        self.history_encoder = copy.deepcopy(model.history_encoder)
+        self.fusion = copy.deepcopy(model.fusion)
+        self.gru = copy.deepcopy(model.rnn.rnn)
+        self.to_encoding = copy.deepcopy(model.to_encoding)
+        self.mlp = copy.deepcopy(model.mlp)
+        self.deterministic_output = model.distribution.as_deterministic_output_module()
+        self.obs_dim, self.history_length, self.depth_shape = model.obs_dim, model.history_length, model.depth_shape
+        self.hidden_dim = model.rnn.rnn.hidden_size
+
+    def forward(
+        self, obs: torch.Tensor, history: torch.Tensor, depth: torch.Tensor, h_in: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """[B, D] o_t, [B, L, D] history, [B, 1, H, W] depth, [1, B, Hd] state -> [B, A] actions, [1, B, Hd] state."""
+        o_t = self.obs_normalizer(obs)
+        hist = self.obs_normalizer(history).flatten(1)
+        fused = self.fusion(torch.cat([self.depth_encoder(depth), self.history_encoder(hist)], dim=-1))
+        out, h_out = self.gru(fused.unsqueeze(0), h_in)
+        z = self.to_encoding(out.squeeze(0))
+        return self.deterministic_output(self.mlp(torch.cat([o_t, z], dim=-1))), h_out
+
+    def get_dummy_inputs(self) -> tuple[torch.Tensor, ...]:
+        """Representative inputs for tracing (one robot, zero state)."""
+        return (
+            torch.zeros(1, self.obs_dim),
+            torch.zeros(1, self.history_length, self.obs_dim),
+            torch.zeros(1, *self.depth_shape),
+            torch.zeros(1, 1, self.hidden_dim),
+        )
+
+    @property
+    def input_names(self) -> list[str]:
+        """ONNX input names."""
+        return ["obs", "proprio_history", "depth", "h_in"]
+
+    @property
+    def output_names(self) -> list[str]:
+        """ONNX output names."""
+        return ["actions", "h_out"]
 
 
 def _shapes(state: dict[str, torch.Tensor]) -> str:

@@ -1,0 +1,1 @@
+"""Deployment: ONNX export of trained policies with the metadata a robot needs."""
