@@ -58,7 +58,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--envs", type=int, default=1024)
     ap.add_argument("--iters", type=int, default=6)
-    ap.add_argument("--methods", nargs="+", default=list(METHODS))
+    ap.add_argument("--methods", nargs="+", default=[n for n, m in METHODS.items() if not m.is_student])
     ap.add_argument("--out", default="results/methods_bench.json")
     args = ap.parse_args()
     if args.iters < 1:
