@@ -116,8 +116,23 @@ def test_export_module_matches_the_model():
 
 
 def test_every_method_is_registered_with_its_groups():
-    assert set(METHODS) == {"blind", "ts_teacher", "vmts_teacher"}
+    assert set(METHODS) == {
+        "blind",
+        "ts_teacher",
+        "vmts_teacher",
+        "vmts_student",
+        "vmts_student_no_bt",
+        "vmts_student_no_moe",
+        "ts_student",
+    }
     assert get_method("vmts_teacher").actor_groups == tuple(GROUPS)
+    students = {n: (m.teacher_method, m.barlow_twins) for n, m in METHODS.items() if m.is_student}
+    assert students == {
+        "vmts_student": ("vmts_teacher", True),
+        "vmts_student_no_bt": ("vmts_teacher", False),
+        "vmts_student_no_moe": ("ts_teacher", True),
+        "ts_student": ("ts_teacher", False),
+    }
     with pytest.raises(ValueError, match="unknown method 'ppo_xl'; expected one of"):
         get_method("ppo_xl")
 

@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# The paper's four students, each distilled from the committed teacher of its kind for N iterations
+# (256 robots with the depth camera, 24 steps each), one after the other (one run owns the 2 cores).
+# A run that was cut goes on from its last checkpoint (--resume). Collect with runs/finish.sh NAME...
+set -u
+cd "$(dirname "$0")/.."
+N=${N:-300}
+last_ckpt() { ls "$1"/model_*.pt 2>/dev/null | sort -t_ -k2 -n | tail -1; }
+for pair in ${PAIRS:-vmts_student:vmts_teacher vmts_student_no_bt:vmts_teacher vmts_student_no_moe:ts_teacher ts_student:ts_teacher}; do
+  name=${pair%%:*}
+  run=$(ls -d runs/logs/"$name"/*/ 2>/dev/null | tail -1)
+  if [ -n "$run" ] && [ -n "$(last_ckpt "$run")" ]; then
+    .venv/bin/vmts train --resume "$(last_ckpt "$run")" --max-iterations "$N" --max-minutes 0 >> "runs/$name.log" 2>&1
+  else
+    .venv/bin/vmts train --method "$name" --teacher "$(last_ckpt "results/teachers/${pair##*:}")" \
+      --max-iterations "$N" --max-minutes 0 --log-root runs/logs --experiment "$name" >> "runs/$name.log" 2>&1
+  fi
+done
