@@ -128,3 +128,21 @@ def test_teacher_of_another_encoding_size_is_refused(teachers, tmp_path, capsys)
 def test_teacher_flag_is_only_for_students(teachers, capsys):
     assert main(["train", "--method", "blind", "--teacher", teachers["ts_teacher"]]) == 2
     assert "--teacher is for the student methods" in capsys.readouterr().err
+
+
+def test_eval_with_a_blinded_camera(student_run, teachers):
+    from vmts.evaluation.evaluate import EvalCfg, _FarDepth, evaluate
+
+    _, last, _, _ = student_run
+    seen = []
+    blind = _FarDepth(lambda obs: seen.append(obs["depth"]) or torch.zeros(obs.batch_size[0], 6))
+    blind.policy.reset = lambda dones: None
+    train_cfg, _ = load_train_cfg(last)
+    env = LocomotionEnv(train_cfg.env)
+    blind(env.get_observations())
+    assert torch.all(seen[0] == 0.5)  # the far clip, normalized
+    env.close()
+    out = evaluate(EvalCfg(checkpoint=str(last), num_envs=2, duration_s=0.2, depth="far", zero_action_baseline=False))
+    assert out["settings"]["depth"] == "far"
+    with pytest.raises(ValueError, match="--depth 'far' is for students"):
+        evaluate(EvalCfg(checkpoint=teachers["ts_teacher"], num_envs=2, duration_s=0.2, depth="far"))

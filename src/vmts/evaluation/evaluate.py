@@ -41,6 +41,9 @@ class EvalCfg:
     """Keep the training's domain randomization of mass, friction, gains, delay."""
     pushes: bool = False
     """Keep the training's random pushes."""
+    depth: str = "camera"
+    """Students: "camera" (their real depth images) or "far" (every pixel at the far clip, i.e. a
+    blinded camera): the difference shows whether the student uses its camera."""
     zero_action_baseline: bool = True
     """Also evaluate the zero-action policy."""
     terrain_level: int = -1
@@ -135,12 +138,21 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
 
 def evaluate(cfg: EvalCfg) -> dict:
     """Evaluate a checkpoint (and the zero-action baseline) under the protocol."""
+    if cfg.depth not in DEPTH_MODES:
+        raise ValueError(f"--depth must be one of {list(DEPTH_MODES)}, got {cfg.depth!r}")
     train_cfg, data = load_train_cfg(cfg.checkpoint)
+    if cfg.depth != "camera" and not train_cfg.env.depth_camera.enabled:
+        raise ValueError(
+            f"--depth {cfg.depth!r} is for students; checkpoint of method {train_cfg.method!r} has no camera"
+        )
     eval_env_cfg(copy.deepcopy(train_cfg.env), cfg)  # every setting checked before an env is built
     env = make_eval_env(copy.deepcopy(train_cfg.env), cfg)
     try:
         result: dict = {"checkpoint": cfg.checkpoint, "iteration": int(data["iter"])}
-        result["policy"] = rollout_metrics(env, load_policy(data, train_cfg, env), cfg.duration_s)
+        policy = load_policy(data, train_cfg, env)
+        if cfg.depth == "far":
+            policy = _FarDepth(policy)
+        result["policy"] = rollout_metrics(env, policy, cfg.duration_s)
         if cfg.zero_action_baseline:
             env.close()
             env = make_eval_env(copy.deepcopy(train_cfg.env), cfg)
@@ -151,6 +163,26 @@ def evaluate(cfg: EvalCfg) -> dict:
     result["terrain"] = asdict(train_cfg.env.terrain)
     result["machine"] = f"{platform.node()} {platform.processor() or platform.machine()}"
     return result
+
+
+DEPTH_MODES = ("camera", "far")
+"""What a student's depth input is during an evaluation."""
+
+
+class _FarDepth:
+    """A policy whose depth input is replaced by the far clip everywhere (normalized +0.5)."""
+
+    def __init__(self, policy: Policy) -> None:
+        self.policy = policy
+
+    def __call__(self, obs):  # noqa: ANN001, ANN204
+        obs = obs.clone()
+        obs["depth"] = torch.full_like(obs["depth"], 0.5)
+        return self.policy(obs)
+
+    def reset(self, dones: torch.Tensor) -> None:
+        """Pass the reset on to the wrapped (recurrent) policy."""
+        self.policy.reset(dones)
 
 
 def run_eval_cli(cfg: EvalCfg) -> int:
