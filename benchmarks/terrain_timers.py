@@ -49,14 +49,10 @@ def measure(world: str, n: int, steps: int, checkpoint: str) -> dict:
     obs = env.get_observations()
     for _ in range(60):
         obs = env.step(policy(obs))[0]
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     totals = dict.fromkeys(TIMERS, 0.0)
     ncon = nefc = 0
     for i in range(n):
-        model = env.sim.models[i]
-        d = mujoco.MjData(model)
-        mujoco.mj_setState(model, d, env.sim._state[i], spec)
-        d.ctrl[:] = env.sim._ctrl[i, -1]
+        model, d = env.sim.model_of(i), env.sim.data_of(i)
         for t in d.timer:
             t.duration, t.number = 0.0, 0
         for _ in range(steps):

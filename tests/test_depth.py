@@ -70,10 +70,7 @@ def test_every_pixel_matches_mj_ray():
     only_terrain = np.array([1, 0, 0, 0, 0, 0], np.uint8)
     geom = np.zeros(1, np.int32)
     for e in range(7):
-        m = env.sim.models[e]
-        data = mujoco.MjData(m)
-        mujoco.mj_setState(m, data, env.sim._state[e], mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        mujoco.mj_forward(m, data)
+        m, data = env.sim.model_of(e), env.sim.data_of(e)
         f = float(cam.focal_px[e])
         for p in range(cfg.width * cfg.height):
             u, v = p % cfg.width - 0.5 * (cfg.width - 1), p // cfg.width - 0.5 * (cfg.height - 1)
@@ -203,16 +200,13 @@ def test_legs_in_the_image_match_mj_ray():
     env.sim.set_root_and_joints(torch.tensor([0]), qpos, torch.zeros(1, 12))
     # MuJoCo evaluates sensors before integrating, so leg poses are one 5 ms substep older than qpos:
     # without gravity and at rest, nothing moves and the two instants coincide.
-    env.sim.models[0].opt.gravity[:] = 0.0
+    env.sim.model_of(0).opt.gravity[:] = 0.0
     state = env.sim.step(joints)
     cam = env.camera
     base_pos, base_quat = state.qpos[:, :3], state.qpos[:, 3:7]
     depth = cam.capture(torch.tensor([0]), base_pos, base_quat, None, (state.leg_pos_w, state.leg_axis_w))[0]
     pos, rot = cam.pose(base_pos, base_quat)
-    m = env.sim.models[0]
-    data = mujoco.MjData(m)
-    mujoco.mj_setState(m, data, env.sim._state[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    mujoco.mj_forward(m, data)
+    m, data = env.sim.model_of(0), env.sim.data_of(0)
     terrain_and_legs = np.array([1, 0, 1, 0, 0, 0], np.uint8)
     geom, f, leg_pixels = np.zeros(1, np.int32), float(cam.focal_px[0]), 0
     w, h = cam.cfg.width, cam.cfg.height

@@ -150,7 +150,9 @@ def test_sim_dt_reaches_mujoco():
     cfg.randomization.step_delay_s = (0.0, 0.0075)  # latency stays below one (now 10 ms) policy step
     env = LocomotionEnv(cfg)
     try:
-        assert env.sim.model.opt.timestep == 0.0025 and all(m.opt.timestep == 0.0025 for m in env.sim.models)
+        assert env.sim.model.opt.timestep == 0.0025 and all(
+            env.sim.model_of(i).opt.timestep == 0.0025 for i in range(env.num_envs)
+        )
         t0 = env.sim.data_of(0).time
         env.step(torch.zeros(2, 6))
         assert env.sim.data_of(0).time - t0 == pytest.approx(4 * 0.0025)  # decimation x sim dt
@@ -161,7 +163,7 @@ def test_sim_dt_reaches_mujoco():
     cfg.terrain.num_levels, cfg.terrain.num_cols = 2, 7
     env = LocomotionEnv(cfg)
     try:
-        assert all(m.opt.timestep == 0.0025 for m in env.sim.models)
+        assert all(env.sim.model_of(i).opt.timestep == 0.0025 for i in range(env.num_envs))
     finally:
         env.close()
 

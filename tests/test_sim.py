@@ -146,3 +146,13 @@ def _other_robot():
     spec.worldbody.add_body(name="extra").add_freejoint()
     spec.body("extra").add_geom(size=[0.05, 0, 0])
     return spec.compile()
+
+
+def test_cpu_backend_implements_the_backend_protocol():
+    from vmts.sim import PhysicsBackend
+
+    sim = _sim(2)
+    assert isinstance(sim, PhysicsBackend)
+    data = sim.data_of(1)
+    assert sim.model_of(1).nq == data.qpos.shape[0]
+    sim.close()

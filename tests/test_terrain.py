@@ -230,7 +230,7 @@ def test_curriculum_move_gives_the_env_exactly_its_new_tiles_world():
     env.assign_tiles(torch.arange(7))
     randomized = {"body_mass", "body_ipos", "geom_friction", "actuator_gainprm", "actuator_biasprm"}
     for i in range(7):
-        mine, ref = env.sim.models[i], tiles[int(env.terrain.tile_ids[i])]
+        mine, ref = env.sim.model_of(i), tiles[int(env.terrain.tile_ids[i])]
         for name in array_names(ref):
             if name not in randomized:
                 assert np.array_equal(getattr(mine, name), getattr(ref, name)), (i, name)

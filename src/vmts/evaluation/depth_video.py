@@ -91,7 +91,7 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
 
     cam = env.camera
     width = int(cfg.height * 4 / 3)
-    renderer = _make_renderer(env.sim.models[0], width, cfg.height)
+    renderer = _make_renderer(env.sim.model_of(0), width, cfg.height)
     frames = []
     obs = env.get_observations()
     for step in range(int(round(cfg.duration_s / env.dt))):

@@ -75,7 +75,7 @@ def play(cfg: PlayCfg) -> list[Path]:
     policy = make_policy(data, train_cfg, env)
     env.commands[:] = torch.tensor(cfg.command)
 
-    renderer = _make_renderer(env.sim.models[0], cfg.width, cfg.height)
+    renderer = _make_renderer(env.sim.model_of(0), cfg.width, cfg.height)
     frames: list[np.ndarray] = []
     traj: dict[str, list] = {k: [] for k in ("t", "height", "vx", "vy", "cmd", "foot_h")}
     render_every = max(1, int(round(1.0 / (cfg.fps * env.dt))))

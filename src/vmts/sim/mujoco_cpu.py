@@ -239,12 +239,17 @@ class MujocoCpuSim:
         return torch.as_tensor(out, dtype=torch.float32, device=self.device)
 
     def data_of(self, env_id: int) -> mujoco.MjData:
-        """A fresh ``MjData`` of env ``env_id`` holding its current state, forward dynamics computed."""
+        """A fresh ``MjData`` of env ``env_id``: its current state and last control, forward dynamics computed."""
         model = self.models[env_id]
         data = mujoco.MjData(model)
         mujoco.mj_setState(model, data, self._state[env_id], _STATE_SPEC)
+        data.ctrl[:] = self._ctrl[env_id, -1]
         mujoco.mj_forward(model, data)
         return data
+
+    def model_of(self, env_id: int) -> mujoco.MjModel:
+        """The ``MjModel`` env ``env_id`` is simulated with (its world and physics draw)."""
+        return self.models[env_id]
 
     # ------------------------------------------------------------------ parameters
     def set_physical_params(
