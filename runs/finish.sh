@@ -4,7 +4,7 @@ set -eu
 cd "$(dirname "$0")/.."
 for name in "$@"; do
   run=$(ls -d runs/logs/$name/*/ | tail -1)
-  last=$(ls "$run"model_*.pt | sort -t_ -k2 -n | tail -1)
+  last=$(ls "$run"model_*.pt | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2)
   out=results/teachers/$name
   mkdir -p "$out"
   cp "$last" "$run/metrics.csv" "$run/config.json" "$out/"

@@ -5,7 +5,7 @@
 set -u
 cd "$(dirname "$0")/.."
 N=${N:-300}
-last_ckpt() { ls "$1"/model_*.pt 2>/dev/null | sort -t_ -k2 -n | tail -1; }
+last_ckpt() { ls "$1"/model_*.pt 2>/dev/null | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2; }
 for pair in ${PAIRS:-vmts_student:vmts_teacher vmts_student_no_bt:vmts_teacher vmts_student_no_moe:ts_teacher ts_student:ts_teacher}; do
   name=${pair%%:*}
   run=$(ls -d runs/logs/"$name"/*/ 2>/dev/null | tail -1)
