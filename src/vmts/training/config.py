@@ -93,7 +93,8 @@ class TrainCfg:
     """One training run: the method, the env, the networks, the algorithm and the run bookkeeping."""
 
     method: str = "blind"
-    """What to train (``vmts.training.methods.METHODS``): blind, ts_teacher, vmts_teacher."""
+    """What to train (``vmts.training.methods.METHODS``): blind, ts_teacher, vmts_teacher by PPO; the
+    students vmts_student, vmts_student_no_bt, vmts_student_no_moe, ts_student by distillation."""
     env: EnvCfg = field(default_factory=EnvCfg)
     ppo: PPOCfg = field(default_factory=PPOCfg)
     teacher: TeacherCfg = field(default_factory=TeacherCfg)
