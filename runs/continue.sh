@@ -13,12 +13,13 @@ vmts() {
     .venv/bin/vmts "$@"
   fi
 }
+newest() { ls "$1"/model_*.pt | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2; }
 for name in ${NAMES:-vmts_teacher ts_teacher blind}; do
   src=results/teachers/$name
-  ckpt=$(ls "$src"/model_*.pt | sort -t_ -k2 -n | tail -1)
+  ckpt=$(newest "$src")
   dst=runs/logs/$name/resumed
   mkdir -p "$dst"
   [ -e "$dst/$(basename "$ckpt")" ] || cp "$ckpt" "$src/metrics.csv" "$src/config.json" "$dst/"
-  last=$(ls "$dst"/model_*.pt | sort -t_ -k2 -n | tail -1)
+  last=$(newest "$dst")
   vmts train --resume "$last" --max-iterations "$N" --max-minutes 0 > "runs/$name.resume.log" 2>&1
 done
