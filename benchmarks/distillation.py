@@ -16,12 +16,11 @@ from __future__ import annotations
 import argparse
 import glob
 import json
-import os
-import platform
 import time
 from pathlib import Path
 
 import torch
+from machine import machine_info
 
 from vmts.training.runner import build_algorithm_for
 from vmts.training.students import load_teacher, student_train_cfg
@@ -91,13 +90,7 @@ def main() -> None:
     r = measure(args.method, args.teacher, args.envs, args.iters)
     out = {
         "settings": {"num_envs": args.envs, "steps_per_env": 24, "iters": args.iters, "teacher": args.teacher},
-        "machine": {
-            "cpu": platform.machine(),
-            "cores": os.cpu_count(),
-            "python": platform.python_version(),
-            "torch": torch.__version__,
-            "torch_threads": torch.get_num_threads(),
-        },
+        "machine": machine_info(),
         "result": r,
     }
     print(

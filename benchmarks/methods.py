@@ -14,12 +14,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import tempfile
 from pathlib import Path
 
-import torch
+from machine import machine_info
 
 from vmts.training.config import preset
 from vmts.training.methods import METHODS
@@ -77,13 +75,7 @@ def main() -> None:
         r["samples_per_s_over_first"] = round(r["samples_per_s"] / base, 3)
     out = {
         "settings": {"num_envs": args.envs, "steps_per_env": 24, "iters": args.iters, "preset": "cpu_terrain"},
-        "machine": {
-            "cpu": platform.machine(),
-            "cores": os.cpu_count(),
-            "python": platform.python_version(),
-            "torch": torch.__version__,
-            "torch_threads": torch.get_num_threads(),
-        },
+        "machine": machine_info(),
         "methods": rows,
     }
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
