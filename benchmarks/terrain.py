@@ -24,12 +24,13 @@ import json
 import os
 import platform
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
 
 from vmts.envs import EnvCfg, LocomotionEnv
-from vmts.evaluation.policy import Policy, load_policy, load_train_cfg
+from vmts.evaluation.policy import load_policy, load_train_cfg
 from vmts.sim import build_scene
 from vmts.terrain import TERRAIN_TYPES, TerrainCfg, TileTerrain
 from vmts.terrain.generator import generate_tiles
@@ -80,7 +81,7 @@ def measure(env_cfg: EnvCfg, seconds: float, checkpoint: str) -> tuple[Locomotio
     env = LocomotionEnv(env_cfg)
     row: dict = {"env_build_s": round(time.perf_counter() - t0, 2)}
     random_actions = torch.randn(n, 6, generator=torch.Generator().manual_seed(0)) * 0.5
-    regimes: dict[str, Policy] = {"random": lambda obs: random_actions}
+    regimes: dict[str, Callable] = {"random": lambda obs: random_actions}  # obs -> actions
     if checkpoint:
         train_cfg, data = load_train_cfg(checkpoint)
         regimes["policy"] = load_policy(data, train_cfg, env)

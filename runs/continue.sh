@@ -5,6 +5,7 @@
 # VMTS_SRC=path/to/src runs a frozen copy of the code (so that editing the tree cannot touch a queue).
 set -u
 cd "$(dirname "$0")/.."
+. runs/lib.sh
 N=${N:-1400}
 vmts() {
   if [ -n "${VMTS_SRC:-}" ]; then
@@ -13,7 +14,6 @@ vmts() {
     .venv/bin/vmts "$@"
   fi
 }
-newest() { ls "$1"/model_*.pt | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2; }
 for name in ${NAMES:-vmts_teacher ts_teacher blind}; do
   src=results/teachers/$name
   ckpt=$(newest "$src")

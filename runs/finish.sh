@@ -2,9 +2,10 @@
 # Collect the teacher comparison into results/teachers/: last checkpoint, metrics, config, curves, eval JSON.
 set -eu
 cd "$(dirname "$0")/.."
+. runs/lib.sh
 for name in "$@"; do
   run=$(ls -d runs/logs/$name/*/ | tail -1)
-  last=$(ls "$run"model_*.pt | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2)
+  last=$(newest "$run")
   out=results/teachers/$name
   mkdir -p "$out"
   cp "$last" "$run/metrics.csv" "$run/config.json" "$out/"

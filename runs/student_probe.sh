@@ -3,9 +3,10 @@
 # and with the depth replaced by the far clip (does the student use its camera?).
 set -eu
 cd "$(dirname "$0")/.."
+. runs/lib.sh
 name=${1:-vmts_student}
 run=$(ls -d runs/logs/$name/*/ | tail -1)
-last=$(ls "$run"model_*.pt | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2)
+last=$(newest "$run")
 out=results/students/$name
 mkdir -p "$out"
 cp "$last" "$run/metrics.csv" "$run/config.json" "$out/"

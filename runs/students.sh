@@ -4,15 +4,15 @@
 # A run that was cut goes on from its last checkpoint (--resume). Collect with runs/finish.sh NAME...
 set -u
 cd "$(dirname "$0")/.."
+. runs/lib.sh
 N=${N:-300}
-last_ckpt() { ls "$1"/model_*.pt 2>/dev/null | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2; }
 for pair in ${PAIRS:-vmts_student:vmts_teacher vmts_student_no_bt:vmts_teacher vmts_student_no_moe:ts_teacher ts_student:ts_teacher}; do
   name=${pair%%:*}
   run=$(ls -d runs/logs/"$name"/*/ 2>/dev/null | tail -1)
-  if [ -n "$run" ] && [ -n "$(last_ckpt "$run")" ]; then
-    .venv/bin/vmts train --resume "$(last_ckpt "$run")" --max-iterations "$N" --max-minutes 0 >> "runs/$name.log" 2>&1
+  if [ -n "$run" ] && [ -n "$(newest "$run")" ]; then
+    .venv/bin/vmts train --resume "$(newest "$run")" --max-iterations "$N" --max-minutes 0 >> "runs/$name.log" 2>&1
   else
-    .venv/bin/vmts train --method "$name" --teacher "$(last_ckpt "results/teachers/${pair##*:}")" \
+    .venv/bin/vmts train --method "$name" --teacher "$(newest "results/teachers/${pair##*:}")" \
       --max-iterations "$N" --max-minutes 0 --log-root runs/logs --experiment "$name" >> "runs/$name.log" 2>&1
   fi
 done

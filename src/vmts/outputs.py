@@ -12,9 +12,8 @@ an interrupted command leaves the old file or the new one, never half of one.
 from __future__ import annotations
 
 import json
-import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from pathlib import Path
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
@@ -89,21 +88,3 @@ def atomic_write(path: str | Path, write: Callable[[Path], None]) -> Path:
 def atomic_write_text(path: str | Path, text: str) -> Path:
     """:func:`atomic_write` of a text file."""
     return atomic_write(path, lambda tmp: tmp.write_text(text))
-
-
-def check_recording(duration_s: float, max_duration_s: float, size: Sequence[tuple[str, int, int, int]]) -> None:
-    """Check the numbers of a recording (``play``, ``depth``) before any env is built.
-
-    Args:
-        duration_s: Length of the rollout (s), finite and in (0, ``max_duration_s``].
-        max_duration_s: Longest accepted recording (s).
-        size: (option name, value, lowest, highest) integer settings (pixels, fps).
-
-    Raises:
-        ValueError: naming the option, its value and the accepted range.
-    """
-    if not (math.isfinite(duration_s) and 0 < duration_s <= max_duration_s):
-        raise ValueError(f"--duration-s must be a number of seconds in (0, {max_duration_s:g}], got {duration_s}")
-    for name, value, low, high in size:
-        if not low <= value <= high:
-            raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value}")

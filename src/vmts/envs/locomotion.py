@@ -184,9 +184,10 @@ class LocomotionEnv(VecEnv):
         state = self.sim.step(targets, self.delay_substeps)
         self.episode_length_buf += 1
 
-        invalid |= ~(torch.isfinite(state.qpos).all(dim=1) & torch.isfinite(state.qvel).all(dim=1))
-        if state.diverged is not None:
+        if state.diverged is not None:  # the backend checked its whole state (non-finite, or reset by MuJoCo)
             invalid |= state.diverged
+        else:
+            invalid |= ~(torch.isfinite(state.qpos).all(dim=1) & torch.isfinite(state.qvel).all(dim=1))
         if invalid.any():  # keep the void envs' numbers finite until they are reset below
             state = _sanitized(state, invalid, last_qpos, last_qvel)
         self._refresh_base_state(state.qpos, state.qvel)
@@ -320,9 +321,8 @@ class LocomotionEnv(VecEnv):
         t = self.cfg.termination
         contact = (state.link_contact_force[:, _TERMINATION_LINKS] > t.contact_force_n).any(dim=1)
         tilt = torch.acos(torch.clamp(-self.projected_gravity_b[:, 2], -1.0, 1.0)) > t.max_tilt_rad
-        low = self.base_height < t.min_base_height_m
-        bad = ~torch.isfinite(self.qpos).all(dim=1)
-        return contact | tilt | low | bad
+        low = self.base_height < t.min_base_height_m  # non-finite states never get here (the NaN guard in step)
+        return contact | tilt | low
 
     def _rewards(self, inputs: RewardInputs) -> torch.Tensor:
         total = torch.zeros(self.num_envs, device=self.device)

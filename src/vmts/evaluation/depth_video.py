@@ -7,18 +7,17 @@ offscreen renderer only the depth images are written.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from vmts.envs.config import EnvCfg
 from vmts.envs.locomotion import LocomotionEnv
-from vmts.evaluation.play import MAX_RECORDING_S, _make_renderer, _render, write_image, write_video
+from vmts.evaluation.play import _make_renderer, _render, check_recording, write_image, write_video
 from vmts.evaluation.policy import make_policy, single_robot_setup
-from vmts.outputs import VIDEO_SUFFIXES, check_output, check_recording
-from vmts.sensors.depth_camera import DepthCameraCfg
+from vmts.outputs import VIDEO_SUFFIXES, check_output
 from vmts.sim.scene import OFFSCREEN_MAX
 from vmts.terrain import TERRAIN_TYPES
 
@@ -52,7 +51,7 @@ def _colorize(depth_m: np.ndarray, far_m: float, height: int) -> np.ndarray:
     return (img * 255).astype(np.uint8)
 
 
-def check_depth_cfg(cfg: DepthVideoCfg, camera: DepthCameraCfg) -> Path:
+def check_depth_cfg(cfg: DepthVideoCfg, env_cfg: EnvCfg) -> Path:
     """Refuse bad settings before any work; returns the video path.
 
     Raises:
@@ -60,15 +59,12 @@ def check_depth_cfg(cfg: DepthVideoCfg, camera: DepthCameraCfg) -> Path:
     """
     if cfg.terrain_type not in TERRAIN_TYPES:
         raise ValueError(f"unknown terrain type {cfg.terrain_type!r}; expected one of {list(TERRAIN_TYPES)}")
-    frame_s = camera.update_period_steps * 0.02
+    camera = env_cfg.depth_camera
+    frame_s = camera.update_period_steps * env_cfg.sim_dt_s * env_cfg.decimation
     if cfg.duration_s < frame_s:
         raise ValueError(f"--duration-s must hold at least one depth frame ({frame_s:g} s), got {cfg.duration_s}")
     # the scene is rendered 4:3 beside the depth image, which is scaled up to --height
-    check_recording(cfg.duration_s, MAX_RECORDING_S, [("--height", cfg.height, camera.height, OFFSCREEN_MAX[1])])
-    if not all(math.isfinite(c) for c in cfg.command):
-        raise ValueError(
-            f"--command must be three finite numbers (v_x m/s, v_y m/s, yaw rate rad/s), got {cfg.command}"
-        )
+    check_recording(cfg.duration_s, cfg.command, [("--height", cfg.height, camera.height, OFFSCREEN_MAX[1])])
     out = check_output(cfg.output, VIDEO_SUFFIXES, "--output")
     check_output(out.with_name(out.stem + "_strip.png"), (".png",), "--output's side file")
     return out
@@ -76,8 +72,8 @@ def check_depth_cfg(cfg: DepthVideoCfg, camera: DepthCameraCfg) -> Path:
 
 def record_depth(cfg: DepthVideoCfg) -> list[Path]:
     """Run the rollout and write the video and PNG strip; returns the written paths."""
-    train_cfg, data, env_cfg = single_robot_setup(cfg.checkpoint, max(cfg.duration_s, 0.1), cfg.seed)
-    out = check_depth_cfg(cfg, env_cfg.depth_camera)
+    train_cfg, data, env_cfg = single_robot_setup(cfg.checkpoint, cfg.duration_s, cfg.seed)
+    out = check_depth_cfg(cfg, env_cfg)
     env_cfg.terrain.kind = "curriculum"
     env_cfg.terrain.curriculum = False
     env_cfg.terrain.proportions = {cfg.terrain_type: 1.0}
@@ -96,8 +92,7 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
     obs = env.get_observations()
     for step in range(int(round(cfg.duration_s / env.dt))):
         obs, _, dones, _ = env.step(policy(obs))
-        if hasattr(policy, "reset"):
-            policy.reset(dones)
+        policy.reset(dones)
         env.commands[:] = torch.tensor(cfg.command)
         if step % cam.cfg.update_period_steps:
             continue

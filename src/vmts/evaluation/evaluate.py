@@ -101,8 +101,7 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
     for t in range(steps):
         command = env.commands.clone()  # the command this step is taken under (heading commands update it)
         obs, _, dones, _ = env.step(policy(obs))
-        if hasattr(policy, "reset"):
-            policy.reset(dones)
+        policy.reset(dones)
         # Errors are read before the env resets a fallen robot: step() reports the pre-reset
         # state through its done flags, so only still-alive, not-done robots are counted.
         counted = alive & ~dones
@@ -145,7 +144,6 @@ def evaluate(cfg: EvalCfg) -> dict:
         raise ValueError(
             f"--depth {cfg.depth!r} is for students; checkpoint of method {train_cfg.method!r} has no camera"
         )
-    eval_env_cfg(copy.deepcopy(train_cfg.env), cfg)  # every setting checked before an env is built
     env = make_eval_env(copy.deepcopy(train_cfg.env), cfg)
     try:
         result: dict = {"checkpoint": cfg.checkpoint, "iteration": int(data["iter"])}

@@ -9,6 +9,7 @@ unless the user chose one) or
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,7 +19,7 @@ import torch
 
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.evaluation.policy import make_policy, single_robot_setup
-from vmts.outputs import VIDEO_SUFFIXES, atomic_write, check_output, check_recording
+from vmts.outputs import VIDEO_SUFFIXES, atomic_write, check_output
 from vmts.sim.scene import OFFSCREEN_MAX
 
 MAX_RECORDING_S = 600.0
@@ -45,6 +46,26 @@ class PlayCfg:
     """Seed of the spawn state."""
 
 
+def check_recording(duration_s: float, command: Sequence[float], sizes: Sequence[tuple[str, int, int, int]]) -> None:
+    """Check the numbers of a recording (``play``, ``depth``) before any env is built.
+
+    Args:
+        duration_s: Length of the rollout (s), finite and in (0, ``MAX_RECORDING_S``].
+        command: The fixed (v_x, v_y, yaw rate) command, finite.
+        sizes: (option name, value, lowest, highest) integer settings (pixels, fps).
+
+    Raises:
+        ValueError: naming the option, its value and the accepted range.
+    """
+    if not (math.isfinite(duration_s) and 0 < duration_s <= MAX_RECORDING_S):
+        raise ValueError(f"--duration-s must be a number of seconds in (0, {MAX_RECORDING_S:g}], got {duration_s}")
+    if not all(math.isfinite(c) for c in command):
+        raise ValueError(f"--command must be three finite numbers (v_x m/s, v_y m/s, yaw rate rad/s), got {command}")
+    for name, value, low, high in sizes:
+        if not low <= value <= high:
+            raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value}")
+
+
 def check_play_cfg(cfg: PlayCfg) -> Path:
     """Refuse bad settings before any work; returns the video path.
 
@@ -52,15 +73,8 @@ def check_play_cfg(cfg: PlayCfg) -> Path:
         ValueError: naming the option, its value and what was expected.
     """
     w, h = OFFSCREEN_MAX
-    check_recording(
-        cfg.duration_s,
-        MAX_RECORDING_S,
-        [("--width", cfg.width, 16, w), ("--height", cfg.height, 16, h), ("--fps", cfg.fps, 1, 50)],
-    )
-    if not all(math.isfinite(c) for c in cfg.command):
-        raise ValueError(
-            f"--command must be three finite numbers (v_x m/s, v_y m/s, yaw rate rad/s), got {cfg.command}"
-        )
+    sizes = [("--width", cfg.width, 16, w), ("--height", cfg.height, 16, h), ("--fps", cfg.fps, 1, 50)]
+    check_recording(cfg.duration_s, cfg.command, sizes)
     out = check_output(cfg.output, VIDEO_SUFFIXES, "--output")
     for side in ("_traj.png", "_strip.png"):
         check_output(out.with_name(out.stem + side), (".png",), "--output's side file")
@@ -82,8 +96,7 @@ def play(cfg: PlayCfg) -> list[Path]:
     obs = env.get_observations()
     for step in range(int(round(cfg.duration_s / env.dt))):
         obs, _, dones, _ = env.step(policy(obs))
-        if hasattr(policy, "reset"):
-            policy.reset(dones)
+        policy.reset(dones)
         env.commands[:] = torch.tensor(cfg.command)
         traj["t"].append(step * env.dt)
         traj["height"].append(float(env.base_height[0]))

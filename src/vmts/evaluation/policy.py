@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from typing import Protocol
 
 import torch
 from tensordict import TensorDict
@@ -14,8 +14,18 @@ from vmts.training.config import TrainCfg
 from vmts.training.methods import get_method
 from vmts.training.runner import build_algorithm_for
 
-Policy = Callable[[TensorDict], torch.Tensor]
-"""obs -> [N, 6] actions; a recurrent policy also has ``reset(dones)`` (call it after each env step)."""
+
+class Policy(Protocol):
+    """obs -> [N, 6] actions, and ``reset(dones)`` after each env step (zeroes a recurrent state)."""
+
+    def __call__(self, obs: TensorDict) -> torch.Tensor:
+        """[N, 6] actions for the observations."""
+        ...
+
+    def reset(self, dones: torch.Tensor) -> None:
+        """Forget the recurrent state of the envs that are done."""
+        ...
+
 
 __all__ = ["Policy", "load_policy", "load_train_cfg", "make_policy", "single_robot_setup", "zero_policy"]
 
@@ -29,8 +39,8 @@ def load_policy(data: dict, train_cfg: TrainCfg, env: LocomotionEnv) -> Policy:
         CheckpointError: the env's observation layout is not the one the actor was trained on.
     """
     path = data.get("_path", "<checkpoint>")
-    check_compatible(data, path, train_cfg.method, env, get_method(train_cfg.method).actor_groups)
     method = get_method(train_cfg.method)
+    check_compatible(data, path, train_cfg.method, env, method.actor_groups)
     alg = build_algorithm_for(env, _on_device(train_cfg, str(env.device)))
     try:
         alg.load(data, {"student": True} if method.is_student else {"actor": True}, strict=True)
@@ -56,10 +66,22 @@ class _ActorPolicy:
             self.actor.reset(dones)
 
 
+class _ZeroPolicy:
+    """Zero actions, no state."""
+
+    def __init__(self, env: LocomotionEnv) -> None:
+        self.zeros = torch.zeros(env.num_envs, env.num_actions, device=env.device)
+
+    def __call__(self, obs: TensorDict) -> torch.Tensor:
+        return self.zeros
+
+    def reset(self, dones: torch.Tensor) -> None:
+        """Nothing to reset."""
+
+
 def zero_policy(env: LocomotionEnv) -> Policy:
     """The zero-action baseline: PD targets at the default pose (a robot trying to stand)."""
-    zeros = torch.zeros(env.num_envs, env.num_actions, device=env.device)
-    return lambda obs: zeros
+    return _ZeroPolicy(env)
 
 
 def single_robot_setup(checkpoint: str, duration_s: float, seed: int) -> tuple[TrainCfg | None, dict | None, EnvCfg]:

@@ -164,8 +164,27 @@ def _plain(v: object) -> object:
     return v
 
 
-def setting_value(config: dict, dotted: str) -> object:
-    """The value of a dotted setting name (``config_differences``' names) in a nested config dict."""
+def describe_differences(
+    names: list[str], theirs: dict, mine: dict, theirs_label: str, mine_label: str, limit: int = 4
+) -> str:
+    """``name = value in <theirs_label>, value in <mine_label>; ...`` for dotted setting names of two config dicts.
+
+    Args:
+        names: Dotted names, as :func:`config_differences` returns them.
+        theirs: The config dict the first value is read from (e.g. the checkpoint's).
+        mine: The config dict the second value is read from (e.g. this run's).
+        theirs_label: What ``theirs`` is, for the message.
+        mine_label: What ``mine`` is, for the message.
+        limit: Names shown; more are marked with " ...".
+    """
+    shown = "; ".join(
+        f"{n} = {_setting_value(theirs, n)!r} {theirs_label}, {_setting_value(mine, n)!r} {mine_label}"
+        for n in names[:limit]
+    )
+    return shown + (" ..." if len(names) > limit else "")
+
+
+def _setting_value(config: dict, dotted: str) -> object:
     value: object = config
     for key in dotted.split("."):
         value = value.get(key) if isinstance(value, dict) else None

@@ -22,10 +22,10 @@ from vmts.training.checkpoint import (
     check_compatible,
     checkpoint_method,
     config_differences,
+    describe_differences,
     load_checkpoint,
     observation_layout,
     save_checkpoint,
-    setting_value,
     train_cfg_of,
 )
 from vmts.training.config import TrainCfg, validate_train_cfg
@@ -132,13 +132,10 @@ class Trainer:
         mine_d, theirs_d = self.cfg.to_dict(), theirs.to_dict()
         changed = [d for d in config_differences(mine_d, theirs_d) if d not in RESUME_OVERRIDES]
         if changed:
-            diffs = "; ".join(
-                f"{d} = {setting_value(theirs_d, d)!r} in the checkpoint, {setting_value(mine_d, d)!r} asked"
-                for d in changed[:4]
-            )
+            diffs = describe_differences(changed, theirs_d, mine_d, "in the checkpoint", "asked")
             raise CheckpointError(
                 f"a resumed run trains what its checkpoint {str(path)!r} trained; these settings differ from it: "
-                f"{diffs}{' ...' if len(changed) > 4 else ''} (only {sorted(RESUME_OVERRIDES)} may change)"
+                f"{diffs} (only {sorted(RESUME_OVERRIDES)} may change)"
             )
         return data
 

@@ -16,8 +16,8 @@ from vmts.training.checkpoint import (
     CheckpointError,
     check_compatible,
     config_differences,
+    describe_differences,
     load_train_cfg,
-    setting_value,
 )
 from vmts.training.config import TrainCfg
 from vmts.training.methods import METHODS, get_method
@@ -45,15 +45,9 @@ def student_train_cfg(method: str, teacher_checkpoint: str) -> TrainCfg:
         ValueError: ``method`` is not a student method.
         CheckpointError: the checkpoint is not of the teacher method the student distils.
     """
-    m = get_method(method)
-    if not m.is_student:
+    if not get_method(method).is_student:
         raise ValueError(f"--teacher is for the student methods {student_methods()}; method {method!r} is not one")
-    theirs, _ = load_train_cfg(teacher_checkpoint)
-    if theirs.method != m.teacher_method:
-        raise CheckpointError(
-            f"{method!r} distils a {m.teacher_method!r} teacher; checkpoint {teacher_checkpoint!r} is of method "
-            f"{theirs.method!r}"
-        )
+    theirs, _ = _teacher_checkpoint(method, teacher_checkpoint)
     cfg = TrainCfg(method=method)
     cfg.env = copy.deepcopy(theirs.env)
     cfg.env.num_envs = STUDENT_NUM_ENVS
@@ -75,24 +69,33 @@ def load_teacher(alg: BarlowTwinsDistillation, env: LocomotionEnv, cfg: TrainCfg
             the student's config copies (named with both values), or another observation layout.
     """
     m = get_method(cfg.method)
-    if not cfg.teacher_checkpoint:
-        raise CheckpointError(f"{cfg.method!r} is a student: name its {m.teacher_method!r} teacher with --teacher CKPT")
-    theirs, data = load_train_cfg(cfg.teacher_checkpoint)
     path = cfg.teacher_checkpoint
-    if theirs.method != m.teacher_method:
-        raise CheckpointError(
-            f"{cfg.method!r} distils a {m.teacher_method!r} teacher; {path!r} is of method {theirs.method!r}"
-        )
+    if not path:
+        raise CheckpointError(f"{cfg.method!r} is a student: name its {m.teacher_method!r} teacher with --teacher CKPT")
+    theirs, data = _teacher_checkpoint(cfg.method, path)
     mine_d, theirs_d = cfg.to_dict(), theirs.to_dict()
-    differ = [
-        f"{d} = {setting_value(theirs_d, d)!r} in the teacher, {setting_value(mine_d, d)!r} in the student"
-        for d in config_differences(
-            {k: mine_d[k] for k in COPIED_FROM_TEACHER}, {k: theirs_d[k] for k in COPIED_FROM_TEACHER}
-        )
-    ]
+    differ = config_differences(
+        {k: mine_d[k] for k in COPIED_FROM_TEACHER}, {k: theirs_d[k] for k in COPIED_FROM_TEACHER}
+    )
     if differ:
-        raise CheckpointError(f"the student's teacher networks differ from {path!r}: {'; '.join(differ[:4])}")
+        diffs = describe_differences(differ, theirs_d, mine_d, "in the teacher", "in the student")
+        raise CheckpointError(f"the student's teacher networks differ from {path!r}: {diffs}")
     check_compatible(data, path, m.teacher_method, env, get_method(m.teacher_method).actor_groups)
     alg.load(data, {"teacher": True}, strict=True)
     if cfg.student.init_from_teacher:
         alg.get_policy().init_head_from(alg.teacher)
+
+
+def _teacher_checkpoint(method: str, path: str) -> tuple[TrainCfg, dict]:
+    """The config and content of the teacher checkpoint of student ``method``.
+
+    Raises:
+        CheckpointError: unreadable, or of another method than the student's teacher (both named).
+    """
+    teacher_method = get_method(method).teacher_method
+    theirs, data = load_train_cfg(path)
+    if theirs.method != teacher_method:
+        raise CheckpointError(
+            f"{method!r} distils a {teacher_method!r} teacher; checkpoint {path!r} is of method {theirs.method!r}"
+        )
+    return theirs, data
