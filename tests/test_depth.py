@@ -219,3 +219,26 @@ def test_legs_in_the_image_match_mj_ray():
         assert abs(ref - float(depth.flatten()[p])) < 1e-3, p
     assert leg_pixels > 10  # the legs really are in the image
     env.close()
+
+
+def test_noise_is_drawn_once_per_frame():
+    """The image is identical between two refreshes and noisy anew at each refresh."""
+    cfg = DepthCameraCfg(
+        enabled=True, width=4, height=4, update_period_steps=3, latency_frames=0, far_m=100.0, noise_std_m=0.05
+    )
+    cam = DepthCamera(cfg, CountingCaster(), 1, torch.device("cpu"), torch.Generator().manual_seed(0))
+    ids, z3, q = torch.tensor([0]), torch.zeros(1, 3), torch.tensor([[1.0, 0, 0, 0]])
+    cam.reset(ids, ids, z3, q)
+    images = []
+    for step in range(1, 7):
+        cam.step(torch.tensor([step]), ids, z3, q)
+        images.append(cam.observation())
+    assert torch.equal(images[0], images[1])  # steps 1, 2 hold the reset frame
+    assert not torch.equal(images[1], images[2])  # step 3 refreshes
+    assert torch.equal(images[2], images[3]) and torch.equal(images[3], images[4])
+    # the noise has the configured size (normalised by the clip range)
+    cam.cfg.noise_std_m = 0.0
+    noise = (images[5] - cam._to_image(cam.output)) * (cfg.far_m - cfg.near_m)
+    assert 0.005 < noise.std().item() < 0.2
+    images[5] += 1.0  # the observation is a copy: the camera's image is untouched
+    assert not torch.equal(images[5], cam.observation())

@@ -5,7 +5,7 @@ import torch
 from tensordict import TensorDict
 
 from vmts.algorithms.barlow_twins import barlow_twins_loss
-from vmts.policies.student import DepthEncoder, DepthStudent
+from vmts.policies.student import DepthEncoder, DepthStudent, encode_held_frames
 from vmts.policies.teachers import TSTeacher
 
 B, L, D = 6, 5, 29
@@ -112,3 +112,58 @@ def test_missing_groups_are_named():
     obs = _obs()
     with pytest.raises(ValueError, match=r"lacks \['depth'\]"):
         DepthStudent(obs, {"student": ["policy", "proprio_history"]}, "student", 6)
+
+
+def test_held_frames_encode_like_every_step():
+    """encode_held_frames gives every step's latent and the same gradient as encoding each step."""
+    torch.manual_seed(0)
+    enc = DepthEncoder(40, 64)
+    t, b = 7, 4
+    frames = torch.rand(t, b, 1, 40, 64) - 0.5
+    hold = torch.rand(t, b) < 0.6
+    for i in range(1, t):
+        frames[i, hold[i]] = frames[i - 1, hold[i]]
+    held = encode_held_frames(enc, frames)
+    every = enc(frames.flatten(0, 1)).view(t, b, -1)
+    torch.testing.assert_close(held, every, rtol=0, atol=1e-6)
+    g_held = torch.autograd.grad(held.square().sum(), list(enc.parameters()))
+    g_every = torch.autograd.grad(every.square().sum(), list(enc.parameters()))
+    for a, e in zip(g_held, g_every, strict=True):
+        torch.testing.assert_close(a, e, rtol=1e-4, atol=1e-6)
+
+
+def test_rollout_latent_cache_matches_and_invalidates():
+    """Without gradient, unchanged images reuse their latents; an optimizer step invalidates them."""
+    obs = _obs()
+    student = _student(obs)
+    enc = student.depth_encoder
+    with torch.inference_mode():
+        first = student.depth_latent(obs["depth"])
+    depth = obs["depth"].clone()
+    depth[2] += 0.1  # one env has a new frame
+    calls = []
+    hook = enc.register_forward_hook(lambda m, i, o: calls.append(i[0].shape[0]))
+    with torch.inference_mode():
+        second = student.depth_latent(depth)
+    assert calls == [1]  # only the changed image went through the CNN
+    torch.testing.assert_close(second, enc(depth).detach(), rtol=0, atol=1e-6)
+    torch.testing.assert_close(second[[0, 1, 3, 4, 5]], first[[0, 1, 3, 4, 5]], rtol=0, atol=0)
+    opt = torch.optim.SGD(enc.parameters(), lr=0.1)
+    enc(depth).sum().backward()
+    opt.step()
+    calls.clear()
+    with torch.inference_mode():
+        third = student.depth_latent(depth)
+    assert calls == [B]  # new weights: every image is encoded again
+    hook.remove()
+    torch.testing.assert_close(third, enc(depth).detach(), rtol=0, atol=1e-6)
+
+
+def test_step_with_depth_latent_is_the_forward_pass():
+    obs = _obs()
+    student = _student(obs)
+    student.reset()
+    a = student(obs)
+    student.reset()
+    b = student.step_with_depth_latent(obs, student.depth_encoder(obs["depth"]))
+    torch.testing.assert_close(a, b)

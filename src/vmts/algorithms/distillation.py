@@ -11,6 +11,11 @@ same stored observations, recomputed here under ``no_grad`` (rsl_rl's storage ke
 teacher's actions). beta = 0 gives the paper's "w/o Barlow" and TS students (action imitation only).
 Gradients are accumulated over ``gradient_length`` steps (truncated backpropagation through time),
 as in rsl_rl. The teacher never receives a gradient and is never updated.
+
+A student with a depth CNN (``depth_group`` and ``step_with_depth_latent``) has each window's
+distinct images encoded once, in one batch (:func:`~vmts.policies.student.encode_held_frames`):
+the camera holds each frame for several policy steps, and the loss and gradients are the same
+as encoding every step.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from rsl_rl.algorithms import Distillation
 from torch import nn
 
 from vmts.algorithms.barlow_twins import DEFAULT_LAMBDA, barlow_twins_loss
+from vmts.policies.student import encode_held_frames
 
 
 class BarlowTwinsDistillation(Distillation):
@@ -50,30 +56,36 @@ class BarlowTwinsDistillation(Distillation):
             self.student.reset(hidden_state=self.last_hidden_states[0])
             self.teacher.reset(hidden_state=self.last_hidden_states[1])
             self.student.detach_hidden_state()
-            for batch in self.storage.generator():
-                actions = self.student(batch.observations)
-                behavior = self.loss_fn(actions, batch.privileged_actions)
-                step_loss = behavior
-                if self.bt_coef > 0:
-                    with torch.no_grad():
-                        z_t = self.teacher.encode(batch.observations)
-                    bt = barlow_twins_loss(self.student.last_encoding, z_t, self.bt_lambda)
-                    step_loss = behavior + self.bt_coef * bt.loss
-                    sums["barlow_twins"] += bt.loss.item()
-                    sums["bt_on_diagonal"] += bt.on_diagonal.item()
-                    sums["bt_off_diagonal"] += bt.off_diagonal.item()
-                loss = loss + step_loss
-                sums["behavior"] += behavior.item()
-                count += 1
-                if count % self.gradient_length == 0:
-                    self._step(loss)
-                    loss = 0.0
-                dones = batch.dones.view(-1)
-                self.student.reset(dones)
-                self.teacher.reset(dones)
-                self.student.detach_hidden_state(dones)
-        if isinstance(loss, torch.Tensor):  # the steps after the last full gradient_length window
-            self._step(loss)
+            storage = self.storage
+            num_steps = storage.num_transitions_per_env
+            for start in range(0, num_steps, self.gradient_length):
+                window = range(start, min(start + self.gradient_length, num_steps))
+                depth_latents = self._depth_latents(window)
+                for k, i in enumerate(window):  # k: step in the window, i: step in the rollout
+                    obs = storage.observations[i]
+                    if depth_latents is None:
+                        actions = self.student(obs)
+                    else:
+                        actions = self.student.step_with_depth_latent(obs, depth_latents[k])
+                    behavior = self.loss_fn(actions, storage.privileged_actions[i])
+                    step_loss = behavior
+                    if self.bt_coef > 0:
+                        with torch.no_grad():
+                            z_t = self.teacher.encode(obs)
+                        bt = barlow_twins_loss(self.student.last_encoding, z_t, self.bt_lambda)
+                        step_loss = behavior + self.bt_coef * bt.loss
+                        sums["barlow_twins"] += bt.loss.item()
+                        sums["bt_on_diagonal"] += bt.on_diagonal.item()
+                        sums["bt_off_diagonal"] += bt.off_diagonal.item()
+                    loss = loss + step_loss
+                    sums["behavior"] += behavior.item()
+                    count += 1
+                    dones = storage.dones[i].view(-1)
+                    self.student.reset(dones)
+                    self.teacher.reset(dones)
+                    self.student.detach_hidden_state(dones)
+                self._step(loss)
+                loss = 0.0
         self.last_hidden_states = (self.student.get_hidden_state(), self.teacher.get_hidden_state())
         self.student.detach_hidden_state()
         self.student.update_normalization(self.storage.observations.flatten(0, 1))
@@ -83,6 +95,14 @@ class BarlowTwinsDistillation(Distillation):
             for k in ("barlow_twins", "bt_on_diagonal", "bt_off_diagonal"):
                 out.pop(k)
         return out
+
+    def _depth_latents(self, window: range) -> torch.Tensor | None:
+        """[T, B, depth_dim] latents of the window's stored images (None for a student without a CNN)."""
+        group = getattr(self.student, "depth_group", None)
+        if group is None or not hasattr(self.student, "step_with_depth_latent"):
+            return None
+        depth = self.storage.observations[window.start : window.stop][group]
+        return encode_held_frames(self.student.depth_encoder, depth)
 
     def _step(self, loss: torch.Tensor) -> None:
         self.optimizer.zero_grad()

@@ -17,6 +17,13 @@ normalizer of o_t; the depth image comes normalized to [-0.5, 0.5] from the came
 The GRU runs one policy step at a time in rollouts and in rsl_rl's distillation update (which
 walks the stored steps in order); its hidden state is zeroed for envs that are done
 (``reset(dones)``) and detached for truncated backpropagation (``detach_hidden_state``).
+
+The camera refreshes at 10 Hz and the policy runs at 50 Hz, so four steps in five hand the same
+image again. The CNN, the student's main cost, runs once per image: in rollouts (no gradient) the
+latent of an env whose image is unchanged is reused (:meth:`DepthStudent.depth_latent`); the
+distillation update encodes each distinct image of a window once (:func:`encode_held_frames`)
+and passes the latents in (:meth:`DepthStudent.step_with_depth_latent`). Both give the same
+numbers as encoding every step.
 """
 
 from __future__ import annotations
@@ -59,6 +66,9 @@ class DepthEncoder(nn.Module):
             nn.ELU(),
             nn.Flatten(),
         )
+        # channels-last convolutions run 2.5x faster forward and backward on a CPU (oneDNN);
+        # the parameters keep that layout through state-dict loads, copies and .to(device)
+        self.conv.to(memory_format=torch.channels_last)
         with torch.no_grad():
             flat = self.conv(torch.zeros(1, 1, height, width)).shape[1]
         self.fc = nn.Sequential(nn.Linear(flat, hidden_dim), nn.ELU(), nn.Linear(hidden_dim, output_dim))
@@ -66,7 +76,7 @@ class DepthEncoder(nn.Module):
 
     def forward(self, depth: torch.Tensor) -> torch.Tensor:
         """[B, 1, H, W] depth (normalized) -> [B, output_dim]."""
-        return self.fc(self.conv(depth))
+        return self.fc(self.conv(depth.contiguous(memory_format=torch.channels_last)))
 
 
 class DepthStudent(MLPModel):
@@ -131,6 +141,13 @@ class DepthStudent(MLPModel):
         self.to_encoding = nn.Linear(rnn_hidden_dim, encoding_dim)
         self.last_encoding: torch.Tensor | None = None
         """[B, encoding_dim] z_S of the last forward pass (with its graph, for the Barlow Twins loss)."""
+        self._depth_cache: tuple[torch.Tensor, torch.Tensor, tuple[int, ...]] | None = None
+        """(last images [B, 1, H, W], their latents [B, depth_dim], encoder parameter versions)."""
+
+    @property
+    def depth_group(self) -> str:
+        """Name of the depth image group."""
+        return self._groups[2]
 
     # ------------------------------------------------------------------ MLPModel interface
     def _get_obs_dim(self, obs: TensorDict, obs_groups: dict[str, list[str]], obs_set: str) -> tuple[list[str], int]:
@@ -165,13 +182,46 @@ class DepthStudent(MLPModel):
         """
         if masks is not None:
             raise NotImplementedError("the depth student runs one step at a time (distillation), not padded batches")
-        proprio, history, depth = self._groups
+        return self._latent(obs, self.depth_latent(obs[self._groups[2]]))
+
+    def _latent(self, obs: TensorDict, depth_latent: torch.Tensor) -> torch.Tensor:
+        """[B, |o_t| + encoding_dim] of one step from its [B, depth_dim] depth latent; advances the GRU."""
+        proprio, history, _ = self._groups
         o_t = self.obs_normalizer(obs[proprio])
         hist = self.obs_normalizer(obs[history]).flatten(1)
-        fused = self.fusion(torch.cat([self.depth_encoder(obs[depth]), self.history_encoder(hist)], dim=-1))
+        fused = self.fusion(torch.cat([depth_latent, self.history_encoder(hist)], dim=-1))
         z = self.to_encoding(self.rnn(fused).squeeze(0))
         self.last_encoding = z
         return torch.cat([o_t, z], dim=-1)
+
+    def step_with_depth_latent(self, obs: TensorDict, depth_latent: torch.Tensor) -> torch.Tensor:
+        """[B, A] deterministic actions of one step whose images are already encoded ([B, depth_dim])."""
+        mean = self.mlp(self._latent(obs, depth_latent))
+        return mean if self.distribution is None else self.distribution.deterministic_output(mean)
+
+    def depth_latent(self, depth: torch.Tensor) -> torch.Tensor:
+        """[B, 1, H, W] images -> [B, depth_dim] latents; without gradient, unchanged images reuse theirs.
+
+        The cache holds the last batch's images and latents and is valid while the encoder's
+        parameters are unchanged (their version counters; an optimizer step or a state-dict load
+        invalidates it). With gradients on, every image is encoded (the graph must reach the CNN).
+        """
+        if torch.is_grad_enabled():
+            return self.depth_encoder(depth)
+        versions = tuple(p._version for p in self.depth_encoder.parameters())
+        cache = self._depth_cache
+        if cache is None or cache[0].shape != depth.shape or cache[0].device != depth.device or cache[2] != versions:
+            latent = self.depth_encoder(depth)
+        else:
+            changed = (depth != cache[0]).flatten(1).any(dim=1)
+            if bool(changed.all()):
+                latent = self.depth_encoder(depth)
+            else:
+                latent = cache[1].clone()
+                if bool(changed.any()):
+                    latent[changed] = self.depth_encoder(depth[changed])
+        self._depth_cache = (depth.clone(), latent, versions)
+        return latent
 
     def encode(self, obs: TensorDict) -> torch.Tensor:
         """[B, encoding_dim] z_S of one step (advances the hidden state like a forward pass)."""
@@ -225,6 +275,27 @@ class DepthStudent(MLPModel):
             for name, buf in self.obs_normalizer.named_buffers():
                 src = dict(teacher.obs_normalizer.named_buffers())[name]
                 buf.copy_(src[..., :d] if src.dim() > 0 and src.shape[-1] >= d else src)
+
+
+def encode_held_frames(encoder: nn.Module, depth: torch.Tensor) -> torch.Tensor:
+    """Encode a window of stored images, each distinct one once: [T, B, 1, H, W] -> [T, B, D].
+
+    An env's image at step t counts as new when t = 0 or it differs from its image at t - 1 (the
+    camera holds a frame for several policy steps). The new images go through ``encoder`` in one
+    batch; every step gets the latent of its env's latest new image, so the gradient of a held
+    image's latent is the sum over the steps that saw it, as if each step had been encoded.
+    """
+    t, b = depth.shape[:2]
+    new = torch.ones(t, b, dtype=torch.bool, device=depth.device)
+    new[1:] = (depth[1:] != depth[:-1]).flatten(2).any(dim=2)
+    steps = torch.arange(t, device=depth.device)[:, None].expand(t, b)
+    source_step = torch.where(new, steps, torch.zeros_like(steps)).cummax(dim=0).values  # [T, B]
+    flat_new = new.flatten().nonzero(as_tuple=False).flatten()  # indices into the [T * B] images
+    latents = encoder(depth.flatten(0, 1)[flat_new])  # [U, D]
+    row = torch.full((t * b,), -1, dtype=torch.long, device=depth.device)
+    row[flat_new] = torch.arange(len(flat_new), device=depth.device)
+    source = source_step * b + torch.arange(b, device=depth.device)[None, :]
+    return latents[row[source.flatten()]].view(t, b, -1)
 
 
 class _OnnxStudent(nn.Module):

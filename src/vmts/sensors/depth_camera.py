@@ -160,7 +160,9 @@ class DepthCamera:
         self.latest = torch.full(shape, cfg.far_m, device=device)
         """[N, H, W] last captured z-depth (m), before noise."""
         self.output = torch.full(shape, cfg.far_m, device=device)
-        """[N, H, W] z-depth (m) the policy sees now (after latency)."""
+        """[N, H, W] z-depth (m) the policy sees now (after latency), before noise."""
+        self.image = self._to_image(self.output)
+        """[N, 1, H, W] the policy's image of ``output``: noisy, clipped, normalised (see :meth:`observation`)."""
         self.randomize(torch.arange(n, device=device))
 
     def randomize(self, env_ids: torch.Tensor) -> None:
@@ -243,6 +245,7 @@ class DepthCamera:
         self.latest[ids] = frame
         if self.cfg.latency_frames == 0:
             self.output[ids] = frame
+        self.image[ids] = self._to_image(self.output[ids])
 
     def reset(
         self,
@@ -264,11 +267,21 @@ class DepthCamera:
             )
         self.latest[env_ids] = frame
         self.output[env_ids] = frame
+        self.image[env_ids] = self._to_image(frame)
 
     def observation(self) -> torch.Tensor:
-        """[N, 1, H, W] the policy's image: noisy, clipped to [near, far], normalised to [-0.5, 0.5]."""
+        """[N, 1, H, W] the policy's image: noisy, clipped to [near, far], normalised to [-0.5, 0.5].
+
+        The noise is drawn once per frame (when a frame reaches the policy), not per policy step:
+        between two refreshes a real camera's driver hands the same image again, and a held image
+        lets the student encode each frame once (:class:`~vmts.policies.student.DepthStudent`).
+        """
+        return self.image.clone()
+
+    def _to_image(self, depth_m: torch.Tensor) -> torch.Tensor:
+        """[K, H, W] z-depth (m) -> [K, 1, H, W] noisy, clipped to [near, far], normalised to [-0.5, 0.5]."""
         c = self.cfg
-        d = self.output
+        d = depth_m
         if c.noise_std_m > 0:
             d = d + torch.randn(d.shape, generator=self.generator, device=d.device) * c.noise_std_m
         d = torch.clamp(d, c.near_m, c.far_m)
