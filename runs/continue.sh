@@ -7,13 +7,6 @@ set -u
 cd "$(dirname "$0")/.."
 . runs/lib.sh
 N=${N:-1400}
-vmts() {
-  if [ -n "${VMTS_SRC:-}" ]; then
-    .venv/bin/python -c "import sys; sys.path.insert(0, '$VMTS_SRC'); from vmts.cli import main; sys.exit(main())" "$@"
-  else
-    .venv/bin/vmts "$@"
-  fi
-}
 for name in ${NAMES:-vmts_teacher ts_teacher blind}; do
   src=results/teachers/$name
   ckpt=$(newest "$src")

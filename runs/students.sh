@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The paper's four students, each distilled from the committed teacher of its kind for N iterations
 # (256 robots with the depth camera, 24 steps each), one after the other (one run owns the 2 cores).
-# A run that was cut goes on from its last checkpoint (--resume). Collect with runs/finish.sh NAME...
+# A run that was cut goes on from its last checkpoint (--resume). Collect with runs/student_probe.sh NAME.
+# VMTS_SRC=path/to/src runs a frozen copy of the code (see runs/lib.sh).
 set -u
 cd "$(dirname "$0")/.."
 . runs/lib.sh
@@ -10,9 +11,9 @@ for pair in ${PAIRS:-vmts_student:vmts_teacher vmts_student_no_bt:vmts_teacher v
   name=${pair%%:*}
   run=$(ls -d runs/logs/"$name"/*/ 2>/dev/null | tail -1)
   if [ -n "$run" ] && [ -n "$(newest "$run")" ]; then
-    .venv/bin/vmts train --resume "$(newest "$run")" --max-iterations "$N" --max-minutes 0 >> "runs/$name.log" 2>&1
+    vmts train --resume "$(newest "$run")" --max-iterations "$N" --max-minutes 0 >> "runs/$name.log" 2>&1
   else
-    .venv/bin/vmts train --method "$name" --teacher "$(newest "results/teachers/${pair##*:}")" \
+    vmts train --method "$name" --teacher "$(newest "results/teachers/${pair##*:}")" \
       --max-iterations "$N" --max-minutes 0 --log-root runs/logs --experiment "$name" >> "runs/$name.log" 2>&1
   fi
 done
