@@ -81,6 +81,18 @@ CASES = {
         + ["--env.terrain.max-init-level", "50"],
         ["max_init_level", "50", "9"],
     ),
+    "eval --protocol unknown": (
+        ["eval", "--checkpoint", "{ws}/terrain_run/model_1.pt", "--protocol", "papr"],
+        ["'papr'", "tile", "paper"],
+    ),
+    "eval --protocol paper on a flat-ground checkpoint": (
+        ["eval", "--checkpoint", "{ws}/run/model_1.pt", "--protocol", "paper"],
+        ["flat ground", "curriculum"],
+    ),
+    "eval --num-seeds 0": (
+        ["eval", "--checkpoint", "{ws}/run/model_1.pt", "--num-seeds", "0"],
+        ["num_seeds", "got 0"],
+    ),
     "eval --terrain-level -5": (
         ["eval", "--checkpoint", "{ws}/terrain_run/model_1.pt", "--terrain-level", "-5"],
         ["terrain_level", "-5", "[0, 3]"],

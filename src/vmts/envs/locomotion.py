@@ -445,21 +445,30 @@ class LocomotionEnv(VecEnv):
             raise ValueError(f"level {level} must be in [0, {self.cfg.terrain.num_levels}) of a curriculum terrain")
         self.set_terrain_levels(torch.full_like(levels, level))
 
-    def set_terrain_levels(self, levels: torch.Tensor) -> None:
-        """Put every robot on [N] given levels of its terrain column and reset it there (resumed runs).
+    def set_terrain_levels(self, levels: torch.Tensor, columns: torch.Tensor | None = None) -> None:
+        """Put every robot on [N] given levels (and columns) of the grid and reset it there.
+
+        Args:
+            levels: [N] row of each robot (resumed runs, evaluation).
+            columns: [N] column (terrain type) of each robot; None keeps the columns.
 
         Raises:
-            ValueError: the terrain has no levels, or ``levels`` has another shape or leaves the grid.
+            ValueError: the terrain has no levels, or ``levels``/``columns`` has another shape or leaves the grid.
         """
         own = getattr(self.terrain, "levels", None)
-        if own is None or levels.shape != own.shape:
+        if own is None or levels.shape != own.shape or (columns is not None and columns.shape != own.shape):
+            shapes = tuple(levels.shape) if columns is None else (tuple(levels.shape), tuple(columns.shape))
             raise ValueError(
-                f"terrain levels of shape {tuple(levels.shape)} do not fit this env "
+                f"terrain levels/columns of shape {shapes} do not fit this env "
                 f"({'no curriculum' if own is None else tuple(own.shape)})"
             )
-        if levels.numel() and not (int(levels.min()) >= 0 and int(levels.max()) < self.cfg.terrain.num_levels):
-            raise ValueError(f"terrain levels must be in [0, {self.cfg.terrain.num_levels}), got {levels.tolist()}")
+        tc = self.cfg.terrain
+        for name, v, hi in (("levels", levels, tc.num_levels), ("columns", columns, tc.num_cols)):
+            if v is not None and v.numel() and not (int(v.min()) >= 0 and int(v.max()) < hi):
+                raise ValueError(f"terrain {name} must be in [0, {hi}), got {v.tolist()}")
         own[:] = levels.to(own.device)
+        if columns is not None:
+            self.terrain.cols[:] = columns.to(own.device)
         self._reset_envs(torch.arange(self.num_envs, device=self.device), curriculum=False)
         self._refresh_base_state(*self.sim.joint_state())
         self._update_heading_commands()

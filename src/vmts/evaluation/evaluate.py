@@ -1,9 +1,23 @@
-"""The paper's evaluation protocol: velocity error, base height error and survival time.
+"""Evaluation: velocity error, base height error and survival time (the paper's metrics).
 
 N robots get random commands (resampled as in training) and run for a fixed duration without
 resets: a robot that falls stays dead, its survival time is the time of the fall, and its
 errors are averaged over the steps it was alive. The zero-action policy (PD targets at the
-default pose) is evaluated in the same call as a reference.
+default pose) is evaluated in the same call as a reference. Two protocols
+(``vmts.evaluation.protocol``): "tile" puts the robots on training's tiles at one level;
+"paper" is the protocol of the paper's table (128 robots, 100 s, fixed proportions, large
+worlds, several seeds with 95% confidence intervals).
+
+Metrics, per robot, then averaged over robots (and over seeds):
+
+- ``lin_vel_error_m_s``: mean over alive steps of |v_cmd_xy - v_xy| (body frame, m/s);
+- ``yaw_rate_error_rad_s``: mean over alive steps of |w_cmd_z - w_z| (rad/s);
+- ``base_height_error_m``: mean over alive steps of |h - h_target|, h measured against the ground
+  under the robot as the reward measures it (``LocomotionEnv.base_height``);
+- ``survival_time_s``: time to the first termination, the duration if none;
+- ``survival_fraction``: share of robots alive at the end;
+- ``on_terrain_fraction`` / ``on_platform_fraction`` (tile worlds): share of alive robot-time with
+  the base inside the terrain part of its tile (0.5 m inside its edge) / on its spawn platform.
 """
 
 from __future__ import annotations
@@ -19,10 +33,14 @@ import torch
 from vmts.envs.config import EnvCfg, check_env_memory
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.evaluation.policy import Policy, load_policy, load_train_cfg, zero_policy
+from vmts.evaluation.protocol import PROTOCOLS, aggregate_seeds, paper_placement, paper_terrain_cfg, robot_counts
 from vmts.outputs import atomic_write_text, check_output
+from vmts.training.config import TrainCfg
 
 MAX_DURATION_S = 3600.0
 """Longest evaluation accepted (the paper's runs are 100 s)."""
+TILE_RIM_M = 0.5
+"""Width of a tile's edge band that is not its terrain (slopes end and rough ground fades out there)."""
 
 
 @dataclass
@@ -31,12 +49,17 @@ class EvalCfg:
 
     checkpoint: str
     """Checkpoint file (model_*.pt) written by ``vmts train``."""
-    num_envs: int = 64
-    """Robots evaluated in parallel."""
-    duration_s: float = 20.0
-    """Seconds each robot runs (paper: 100 s)."""
+    protocol: str = "tile"
+    """"tile" (training's tiles at --terrain-level) or "paper" (the paper's table: 128 robots, 100 s,
+    48 m worlds of every type at d = 1/3 and 2/3, 3 seeds; see vmts.evaluation.protocol)."""
+    num_envs: int | None = None
+    """Robots evaluated in parallel (default: the protocol's, tile 64, paper 128)."""
+    duration_s: float | None = None
+    """Seconds each robot runs (default: the protocol's, tile 20 s, paper 100 s)."""
+    num_seeds: int | None = None
+    """Seeds run one after the other: seed, seed + 1, ... (default: tile 1, paper 3)."""
     seed: int = 1
-    """Seed of commands, spawn states and physics randomization."""
+    """First seed of commands, spawn states and physics randomization."""
     randomize_physics: bool = True
     """Keep the training's domain randomization of mass, friction, gains, delay."""
     pushes: bool = False
@@ -47,26 +70,61 @@ class EvalCfg:
     zero_action_baseline: bool = True
     """Also evaluate the zero-action policy."""
     terrain_level: int = -1
-    """On terrain: put every robot on this level (-1: the random initial levels of training)."""
+    """Tile protocol on terrain: put every robot on this level (-1: the random initial levels of training)."""
     output: str = ""
     """Write the JSON here as well as printing it."""
 
 
-def eval_env_cfg(base: EnvCfg, cfg: EvalCfg) -> EnvCfg:
-    """The training env config turned into the evaluation one."""
-    if cfg.num_envs < 1:
-        raise ValueError(f"num_envs must be >= 1, got {cfg.num_envs}")
-    check_env_memory(cfg.num_envs, "num_envs")
-    if not (math.isfinite(cfg.duration_s) and 0 < cfg.duration_s <= MAX_DURATION_S):
-        raise ValueError(f"duration_s must be a number of seconds in (0, {MAX_DURATION_S:g}], got {cfg.duration_s}")
+def resolved(cfg: EvalCfg) -> EvalCfg:
+    """``cfg`` with the protocol's defaults filled in and every value checked.
+
+    Raises:
+        ValueError: an unknown protocol, or a value out of range (named with what was expected).
+    """
+    if cfg.protocol not in PROTOCOLS:
+        raise ValueError(f"unknown --protocol {cfg.protocol!r}; expected one of {list(PROTOCOLS)}")
+    p = PROTOCOLS[cfg.protocol]
+    out = copy.copy(cfg)
+    out.num_envs = p.num_envs if cfg.num_envs is None else cfg.num_envs
+    out.duration_s = p.duration_s if cfg.duration_s is None else cfg.duration_s
+    out.num_seeds = p.num_seeds if cfg.num_seeds is None else cfg.num_seeds
+    if isinstance(out.num_envs, bool) or not isinstance(out.num_envs, int) or out.num_envs < 1:
+        raise ValueError(f"num_envs must be an integer >= 1, got {out.num_envs!r}")
+    check_env_memory(out.num_envs, "num_envs")
+    if not (math.isfinite(out.duration_s) and 0 < out.duration_s <= MAX_DURATION_S):
+        raise ValueError(f"duration_s must be a number of seconds in (0, {MAX_DURATION_S:g}], got {out.duration_s}")
+    if isinstance(out.num_seeds, bool) or not isinstance(out.num_seeds, int) or not 1 <= out.num_seeds <= MAX_SEEDS:
+        raise ValueError(f"num_seeds must be an integer in [1, {MAX_SEEDS}], got {out.num_seeds!r}")
+    if cfg.protocol == "paper" and cfg.terrain_level != -1:
+        raise ValueError(
+            f"--terrain-level {cfg.terrain_level} is for the tile protocol; the paper protocol fixes its levels "
+            "(d = 1/3 and 2/3)"
+        )
+    return out
+
+
+MAX_SEEDS = 100
+"""Most seeds one evaluation runs."""
+
+
+def eval_env_cfg(base: EnvCfg, cfg: EvalCfg, seed: int | None = None) -> EnvCfg:
+    """The training env config turned into the evaluation one (for ``seed``, default ``cfg.seed``)."""
+    cfg = resolved(cfg)
     base.num_envs = cfg.num_envs
-    base.seed = cfg.seed
+    base.seed = cfg.seed if seed is None else seed
     base.episode_length_s = cfg.duration_s + 1.0  # no timeout inside the window
     base.randomization.enabled = cfg.randomize_physics
     if not cfg.pushes:
         base.randomization.push_interval_s = 0.0
     base.terrain.curriculum = False
-    if cfg.terrain_level != -1:
+    if cfg.protocol == "paper":
+        if base.terrain.kind == "flat":
+            raise ValueError(
+                "the paper protocol evaluates on terrain, but the checkpoint was trained on flat ground; "
+                "expected a checkpoint trained with --env.terrain.kind curriculum (or --protocol tile)"
+            )
+        base.terrain = paper_terrain_cfg(base.terrain)
+    elif cfg.terrain_level != -1:
         if base.terrain.kind == "flat":
             raise ValueError(
                 f"terrain_level {cfg.terrain_level} given, but the checkpoint was trained on flat ground, which has "
@@ -80,10 +138,15 @@ def eval_env_cfg(base: EnvCfg, cfg: EvalCfg) -> EnvCfg:
     return base
 
 
-def make_eval_env(base: EnvCfg, cfg: EvalCfg) -> LocomotionEnv:
-    """The evaluation env, with robots moved to ``cfg.terrain_level`` where one is given."""
-    env = LocomotionEnv(eval_env_cfg(base, cfg), device="cpu")
-    if cfg.terrain_level >= 0 and base.terrain.kind != "flat":
+def make_eval_env(base: EnvCfg, cfg: EvalCfg, seed: int | None = None) -> LocomotionEnv:
+    """The evaluation env of ``seed``: robots on the protocol's tiles (or on ``cfg.terrain_level``)."""
+    counts = robot_counts(base.terrain.proportions, resolved(cfg).num_envs) if cfg.protocol == "paper" else {}
+    env_cfg = eval_env_cfg(base, cfg, seed)
+    env = LocomotionEnv(env_cfg, device="cpu")
+    if cfg.protocol == "paper":
+        columns, levels = paper_placement(counts, env_cfg.terrain.num_levels, env.device)
+        env.set_terrain_levels(levels, columns)
+    elif cfg.terrain_level >= 0 and base.terrain.kind != "flat":
         env.place_on_level(cfg.terrain_level)
     return env
 
@@ -96,6 +159,9 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
     survival = torch.full((n,), float(steps), device=dev)
     sums = {k: torch.zeros(n, device=dev) for k in ("vel", "yaw", "height")}
     alive_steps = torch.zeros(n, device=dev)
+    tc = env.cfg.terrain
+    tiles = tc.kind != "flat"
+    on_terrain, on_platform = torch.zeros(n, device=dev), torch.zeros(n, device=dev)
     target = env.cfg.rewards.params.base_height_target_m
     obs = env.get_observations()
     for t in range(steps):
@@ -110,6 +176,10 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
         sums["yaw"] += torch.where(counted, torch.abs(command[:, 2] - env.base_ang_vel_b[:, 2]), 0.0)
         sums["height"] += torch.where(counted, torch.abs(env.base_height - target), 0.0)
         alive_steps += counted.float()
+        if tiles:  # each world is its tile, centred at the origin
+            r = env.base_pos_w[:, :2].abs().amax(dim=1)
+            on_terrain += (counted & (r <= tc.tile_size_m / 2 - TILE_RIM_M)).float()
+            on_platform += (counted & (r <= tc.platform_half_m)).float()
         newly_dead = alive & dones
         survival[newly_dead] = float(t + 1)
         alive &= ~dones
@@ -121,22 +191,36 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
         "survival_time_s": survival * env.dt,
         "survival_fraction": alive.float(),
     }
+
     out: dict = {k: float(v.mean()) for k, v in per_env.items()}
+    if tiles:  # shares of all alive robot-time
+        time = alive_steps.sum().clamp(min=1.0)
+        out["on_terrain_fraction"] = float(on_terrain.sum() / time)
+        out["on_platform_fraction"] = float(on_platform.sum() / time)
     types = env.terrain.terrain_type()
     if env.terrain.num_types > 1:
-        out["per_terrain_type"] = {
-            name: {
-                "num_robots": int((types == k).sum()),
-                **{m: float(v[types == k].mean()) for m, v in per_env.items()},
-            }
-            for k, name in enumerate(env.terrain.type_names)
-            if (types == k).any()
-        }
+        out["per_terrain_type"] = {}
+        for k, name in enumerate(env.terrain.type_names):
+            mask = types == k
+            if not mask.any():
+                continue
+            row: dict = {"num_robots": int(mask.sum()), **{m: float(v[mask].mean()) for m, v in per_env.items()}}
+            if tiles:
+                time = alive_steps[mask].sum().clamp(min=1.0)
+                row["on_terrain_fraction"] = float(on_terrain[mask].sum() / time)
+                row["on_platform_fraction"] = float(on_platform[mask].sum() / time)
+            out["per_terrain_type"][name] = row
     return out
 
 
 def evaluate(cfg: EvalCfg) -> dict:
-    """Evaluate a checkpoint (and the zero-action baseline) under the protocol."""
+    """Evaluate a checkpoint (and the zero-action baseline) under the protocol, seed after seed.
+
+    With one seed, ``policy`` and ``zero_action`` hold that run's metrics; with several they hold
+    the means over seeds, ``policy_ci95`` / ``zero_action_ci95`` the 95% half-widths and
+    ``policy_per_seed`` / ``zero_action_per_seed`` every run.
+    """
+    cfg = resolved(cfg)
     if cfg.depth not in DEPTH_MODES:
         raise ValueError(f"--depth must be one of {list(DEPTH_MODES)}, got {cfg.depth!r}")
     train_cfg, data = load_train_cfg(cfg.checkpoint)
@@ -144,23 +228,49 @@ def evaluate(cfg: EvalCfg) -> dict:
         raise ValueError(
             f"--depth {cfg.depth!r} is for students; checkpoint of method {train_cfg.method!r} has no camera"
         )
-    env = make_eval_env(copy.deepcopy(train_cfg.env), cfg)
-    try:
-        result: dict = {"checkpoint": cfg.checkpoint, "iteration": int(data["iter"])}
-        policy = load_policy(data, train_cfg, env)
-        if cfg.depth == "far":
-            policy = _FarDepth(policy)
-        result["policy"] = rollout_metrics(env, policy, cfg.duration_s)
+    eval_env_cfg(copy.deepcopy(train_cfg.env), cfg)  # every setting is refused before the first (long) run
+    seeds = [cfg.seed + k for k in range(cfg.num_seeds)]
+    runs: dict[str, list[dict]] = {"policy": [], "zero_action": []}
+    for seed in seeds:
+        runs["policy"].append(_run(cfg, train_cfg, data, seed, zero_action=False))
         if cfg.zero_action_baseline:
-            env.close()
-            env = make_eval_env(copy.deepcopy(train_cfg.env), cfg)
-            result["zero_action"] = rollout_metrics(env, zero_policy(env), cfg.duration_s)
-    finally:
-        env.close()
+            runs["zero_action"].append(_run(cfg, train_cfg, data, seed, zero_action=True))
+    result: dict = {
+        "checkpoint": cfg.checkpoint,
+        "iteration": int(data["iter"]),
+        "method": train_cfg.method,
+        "protocol": cfg.protocol,
+        "seeds": seeds,
+    }
+    for key, per_seed in runs.items():
+        if len(per_seed) == 1:
+            result[key] = per_seed[0]
+        elif per_seed:
+            result[key], result[f"{key}_ci95"] = aggregate_seeds(per_seed)
+            result[f"{key}_per_seed"] = per_seed
     result["settings"] = asdict(cfg)
     result["terrain"] = asdict(train_cfg.env.terrain)
+    if cfg.protocol == "paper":
+        world = eval_env_cfg(copy.deepcopy(train_cfg.env), cfg).terrain
+        result["eval_terrain"] = asdict(world)
+        result["robot_counts"] = robot_counts(train_cfg.env.terrain.proportions, cfg.num_envs)
     result["machine"] = f"{platform.node()} {platform.processor() or platform.machine()}"
     return result
+
+
+def _run(cfg: EvalCfg, train_cfg: TrainCfg, data: dict, seed: int, zero_action: bool) -> dict:
+    """One rollout of the checkpoint's policy (or of the zero action) in the env of ``seed``."""
+    env = make_eval_env(copy.deepcopy(train_cfg.env), cfg, seed)
+    try:
+        if zero_action:
+            policy: Policy = zero_policy(env)
+        else:
+            policy = load_policy(data, train_cfg, env)
+            if cfg.depth == "far":
+                policy = _FarDepth(policy)
+        return rollout_metrics(env, policy, cfg.duration_s)
+    finally:
+        env.close()
 
 
 DEPTH_MODES = ("camera", "far")

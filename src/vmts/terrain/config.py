@@ -36,7 +36,7 @@ class TerrainCfg:
     """The world: a grid of tiles, rows = difficulty levels, columns = types by proportion.
 
     Difficulty of row r is d = r / (num_levels - 1) in [0, 1] (d = 0 for a single level), so the
-    top row reaches the maxima below. Per type, as a function of d:
+    top row reaches the maxima below, or ``difficulties[r]`` where those are given. Per type, as a function of d:
 
     - slope_*: pyramid slope, rise/run = ``max_slope * d`` (0.6 -> 31 deg at the top level) from a
       2 m central platform out to 0.5 m before the tile edge;
@@ -92,8 +92,14 @@ class TerrainCfg:
         """The highest initial level: ``max_init_level``, or its default."""
         return min(5, self.num_levels - 1) if self.max_init_level is None else self.max_init_level
 
+    difficulties: tuple[float, ...] = ()
+    """Difficulty d of each row, one per level (empty: r / (num_levels - 1)); the evaluation worlds
+    of ``vmts eval --protocol paper`` build just the rows they use this way."""
+
     def difficulty(self, level: int) -> float:
         """D of a row."""
+        if self.difficulties:
+            return float(self.difficulties[level])
         return 0.0 if self.num_levels == 1 else level / (self.num_levels - 1)
 
 
@@ -149,5 +155,13 @@ def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
         raise ValueError(
             f"terrain.max_init_level must be None or an integer in [0, num_levels - 1 = {cfg.num_levels - 1}], "
             f"got {cfg.max_init_level!r}"
+        )
+    if cfg.difficulties and (
+        len(cfg.difficulties) != cfg.num_levels
+        or not all(isinstance(d, int | float) and 0.0 <= d <= 1.0 for d in cfg.difficulties)
+    ):
+        raise ValueError(
+            f"terrain.difficulties must be empty or {cfg.num_levels} numbers in [0, 1] (one per level), "
+            f"got {list(cfg.difficulties)}"
         )
     return cfg
