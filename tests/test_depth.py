@@ -242,3 +242,27 @@ def test_noise_is_drawn_once_per_frame():
     assert 0.005 < noise.std().item() < 0.2
     images[5] += 1.0  # the observation is a copy: the camera's image is untouched
     assert not torch.equal(images[5], cam.observation())
+
+
+def test_frames_stack_the_last_images_oldest_first():
+    """With frames = 2 the observation holds the previous and the current image; a reset repeats its frame."""
+    cfg = DepthCameraCfg(
+        enabled=True, width=4, height=4, update_period_steps=2, latency_frames=0, far_m=100.0, noise_std_m=0.0, frames=2
+    )
+    cam = DepthCamera(cfg, CountingCaster(), 1, torch.device("cpu"), torch.Generator())
+    ids, z3, q = torch.tensor([0]), torch.zeros(1, 3), torch.tensor([[1.0, 0, 0, 0]])
+    cam.reset(ids, ids, z3, q)  # frame 1
+    to_m = cfg.far_m - cfg.near_m
+
+    def frames() -> list[float]:
+        return [round((float(v) + 0.5) * to_m, 4) for v in cam.observation()[0, :, 0, 0]]
+
+    assert cam.observation().shape == (1, 2, 4, 4) and frames() == [1.0, 1.0]
+    cam.step(torch.tensor([1]), ids, z3, q)  # not due
+    assert frames() == [1.0, 1.0]
+    cam.step(torch.tensor([2]), ids, z3, q)  # frame 2
+    assert frames() == [1.0, 2.0]
+    cam.step(torch.tensor([4]), ids, z3, q)  # frame 3
+    assert frames() == [2.0, 3.0]
+    with pytest.raises(ValueError, match=r"frames must be an integer in \[1, 8\], got 0"):
+        validate_depth_cfg(DepthCameraCfg(frames=0))

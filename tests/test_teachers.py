@@ -124,7 +124,9 @@ def test_every_method_is_registered_with_its_groups():
         "vmts_student_no_bt",
         "vmts_student_no_moe",
         "ts_student",
+        "pie",
     }
+    assert get_method("pie").depth_frames == 2 and get_method("pie").algorithm == "EstimatorPPO"
     assert get_method("vmts_teacher").actor_groups == tuple(GROUPS)
     students = {n: (m.teacher_method, m.barlow_twins) for n, m in METHODS.items() if m.is_student}
     assert students == {

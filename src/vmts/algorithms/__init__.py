@@ -1,4 +1,6 @@
-"""Learning algorithms, built by name: rsl_rl's PPO (void transitions masked) and distillation with Barlow Twins.
+"""Learning algorithms, built by name: rsl_rl's PPO, PPO with state estimators (PIE), distillation with Barlow Twins.
+
+PPO masks void transitions out of its update (the env's NaN guard).
 
 The trainer knows an algorithm only through rsl_rl's interface (``act``, ``process_env_step``,
 ``compute_returns``, ``update``, ``save``, ``load``, ``get_policy``); the method registry
@@ -14,9 +16,14 @@ from rsl_rl.algorithms import PPO
 from rsl_rl.env import VecEnv
 
 from vmts.algorithms.distillation import BarlowTwinsDistillation
+from vmts.algorithms.estimator_ppo import EstimatorPPO
 from vmts.algorithms.ppo import MaskedPPO
 
-ALGORITHMS: dict[str, type] = {"PPO": MaskedPPO, "BarlowTwinsDistillation": BarlowTwinsDistillation}
+ALGORITHMS: dict[str, type] = {
+    "PPO": MaskedPPO,
+    "EstimatorPPO": EstimatorPPO,
+    "BarlowTwinsDistillation": BarlowTwinsDistillation,
+}
 """Algorithms by the ``class_name`` of their config block (``PPO`` is rsl_rl's, masking void steps)."""
 
 

@@ -3,7 +3,8 @@
 Any method exports: feed-forward actors (Blind, the teachers) take the concatenation of their
 observation groups as one input ``obs`` [1, D]; the depth students take ``obs`` [1, 29],
 ``proprio_history`` [1, L, 29], ``depth`` [1, 1, H, W] and their GRU state ``h_in`` [1, 1, Hd] and
-return ``actions`` and ``h_out`` (feed ``h_out`` back; zeros at start). The observation normalizer
+return ``actions`` and ``h_out`` (feed ``h_out`` back; zeros at start); PIE takes ``obs``,
+``proprio_history`` and its 2 depth frames ``depth`` [1, 2, H, W]. The observation normalizer
 is inside the graph, so the inputs are the env's scaled observations. ``policy.json`` holds the
 joint order, default pose, action scale, PD gains, control period, the observation layout with
 its scales, the history length, the depth image size, intrinsics, clip range and normalization.
@@ -94,7 +95,7 @@ def deployment_metadata(env, train_cfg, module: torch.nn.Module, data: dict) -> 
     for name, tensor in zip(module.input_names, module.get_dummy_inputs(), strict=True):
         entry: dict = {"name": name, "shape": list(tensor.shape)}
         if name == "obs":
-            groups = ["policy"] if method.is_student else list(method.actor_groups)
+            groups = ["policy"] if method.depth_frames else list(method.actor_groups)
             entry["layout"] = [
                 {"group": g, "term": t, "size": k} for g in groups for t, k in group_layout(env, env.obs_groups[g])
             ]
@@ -123,13 +124,16 @@ def deployment_metadata(env, train_cfg, module: torch.nn.Module, data: dict) -> 
         "sim_dt_s": c.sim_dt_s,
         "decimation": c.decimation,
     }
-    if method.is_student:
+    if method.depth_frames:
         d = c.depth_camera
         fx = focal_from_hfov(d.width, d.hfov_deg)
         meta["history_length"] = d.history_length
         meta["history_order"] = "oldest first; the last frame is the current o_t"
-        meta["hidden_state_shape"] = list(module.get_dummy_inputs()[3].shape)
+        if "h_in" in module.input_names:
+            meta["hidden_state_shape"] = list(module.get_dummy_inputs()[3].shape)
         meta["depth"] = {
+            "frames": d.frames,
+            "frame_order": "oldest first; a frame is held for update_period_steps policy steps",
             "width": d.width,
             "height": d.height,
             "hfov_deg": d.hfov_deg,

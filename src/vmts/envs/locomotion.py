@@ -123,6 +123,8 @@ class LocomotionEnv(VecEnv):
         self.last_air_time, self.last_swing_height = z(n, 2), z(n, 2)
         self.last_contact = torch.zeros(n, 2, dtype=torch.bool, device=dev)
         self.foot_contact = torch.zeros(n, 2, dtype=torch.bool, device=dev)
+        self.foot_clearance_m = torch.zeros(n, 2, device=dev)
+        """[N, 2] height (m) of each foot's sole above the ground under it, as of the last physics step."""
         self.privileged_params = z(n, 8)
         self.delay_substeps = torch.zeros(n, dtype=torch.long, device=dev)
         self.episode_sums = {name: z(n) for name in self.reward_weights}
@@ -160,7 +162,7 @@ class LocomotionEnv(VecEnv):
         if self.camera is not None:
             if update_history:
                 self.proprio_history = torch.cat([self.proprio_history[:, 1:], groups["policy"][:, None]], dim=1)
-            # top-level groups (rsl_rl's models read top-level groups): [N, 1, H, W] and [N, L, D]
+            # top-level groups (rsl_rl's models read top-level groups): [N, F, H, W] and [N, L, D]
             groups["depth"] = self.camera.observation()
             groups["proprio_history"] = self.proprio_history.clone()
         return TensorDict(groups, batch_size=[self.num_envs], device=self.device)
@@ -271,6 +273,7 @@ class LocomotionEnv(VecEnv):
         self.last_contact = contact
         self.foot_contact = contact
         foot_height = state.foot_pos_w[:, :, 2] - FOOT_RADIUS_M - self.terrain.height(state.foot_pos_w[:, :, :2])
+        self.foot_clearance_m = foot_height
         first_contact = (self.air_time > 0.0) & contact_filt
         self.air_time += self.dt
         self.swing_height = torch.maximum(self.swing_height, foot_height)

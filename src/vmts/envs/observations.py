@@ -69,6 +69,14 @@ def _foot_contact(env: LocomotionEnv) -> torch.Tensor:
     return env.foot_contact.float()
 
 
+def _foot_clearance(env: LocomotionEnv) -> torch.Tensor:
+    return env.foot_clearance_m * FOOT_CLEARANCE_SCALE
+
+
+FOOT_CLEARANCE_SCALE = 10.0
+"""Foot clearance in the estimator targets, per metre (1 = 10 cm, the order of a swing's height)."""
+
+
 def _height_map(env: LocomotionEnv) -> torch.Tensor:
     return env.height_map_obs
 
@@ -127,6 +135,13 @@ class ObsGroup:
 HEIGHT_MAP = ObsTerm("height_map", _height_map)
 """m_t: the privileged height map around the base (terrain only)."""
 
+ESTIMATOR_TARGETS: tuple[ObsTerm, ...] = (
+    ObsTerm("base_lin_vel", _lin_vel),
+    ObsTerm("foot_clearance", _foot_clearance),
+)
+"""What PIE's explicit estimator regresses (the simulator's truth): base velocity (scaled as o_p's)
+and the height of each foot above the ground under it (x ``FOOT_CLEARANCE_SCALE``)."""
+
 TERRAIN_TYPE = ObsTerm("terrain_type", _terrain_type)
 """t_p: one-hot terrain category of the env's tile, the gate input of the teacher's experts."""
 
@@ -138,7 +153,8 @@ def default_groups(categories: str = "types") -> dict[str, ObsGroup]:
     - ``privileged``: o_p, clean (3 + 8 + 2 = 13);
     - ``height_map``: m_t, clean (11 x 11 = 121; constant on flat ground);
     - ``terrain_type``: t_p, one-hot (7, or 4 with ``categories="paper"``);
-    - ``critic``: o_t + o_p + m_t, clean: the value function's s_t, the same for every method.
+    - ``critic``: o_t + o_p + m_t, clean: the value function's s_t, the same for every method;
+    - ``estimator_targets``: base velocity and foot clearances, clean (3 + 2): PIE's regression targets.
     """
     privileged = PRIVILEGED + (HEIGHT_MAP,)
     return {
@@ -147,6 +163,7 @@ def default_groups(categories: str = "types") -> dict[str, ObsGroup]:
         "height_map": ObsGroup((HEIGHT_MAP,), noisy=False),
         "critic": ObsGroup(PROPRIOCEPTION + privileged, noisy=False),
         "terrain_type": ObsGroup((TERRAIN_TYPE,), noisy=False),
+        "estimator_targets": ObsGroup(ESTIMATOR_TARGETS, noisy=False),
     }
 
 

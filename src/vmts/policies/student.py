@@ -49,16 +49,23 @@ class DepthEncoder(nn.Module):
         output_dim: Size of the depth latent.
         channels: Channels of the two convolutions.
         hidden_dim: Width of the fully connected layer before the output.
+        frames: Input channels: depth frames stacked (the students: 1; PIE: 2).
     """
 
     def __init__(
-        self, height: int, width: int, output_dim: int = 32, channels: tuple[int, int] = (16, 32), hidden_dim: int = 128
+        self,
+        height: int,
+        width: int,
+        output_dim: int = 32,
+        channels: tuple[int, int] = (16, 32),
+        hidden_dim: int = 128,
+        frames: int = 1,
     ) -> None:
         super().__init__()
         if height < 12 or width < 12:
             raise ValueError(f"the depth encoder needs images of at least 12 x 12 pixels, got {width} x {height}")
         self.conv = nn.Sequential(
-            nn.Conv2d(1, channels[0], kernel_size=5),
+            nn.Conv2d(frames, channels[0], kernel_size=5),
             nn.MaxPool2d(2),
             nn.ELU(),
             nn.Conv2d(channels[0], channels[1], kernel_size=3),
@@ -70,12 +77,12 @@ class DepthEncoder(nn.Module):
         # the parameters keep that layout through state-dict loads, copies and .to(device)
         self.conv.to(memory_format=torch.channels_last)
         with torch.no_grad():
-            flat = self.conv(torch.zeros(1, 1, height, width)).shape[1]
+            flat = self.conv(torch.zeros(1, frames, height, width)).shape[1]
         self.fc = nn.Sequential(nn.Linear(flat, hidden_dim), nn.ELU(), nn.Linear(hidden_dim, output_dim))
-        self.image_shape = (1, height, width)
+        self.image_shape = (frames, height, width)
 
     def forward(self, depth: torch.Tensor) -> torch.Tensor:
-        """[B, 1, H, W] depth (normalized) -> [B, output_dim]."""
+        """[B, F, H, W] depth (normalized) -> [B, output_dim]."""
         return self.fc(self.conv(depth.contiguous(memory_format=torch.channels_last)))
 
 

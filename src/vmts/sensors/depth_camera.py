@@ -66,8 +66,14 @@ class DepthCameraCfg:
     """Camera position in the base frame; None = the P1's D435i mount."""
     history_length: int = 10
     """Proprioceptive frames in the student's history buffer."""
+    frames: int = 1
+    """Depth frames in the observation, oldest first (the students: 1; PIE: the last 2)."""
     device: str = ""
     """Ray-casting device; empty = the env's device."""
+
+
+MAX_FRAMES = 8
+"""Most depth frames one observation stacks."""
 
 
 def validate_depth_cfg(cfg: DepthCameraCfg) -> DepthCameraCfg:
@@ -88,6 +94,8 @@ def validate_depth_cfg(cfg: DepthCameraCfg) -> DepthCameraCfg:
         raise ValueError(f"depth camera latency_frames must be 0 or 1, got {cfg.latency_frames!r}")
     if cfg.history_length < 1:
         raise ValueError(f"depth camera history_length must be >= 1, got {cfg.history_length!r}")
+    if not isinstance(cfg.frames, int) or not 1 <= cfg.frames <= MAX_FRAMES:
+        raise ValueError(f"depth camera frames must be an integer in [1, {MAX_FRAMES}], got {cfg.frames!r}")
     if cfg.mount_pos_m is not None:
         lo, hi = BASE_BOX_M
         if all(a < x < b for a, x, b in zip(lo, cfg.mount_pos_m, hi, strict=True)):
@@ -161,8 +169,8 @@ class DepthCamera:
         """[N, H, W] last captured z-depth (m), before noise."""
         self.output = torch.full(shape, cfg.far_m, device=device)
         """[N, H, W] z-depth (m) the policy sees now (after latency), before noise."""
-        self.image = self._to_image(self.output)
-        """[N, 1, H, W] the policy's image of ``output``: noisy, clipped, normalised (see :meth:`observation`)."""
+        self.image = self._to_image(self.output).repeat(1, cfg.frames, 1, 1)
+        """[N, F, H, W] the policy's last F images (newest last): noisy, clipped, normalised (:meth:`observation`)."""
         self.randomize(torch.arange(n, device=device))
 
     def randomize(self, env_ids: torch.Tensor) -> None:
@@ -245,7 +253,7 @@ class DepthCamera:
         self.latest[ids] = frame
         if self.cfg.latency_frames == 0:
             self.output[ids] = frame
-        self.image[ids] = self._to_image(self.output[ids])
+        self.image[ids] = torch.cat([self.image[ids, 1:], self._to_image(self.output[ids])], dim=1)
 
     def reset(
         self,
@@ -267,11 +275,12 @@ class DepthCamera:
             )
         self.latest[env_ids] = frame
         self.output[env_ids] = frame
-        self.image[env_ids] = self._to_image(frame)
+        self.image[env_ids] = self._to_image(frame).expand(-1, self.cfg.frames, -1, -1)
 
     def observation(self) -> torch.Tensor:
-        """[N, 1, H, W] the policy's image: noisy, clipped to [near, far], normalised to [-0.5, 0.5].
+        """[N, F, H, W] the policy's last F images, newest last: noisy, clipped, normalised to [-0.5, 0.5].
 
+        Depth in [near, far] maps to [-0.5, 0.5]. A just-reset env repeats its first frame F times.
         The noise is drawn once per frame (when a frame reaches the policy), not per policy step:
         between two refreshes a real camera's driver hands the same image again, and a held image
         lets the student encode each frame once (:class:`~vmts.policies.student.DepthStudent`).

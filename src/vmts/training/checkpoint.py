@@ -78,6 +78,8 @@ def observation_layout(env: LocomotionEnv) -> dict[str, list[list]]:
     camera = getattr(env, "camera", None)
     if camera is not None:  # the student's groups: image rows and columns, history frames and their size
         layout["depth"] = [["rows", camera.cfg.height], ["cols", camera.cfg.width]]
+        if camera.cfg.frames != 1:
+            layout["depth"].append(["frames", camera.cfg.frames])
         frames = env.proprio_history.shape[1:]
         layout["proprio_history"] = [["frames", int(frames[0])], ["frame", int(frames[1])]]
     return layout

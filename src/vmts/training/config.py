@@ -89,11 +89,41 @@ class StudentCfg:
 
 
 @dataclass
+class PIECfg:
+    """PIE's actor (the ``pie`` method; ``vmts.policies.pie``, where each choice is explained)."""
+
+    depth_dim: int = 32
+    """Depth CNN latent (2 stacked frames in)."""
+    history_hidden_dims: tuple[int, ...] = (128,)
+    """Hidden layers of the proprioceptive-history MLP."""
+    history_dim: int = 64
+    """History latent."""
+    fusion_dim: int = 128
+    """Fused feature of the estimator heads."""
+    vae_dim: int = 16
+    """Implicit VAE latent."""
+    terrain_dim: int = 16
+    """Terrain latent (decoded into the height map)."""
+    decoder_hidden_dims: tuple[int, ...] = (64,)
+    """Hidden layers of the next-frame and height-map decoders."""
+    velocity_coef: float = 1.0
+    """Weight of the base-velocity regression."""
+    clearance_coef: float = 1.0
+    """Weight of the foot-clearance regression."""
+    height_map_coef: float = 1.0
+    """Weight of the height-map reconstruction."""
+    next_frame_coef: float = 1.0
+    """Weight of the next-frame reconstruction."""
+    kl_coef: float = 1e-3
+    """Weight of the VAE's KL term."""
+
+
+@dataclass
 class TrainCfg:
     """One training run: the method, the env, the networks, the algorithm and the run bookkeeping."""
 
     method: str = "blind"
-    """What to train (``vmts.training.methods.METHODS``): blind, ts_teacher, vmts_teacher by PPO; the
+    """What to train (``vmts.training.methods.METHODS``): blind, ts_teacher, vmts_teacher, pie by PPO; the
     students vmts_student, vmts_student_no_bt, vmts_student_no_moe, ts_student by distillation."""
     env: EnvCfg = field(default_factory=EnvCfg)
     ppo: PPOCfg = field(default_factory=PPOCfg)
@@ -101,6 +131,8 @@ class TrainCfg:
     """Encoder and mixture-of-experts sizes of the teacher methods (a student copies its teacher's)."""
     student: StudentCfg = field(default_factory=StudentCfg)
     """The depth student and its distillation (student methods only)."""
+    pie: PIECfg = field(default_factory=PIECfg)
+    """PIE's actor and estimator losses (the pie method only)."""
     teacher_checkpoint: str = ""
     """Student methods: the teacher checkpoint to distil (``vmts train --teacher CKPT``)."""
     experiment: str = ""
@@ -217,6 +249,10 @@ def validate_train_cfg(cfg: TrainCfg) -> TrainCfg:
         raise ValueError(f"teacher.gate_dim {t.gate_dim} must be a multiple of teacher.num_heads {t.num_heads}")
     if not t.load_balance_coef >= 0:
         raise ValueError(f"teacher.load_balance_coef must be >= 0, got {t.load_balance_coef!r}")
+    for name in ("velocity_coef", "clearance_coef", "height_map_coef", "next_frame_coef", "kl_coef"):
+        v = getattr(cfg.pie, name)
+        if not (isinstance(v, int | float) and v >= 0):
+            raise ValueError(f"pie.{name} must be a number >= 0, got {v!r}")
     for name in ("max_iterations", "num_steps_per_env", "save_interval"):
         v = getattr(cfg, name)
         if not isinstance(v, int) or v < 1:

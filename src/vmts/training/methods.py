@@ -15,6 +15,7 @@ paper's methods differ. ``vmts train --method NAME`` picks one; the checkpoint r
 | ``vmts_student_no_bt`` | Ours w/o Barlow | o_t, history, depth | student of ``vmts_teacher``, MSE only |
 | ``vmts_student_no_moe`` | Ours w/o MoE | o_t, history, depth | student of ``ts_teacher``, MSE + Barlow Twins |
 | ``ts_student`` | TS | o_t, history, depth | student of ``ts_teacher``, MSE only (extreme-parkour phase 2) |
+| ``pie`` | PIE | o_t, history, 2 depth frames | CNN + MLP with state estimators, one phase of PPO |
 
 A student method names its teacher method; ``vmts train --method <student> --teacher CKPT`` distils
 a checkpoint of that teacher (DAgger, ``vmts.algorithms.distillation``).
@@ -25,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from vmts.policies.pie import PIEActor
 from vmts.policies.student import DepthStudent
 from vmts.policies.teachers import MoETeacher, TSTeacher
 
@@ -52,6 +54,8 @@ class Method:
     """Students: the method of the teacher they distil ("" for methods trained by RL)."""
     barlow_twins: bool = False
     """Students: add the Barlow Twins alignment of z_S with z_T to the action loss."""
+    depth_frames: int = 0
+    """Depth frames the actor sees (0: no camera); the trainer turns the camera on for it (:func:`apply_method`)."""
 
     @property
     def is_student(self) -> bool:
@@ -90,11 +94,31 @@ class Method:
                 fusion_dim=st.fusion_dim,
                 rnn_hidden_dim=st.rnn_hidden_dim,
             )
+        elif self.actor_class is PIEActor:
+            p = cfg.pie
+            block.update(
+                depth_dim=p.depth_dim,
+                history_hidden_dims=list(p.history_hidden_dims),
+                history_dim=p.history_dim,
+                fusion_dim=p.fusion_dim,
+                vae_dim=p.vae_dim,
+                terrain_dim=p.terrain_dim,
+                decoder_hidden_dims=list(p.decoder_hidden_dims),
+                loss_weights={
+                    "velocity": p.velocity_coef,
+                    "clearance": p.clearance_coef,
+                    "height_map": p.height_map_coef,
+                    "next_frame": p.next_frame_coef,
+                    "kl": p.kl_coef,
+                },
+            )
         return block
 
 
 STUDENT_GROUPS = ("policy", "proprio_history", "depth")
 """What a student sees: o_t, the last L frames of o_t and the depth image (the robot's own sensors)."""
+PIE_DEPTH_FRAMES = 2
+"""PIE's actor sees the last 2 depth frames (and, like the students, the last 10 proprioceptive frames)."""
 
 METHODS: dict[str, Method] = {
     m.name: m
@@ -122,6 +146,7 @@ METHODS: dict[str, Method] = {
                 critic_groups=(),
                 teacher_method=teacher,
                 barlow_twins=bt,
+                depth_frames=1,
             )
             for name, teacher, bt, summary in (
                 (
@@ -134,6 +159,15 @@ METHODS: dict[str, Method] = {
                 ("vmts_student_no_moe", "ts_teacher", True, "VMTS w/o MoE: TS teacher, MSE + Barlow Twins"),
                 ("ts_student", "ts_teacher", False, "TS: TS teacher, action MSE only (extreme-parkour phase 2)"),
             )
+        ),
+        Method(
+            "pie",
+            "PIE: one phase of PPO, depth CNN (2 frames) + 10-frame history with velocity, clearance, VAE and "
+            "terrain estimators",
+            STUDENT_GROUPS,
+            PIEActor,
+            "EstimatorPPO",
+            depth_frames=PIE_DEPTH_FRAMES,
         ),
     )
 }
@@ -149,6 +183,15 @@ def get_method(name: str) -> Method:
     if name not in METHODS:
         raise ValueError(f"unknown method {name!r}; expected one of {sorted(METHODS)}")
     return METHODS[name]
+
+
+def apply_method(cfg: TrainCfg) -> TrainCfg:
+    """Turn the depth camera on, with the method's frames, for a method whose actor sees depth (in place)."""
+    method = get_method(cfg.method)
+    if method.depth_frames:
+        cfg.env.depth_camera.enabled = True
+        cfg.env.depth_camera.frames = method.depth_frames
+    return cfg
 
 
 def rsl_rl_cfg(cfg: TrainCfg) -> dict:

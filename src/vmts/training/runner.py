@@ -30,7 +30,7 @@ from vmts.training.checkpoint import (
 )
 from vmts.training.config import TrainCfg, validate_train_cfg
 from vmts.training.gate_stats import GateStats
-from vmts.training.methods import get_method, rsl_rl_cfg
+from vmts.training.methods import apply_method, get_method, rsl_rl_cfg
 from vmts.training.metrics_csv import MetricsCsv
 from vmts.training.students import load_teacher
 
@@ -56,7 +56,7 @@ class Trainer:
     """
 
     def __init__(self, cfg: TrainCfg, run_dir: str | Path | None = None) -> None:
-        self.cfg = validate_train_cfg(cfg)
+        self.cfg = validate_train_cfg(apply_method(cfg))
         if cfg.torch_threads > 0:
             torch.set_num_threads(cfg.torch_threads)
         torch.manual_seed(cfg.env.seed)
