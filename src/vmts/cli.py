@@ -1,4 +1,4 @@
-"""The ``vmts`` command line: ``train``, ``eval``, ``play``, ``plot``, ``terrain``, ``depth``, ``export``.
+"""The ``vmts`` command line: train, eval, play, plot, terrain, depth, export and reproduce.
 
 Each subcommand's options are its config dataclass, parsed by tyro (``vmts train --help``
 lists every field with its docstring). ``--preset`` picks the starting config of ``train``.
@@ -101,6 +101,12 @@ def _export(argv: list[str]) -> int:
     return 0
 
 
+def _reproduce(argv: list[str]) -> int:
+    from vmts.reproduce import ReproduceCfg, run_reproduce_cli
+
+    return run_reproduce_cli(tyro.cli(ReproduceCfg, args=argv, prog="vmts reproduce"))
+
+
 def _plot(argv: list[str]) -> int:
     from vmts.evaluation.curves import PlotCfg, plot_curves
 
@@ -116,6 +122,7 @@ COMMANDS = {
     "terrain": _terrain,
     "depth": _depth,
     "export": _export,
+    "reproduce": _reproduce,
 }
 
 
@@ -126,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         if argv and argv[0] not in ("-h", "--help"):
             print(f"vmts: unknown command {argv[0]!r}; expected one of {sorted(COMMANDS)}", file=sys.stderr)
         print(
-            "usage: vmts {train,eval,play,plot,terrain,depth,export} [options]   (vmts <command> --help)",
+            "usage: vmts {train,eval,play,plot,terrain,depth,export,reproduce} [options]   (vmts <command> --help)",
             file=sys.stderr,
         )
         return 0 if argv and argv[0] in ("-h", "--help") else 2

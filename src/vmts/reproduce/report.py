@@ -1,0 +1,187 @@
+"""The reproduction's outputs: the table (ours beside the paper's), the figures and a one-page report.
+
+Written into the results folder: ``table.md``, ``table.csv``, ``table.json``, ``figures/`` (reward
+and terrain-level curves of every run, the Barlow Twins ablation, the MoE gate by terrain type, a
+depth strip of the VMTS student on stairs) and ``report.md`` with the images and the commands.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+
+from vmts.evaluation.curves import _plt, plot_gates, read_metrics
+from vmts.outputs import atomic_write, atomic_write_text
+from vmts.reproduce.plan import PAPER_TABLE, TABLE_METHODS, ReproducePreset
+
+METRICS = (
+    ("lin_vel_error_m_s", "vel. error (m/s)"),
+    ("base_height_error_m", "height error (m)"),
+    ("survival_time_s", "survival (s)"),
+)
+"""The paper's three columns, as the eval JSON names them."""
+
+
+def _cell(mean: float, ci: float | None, digits: int) -> str:
+    return f"{mean:.{digits}f}" + ("" if ci is None else f" ± {ci:.{digits}f}")
+
+
+def table_rows(root: Path) -> list[dict]:
+    """One row per table method (and the zero-action reference): our means and 95% half-widths, the paper's values."""
+    rows, zero_row = [], None
+    for m in TABLE_METHODS:
+        ev = json.loads((root / "eval" / f"{m}.json").read_text())
+        name, *paper = PAPER_TABLE[m]
+        row: dict = {"method": m, "paper_name": name, "iteration": ev["iteration"], "seeds": len(ev["seeds"])}
+        row["duration_s"] = ev["settings"]["duration_s"]
+        for (key, _), theirs in zip(METRICS, paper, strict=True):
+            row[key] = ev["policy"][key]
+            row[f"{key}_ci95"] = ev.get("policy_ci95", {}).get(key)
+            row[f"paper_{key}"] = theirs
+        row["on_terrain_fraction"] = ev["policy"].get("on_terrain_fraction")
+        rows.append(row)
+        if m == "blind" and "zero_action" in ev:
+            zero = {"method": "zero_action", "paper_name": "(zero action)", "iteration": 0, "seeds": len(ev["seeds"])}
+            zero["duration_s"] = row["duration_s"]
+            for key, _ in METRICS:
+                zero[key] = ev["zero_action"][key]
+                zero[f"{key}_ci95"] = ev.get("zero_action_ci95", {}).get(key)
+                zero[f"paper_{key}"] = None
+            zero["on_terrain_fraction"] = ev["zero_action"].get("on_terrain_fraction")
+            zero_row = zero
+    if zero_row is not None:
+        rows.append(zero_row)
+    return rows
+
+
+def orderings(rows: list[dict]) -> list[str]:
+    """The paper's claims, each checked on our means: 'holds' or 'does not hold'."""
+    by = {r["method"]: r for r in rows}
+    v = {m: by[m]["lin_vel_error_m_s"] for m in TABLE_METHODS}
+    h = {m: by[m]["base_height_error_m"] for m in TABLE_METHODS}
+    claims = [
+        ("velocity error Ours < PIE < TS < Blind", v["vmts_student"] < v["pie"] < v["ts_student"] < v["blind"]),
+        ("Ours has the lowest height error", h["vmts_student"] == min(h.values())),
+        (
+            "Ours survives >= 88.5% of the run (88.5 s of 100 s)",
+            by["vmts_student"]["survival_time_s"] >= 0.885 * by["vmts_student"]["duration_s"],
+        ),
+    ]
+    return [f"{text}: {'holds' if ok else 'does not hold'}" for text, ok in claims]
+
+
+def table_markdown(rows: list[dict]) -> str:
+    """The table as markdown: ours (mean ± 95% CI over seeds) beside the paper's."""
+    head = "| method | " + " | ".join(f"{label} ours | paper" for _, label in METRICS) + " | on terrain |"
+    lines = [head, "|---" * (2 * len(METRICS) + 2) + "|"]
+    for r in rows:
+        cells = []
+        for (key, _), digits in zip(METRICS, (3, 3, 1), strict=True):
+            theirs = r[f"paper_{key}"]
+            cells += [_cell(r[key], r[f"{key}_ci95"], digits), "" if theirs is None else f"{theirs:.{digits}f}"]
+        frac = r["on_terrain_fraction"]
+        lines.append(f"| {r['paper_name']} | " + " | ".join(cells) + f" | {'' if frac is None else f'{frac:.3f}'} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_runs(root: Path, state: dict, out: Path) -> Path:
+    """Mean reward and terrain level against iterations for every training run (teachers dashed)."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    for name in sorted(s.removeprefix("train:") for s in state["stages"] if s.startswith("train:")):
+        m = read_metrics(root / "runs" / name)
+        style = "--" if name.endswith("_teacher") else "-"
+        axes[0].plot(m["iteration"], m["mean_reward"], style, label=name)
+        axes[1].plot(m["iteration"], m.get("Curriculum/terrain_level", [math.nan] * len(m["iteration"])), style)
+    for ax, title in zip(axes, ("mean episode return", "terrain level (mean)"), strict=True):
+        ax.set_xlabel("iteration of the run")
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    atomic_write(out, lambda p: fig.savefig(p, dpi=90))
+    plt.close(fig)
+    return out
+
+
+def plot_barlow_level(root: Path, out: Path) -> Path:
+    """The paper's Barlow Twins ablation: terrain level of TS, TS + BT (w/o MoE) and Ours during distillation."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for name, label in (("ts_student", "TS"), ("vmts_student_no_moe", "TS + Barlow Twins"), ("vmts_student", "Ours")):
+        m = read_metrics(root / "runs" / name)
+        ax.plot(m["iteration"], m.get("Curriculum/terrain_level", [math.nan] * len(m["iteration"])), label=label)
+    ax.set_xlabel("distillation iteration")
+    ax.set_ylabel("terrain level (mean)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    atomic_write(out, lambda p: fig.savefig(p, dpi=90))
+    plt.close(fig)
+    return out
+
+
+def write_report(root: Path, state: dict, p: ReproducePreset) -> dict:
+    """Write the table, figures and report; returns their paths."""
+    from vmts.evaluation.depth_video import DepthVideoCfg, record_depth
+
+    rows = table_rows(root)
+    md = table_markdown(rows)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(root / "table.md", md)
+    atomic_write_text(root / "table.csv", buf.getvalue())
+    atomic_write_text(root / "table.json", json.dumps(rows, indent=2) + "\n")
+    fig = root / "figures"
+    curves = plot_runs(root, state, fig / "curves.png")
+    barlow = plot_barlow_level(root, fig / "barlow_level.png")
+    teacher_run = root / "runs" / "vmts_teacher"
+    title = "VMTS teacher: mean gate weight per terrain type"
+    gates = plot_gates(read_metrics(teacher_run), fig / "gates.png", 0.1, title)
+    student = state["stages"]["train:vmts_student"]["outputs"]["checkpoint"]
+    strip_cfg = DepthVideoCfg(
+        checkpoint=student, terrain_type="stairs_up", level=1 if p.tiny else 4, output=str(fig / "depth.mp4")
+    )
+    depth = [q for q in record_depth(strip_cfg) if q.suffix == ".png"][0]
+    walls = "\n".join(f"| {k} | {v['wall_s'] / 60:.1f} |" for k, v in state["stages"].items())
+    report = f"""# VMTS reproduction: preset `{p.name}`, N = {state["iterations"]}
+
+Reproduce: `vmts reproduce --preset {p.name} --results {root}` (resumable: run it again to go on).
+Budgets: teachers and students N = {state["iterations"]} iterations each, Blind and PIE 2N; the
+teachers and Blind with {p.rl_envs} robots, the students and PIE with {p.camera_envs} (a depth image per
+robot). Evaluation: `vmts eval --protocol paper` (see `vmts.evaluation.protocol`), every method with
+its own inputs (students and PIE with their camera and history); mean ± 95% confidence interval
+over seeds.
+
+## Table
+
+{md}
+{chr(10).join(f"- {c}" for c in orderings(rows))}
+
+## Figures
+
+![reward and terrain level](figures/curves.png)
+
+![Barlow Twins ablation](figures/barlow_level.png)
+
+![gate by terrain type](figures/gates.png)
+
+![VMTS student on stairs](figures/{depth.name})
+
+## Stage wall times
+
+| stage | minutes |
+|---|---|
+{walls}
+"""
+    atomic_write_text(root / "report.md", report)
+    return {
+        "table": str(root / "table.md"),
+        "report": str(root / "report.md"),
+        "figures": [str(q) for q in (curves, barlow, gates, depth)],
+    }

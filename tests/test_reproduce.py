@@ -1,0 +1,98 @@
+"""``vmts reproduce``: every stage runs once, an interrupted stage goes on, finished stages are skipped, bad input."""
+
+from __future__ import annotations
+
+import json
+import signal
+from pathlib import Path
+
+import pytest
+
+from vmts.cli import main
+from vmts.reproduce.plan import REPRODUCE_PRESETS, TABLE_METHODS, stages
+from vmts.reproduce.report import orderings
+from vmts.training.runner import Trainer
+
+
+def test_budgets_follow_the_paper():
+    plan = {s.name: s for s in stages(REPRODUCE_PRESETS["cpu"], 10)}
+    assert plan["train:vmts_teacher"].iterations == plan["train:ts_teacher"].iterations == 10
+    assert plan["train:blind"].iterations == plan["train:pie"].iterations == 20  # single-phase: 2N
+    assert plan["train:vmts_student_no_moe"].teacher == "ts_teacher" and plan["train:vmts_student"].teacher == (
+        "vmts_teacher"
+    )
+    assert [s.method for s in plan.values() if s.name.startswith("eval:")] == list(TABLE_METHODS)
+    assert list(plan)[-1] == "report"
+
+
+def _files(root: Path) -> dict[str, tuple[int, int]]:
+    return {str(p.relative_to(root)): (p.stat().st_size, p.stat().st_mtime_ns) for p in root.rglob("*") if p.is_file()}
+
+
+def test_interrupted_stage_goes_on_and_finished_stages_are_skipped(tmp_path, monkeypatch, capsys):
+    results = tmp_path / "paper"
+    argv = ["reproduce", "--preset", "smoke", "--iterations", "2", "--results", str(results)]
+    original = Trainer._log
+
+    def stop_the_last_student(self, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+        original(self, *args, **kwargs)
+        if self.run_dir.name == "ts_student":
+            self.stop_signal = signal.SIGINT  # as Ctrl-C after the first iteration
+
+    monkeypatch.setattr(Trainer, "_log", stop_the_last_student)
+    assert main(argv) == 128 + signal.SIGINT
+    state = json.loads((results / "reproduce.json").read_text())
+    assert "train:vmts_student_no_moe" in state["stages"] and "train:ts_student" not in state["stages"]
+    assert [p.name for p in (results / "runs" / "ts_student").glob("model_*.pt")] == ["model_1.pt"]
+    teacher_files = _files(results / "runs" / "ts_teacher")
+
+    monkeypatch.setattr(Trainer, "_log", original)
+    capsys.readouterr()
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "[reproduce] train:ts_student" in out and "[reproduce] train:ts_teacher" not in out
+    assert _files(results / "runs" / "ts_teacher") == teacher_files  # a finished stage is never re-run
+    state = json.loads((results / "reproduce.json").read_text())
+    assert len(state["stages"]) == len(stages(REPRODUCE_PRESETS["smoke"], 2))
+    assert [p.name for p in (results / "runs" / "ts_student").glob("model_*.pt")] == ["model_2.pt"]
+    metrics = (results / "runs" / "ts_student" / "metrics.csv").read_text().splitlines()
+    assert [line.split(",")[0] for line in metrics[1:]] == ["1", "2"]  # went on from iteration 1
+
+    table = (results / "table.md").read_text()
+    for name in ("Blind", "PIE", "TS", "Ours", "Ours w/o Barlow", "Ours w/o MoE", "(zero action)"):
+        assert f"| {name} |" in table
+    report = (results / "report.md").read_text()
+    for fig in ("curves.png", "barlow_level.png", "gates.png", "depth_strip.png"):
+        assert (results / "figures" / fig).is_file() and fig in report
+    rows = json.loads((results / "table.json").read_text())
+    assert len(orderings(rows)) == 3 and all(r["seeds"] == 1 for r in rows)
+
+    before = _files(results)
+    capsys.readouterr()
+    assert main(argv) == 0
+    ran = [line for line in capsys.readouterr().out.splitlines() if line.startswith("[reproduce] ")]
+    assert len(ran) == 1 and "stages done" in ran[0]  # nothing ran
+    assert _files(results) == before
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["--preset", "laptop"], ["'laptop'", "cpu", "gpu"]),
+        (["--preset", "smoke", "--iterations", "0"], ["--iterations", "got 0"]),
+    ],
+)
+def test_bad_input(tmp_path, capsys, argv, words):
+    assert main(["reproduce", "--results", str(tmp_path / "r"), *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and all(w in err for w in words)
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_results_folder_of_another_preset_is_refused(tmp_path, capsys):
+    root = tmp_path / "r"
+    root.mkdir()
+    (root / "reproduce.json").write_text(json.dumps({"preset": "gpu", "iterations": 4000, "stages": {}}))
+    assert main(["reproduce", "--preset", "smoke", "--results", str(root)]) == 2
+    err = capsys.readouterr().err
+    assert "--preset gpu and N = 4000" in err and "--preset smoke and N = 1" in err
