@@ -266,3 +266,12 @@ def test_frames_stack_the_last_images_oldest_first():
     assert frames() == [2.0, 3.0]
     with pytest.raises(ValueError, match=r"frames must be an integer in \[1, 8\], got 0"):
         validate_depth_cfg(DepthCameraCfg(frames=0))
+
+
+def test_action_strip_draws_frames_actions_and_feet():
+    from vmts.evaluation.depth_video import action_strip
+
+    frames = [np.full((30, 40, 3), 50 * k, np.uint8) for k in range(4)]
+    image = action_strip(frames, [0.0, 0.1, 0.2, 0.3], 0.02, [[0.1] * 6] * 20, [[0.01, 0.02]] * 20, "title")
+    assert image.ndim == 3 and image.shape[2] == 3 and image.dtype == np.uint8
+    assert image.shape[0] > 300 and image.shape[1] > 600

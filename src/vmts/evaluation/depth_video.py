@@ -2,7 +2,9 @@
 
 Like the paper's simulation figure: the left half of each frame is the scene (offscreen MuJoCo),
 the right half the student's depth image (z-depth, colour-mapped, near = bright). Without an
-offscreen renderer only the depth images are written.
+offscreen renderer only the depth images are written. The ``_strip.png`` beside the video is a
+depth + action strip: four frames in a row above the policy's six actions and the feet's heights
+above the ground over the rollout, the four frames' times marked.
 """
 
 from __future__ import annotations
@@ -51,6 +53,53 @@ def _colorize(depth_m: np.ndarray, far_m: float, height: int) -> np.ndarray:
     return (img * 255).astype(np.uint8)
 
 
+def action_strip(
+    frames: list[np.ndarray],
+    times_s: list[float],
+    dt: float,
+    actions: list[list[float]],
+    feet_m: list[list[float]],
+    title: str,
+) -> np.ndarray:
+    """[H, W, 3] image: the frames in a row above the actions and foot clearances, frame times marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from vmts.robots.p1 import P1
+
+    fig = plt.figure(figsize=(12, 6.5))
+    grid = fig.add_gridspec(3, len(frames), height_ratios=[1.6, 1, 0.7])
+    for k, (frame, t) in enumerate(zip(frames, times_s, strict=True)):
+        ax = fig.add_subplot(grid[0, k])
+        ax.imshow(frame)
+        ax.set_title(f"t = {t:.1f} s", fontsize=9)
+        ax.axis("off")
+    time = np.arange(1, len(actions) + 1) * dt
+    ax_a = fig.add_subplot(grid[1, :])
+    for j, name in enumerate(P1.joint_names):
+        ax_a.plot(time, [a[j] for a in actions], lw=1, label=name)
+    ax_a.set_ylabel("action")
+    ax_a.legend(fontsize=7, ncol=6, loc="upper right")
+    ax_f = fig.add_subplot(grid[2, :], sharex=ax_a)
+    for j, side in enumerate(("left", "right")):
+        ax_f.plot(time, [f[j] * 100 for f in feet_m], lw=1, label=f"{side} foot")
+    ax_f.set_ylabel("clearance (cm)")
+    ax_f.set_xlabel("time (s)")
+    ax_f.legend(fontsize=7, loc="upper right")
+    for ax in (ax_a, ax_f):
+        ax.grid(alpha=0.3)
+        for t in times_s:
+            ax.axvline(t, color="k", lw=0.8, ls=":")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.canvas.draw()
+    image = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    plt.close(fig)
+    return image
+
+
 def check_depth_cfg(cfg: DepthVideoCfg, env_cfg: EnvCfg) -> Path:
     """Refuse bad settings before any work; returns the video path.
 
@@ -88,14 +137,18 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
     cam = env.camera
     width = int(cfg.height * 4 / 3)
     renderer = _make_renderer(env.sim.model_of(0), width, cfg.height)
-    frames = []
+    frames, frame_steps, actions, feet = [], [], [], []
     obs = env.get_observations()
     for step in range(int(round(cfg.duration_s / env.dt))):
-        obs, _, dones, _ = env.step(policy(obs))
+        action = policy(obs)
+        obs, _, dones, _ = env.step(action)
         policy.reset(dones)
         env.commands[:] = torch.tensor(cfg.command)
+        actions.append(action[0].tolist())
+        feet.append(env.foot_clearance_m[0].tolist())
         if step % cam.cfg.update_period_steps:
             continue
+        frame_steps.append(step)
         depth = _colorize(cam.latest[0].numpy(), cam.cfg.far_m, cfg.height)
         if renderer is not None:
             scene = _render(renderer, env)
@@ -105,8 +158,13 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
         else:
             frames.append(depth)
     env.close()
-    strip = np.concatenate([f for f in frames[:: max(1, len(frames) // 4)][:4]], axis=0)
-    written = [write_video(out, frames, 10), write_image(out.with_name(out.stem + "_strip.png"), strip)]
+    picks = list(range(0, len(frames), max(1, len(frames) // 4)))[:4]
+    strip_path = out.with_name(out.stem + "_strip.png")
+    title = f"{train_cfg.method if train_cfg else 'zero action'} on {cfg.terrain_type}, level {cfg.level}"
+    strip = action_strip(
+        [frames[i] for i in picks], [frame_steps[i] * env.dt for i in picks], env.dt, actions, feet, title
+    )
+    written = [write_video(out, frames, 10), write_image(strip_path, strip)]
     for p in written:
         print(f"wrote {p}")
     return written
