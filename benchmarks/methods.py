@@ -1,6 +1,7 @@
 """Training samples/s of each method's model at 1024 envs on the terrain curriculum, in one run.
 
 Run:  python benchmarks/methods.py [--envs 1024] [--iters 6] [--methods blind ts_teacher vmts_teacher]
+      python benchmarks/methods.py --methods pie --envs 256 --out results/pie_bench.json
 
 For each method it builds the CPU-terrain preset's trainer (same env, same critic, the method's
 actor), runs ``--iters`` PPO iterations (after one warm-up iteration) and reports the mean
@@ -56,7 +57,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--envs", type=int, default=1024)
     ap.add_argument("--iters", type=int, default=6)
-    ap.add_argument("--methods", nargs="+", default=[n for n, m in METHODS.items() if not m.is_student])
+    # the camera-free RL methods by default; PIE (a depth image per robot) with: --methods pie --envs 256
+    ap.add_argument("--methods", nargs="+", default=[n for n, m in METHODS.items() if not m.depth_frames])
     ap.add_argument("--out", default="results/methods_bench.json")
     args = ap.parse_args()
     if args.iters < 1:
