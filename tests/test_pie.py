@@ -148,3 +148,15 @@ def test_round_trip_and_onnx_export(pie_run, tmp_path):
         policy.reset(dones)
     env.close()
     assert worst <= 1e-5
+
+
+def test_estimator_accuracy_on_a_held_out_rollout(pie_run):
+    from vmts.evaluation.estimators import estimator_accuracy
+
+    _, last, _ = pie_run
+    acc = estimator_accuracy(str(last), num_envs=4, duration_s=0.2, level=1)
+    assert acc["robot_steps"] > 0
+    for k in ("velocity_m_s", "clearance_m", "height_map_m"):
+        assert acc[f"{k}_rmse"] >= 0 and acc[f"{k}_zero_estimate_rmse"] >= 0
+    with pytest.raises(ValueError, match="estimators are PIE's"):
+        estimator_accuracy("results/teachers/blind/model_1400.pt")

@@ -130,7 +130,8 @@ class PIEActor(MLPModel):
                 raise ValueError(f"unknown PIE loss weights {unknown}; expected {sorted(self.loss_weights)}")
             self.loss_weights.update(loss_weights)
         self.last_estimates: dict[str, torch.Tensor] = {}
-        """Detached estimates of the last forward pass: velocity [B, 3], clearance [B, 2], height_map [B, P]."""
+        """Detached outputs of the last forward pass: velocity [B, 3], clearance [B, 2], terrain_latent [B, T]
+        (and height_map [B, P] when the estimator loss ran)."""
         self._loss_sums: dict[str, float] = {}
         self._loss_count = 0
 
@@ -163,7 +164,7 @@ class PIEActor(MLPModel):
         mu, log_var = self.vae_head(f).chunk(2, dim=-1)
         t = self.terrain_head(f)
         latent = torch.cat([o_t, v, c, mu, t], dim=-1)
-        self.last_estimates = {"velocity": v.detach(), "clearance": c.detach()}
+        self.last_estimates = {"velocity": v.detach(), "clearance": c.detach(), "terrain_latent": t.detach()}
         if self.training and torch.is_grad_enabled() and self.targets_group in obs:
             aux = self.estimator_loss(obs, v, c, mu, log_var, t)
             latent = AddAuxiliaryLoss.apply(latent, aux)
@@ -208,6 +209,23 @@ class PIEActor(MLPModel):
             self._loss_sums[k] = self._loss_sums.get(k, 0.0) + float(term.detach())
         self._loss_count += 1
         return total  # type: ignore[return-value]
+
+    def estimates(self, obs: TensorDict) -> dict[str, torch.Tensor]:
+        """The estimator outputs of a batch, in the units of their targets (no loss, no gradient).
+
+        Returns ``velocity`` [B, 3] (as ``estimator_targets[:, :3]``), ``clearance`` [B, 2] (as
+        ``estimator_targets[:, 3:5]``) and ``height_map`` [B, P] (as the ``height_map`` group).
+        """
+        with torch.no_grad():
+            training = self.training
+            self.eval()
+            try:
+                self.get_latent(obs)
+                est = dict(self.last_estimates)
+                est["height_map"] = self.height_map_decoder(est.pop("terrain_latent"))
+            finally:
+                self.train(training)
+        return est
 
     def pop_estimator_losses(self) -> dict[str, float]:
         """Mean of each estimator term since the last call (``pie_<term>``, logged as ``loss/pie_<term>``); resets."""
