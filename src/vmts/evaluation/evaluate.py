@@ -226,7 +226,7 @@ def evaluate(cfg: EvalCfg) -> dict:
     train_cfg, data = load_train_cfg(cfg.checkpoint)
     if cfg.depth != "camera" and not train_cfg.env.depth_camera.enabled:
         raise ValueError(
-            f"--depth {cfg.depth!r} is for students; checkpoint of method {train_cfg.method!r} has no camera"
+            f"--depth {cfg.depth!r} is for methods with a camera; checkpoint of method {train_cfg.method!r} has none"
         )
     eval_env_cfg(copy.deepcopy(train_cfg.env), cfg)  # every setting is refused before the first (long) run
     seeds = [cfg.seed + k for k in range(cfg.num_seeds)]
