@@ -101,7 +101,7 @@ class CountingCaster:
     def __init__(self):
         self.calls = 0
 
-    def render(self, env_mesh, pos, rot, focal, w, h, max_range, legs=None):
+    def render(self, env_mesh, pos, rot, focal, w, h, max_range, legs=None, plane_z=None):
         assert env_mesh.shape[0] == pos.shape[0] == rot.shape[0] == focal.shape[0]
         self.calls += 1
         return torch.full((pos.shape[0], h, w), float(self.calls))
@@ -275,3 +275,23 @@ def test_action_strip_draws_frames_actions_and_feet():
     image = action_strip(frames, [0.0, 0.1, 0.2, 0.3], 0.02, [[0.1] * 6] * 20, [[0.01, 0.02]] * 20, "title")
     assert image.ndim == 3 and image.shape[2] == 3 and image.dtype == np.uint8
     assert image.shape[0] > 300 and image.shape[1] > 600
+
+
+def test_flat_ground_ablation_shows_the_plane_under_the_base():
+    """--depth flat: on the plane tile the image is the real one; on stairs it differs; legs stay in view."""
+    from vmts.evaluation.evaluate import show_flat_ground
+
+    env = _student_env(n=7, noise_std_m=0.0)
+    env.place_on_level(3)
+    types = [env.terrain.type_names[int(t)] for t in env.terrain.terrain_type()]
+    real = env.camera.observation().clone()
+    show_flat_ground(env)
+    flat = env.camera.observation()
+    plane, stairs = types.index("plane"), types.index("stairs_up")
+    assert (flat[plane] - real[plane]).abs().max() < 1e-4
+    assert (flat[stairs] - real[stairs]).abs().max() > 0.01
+    # the plane is at the ground under the base: the bottom rows (ground in front of the feet) agree
+    # with a plane through the spawn platform, which every tile has
+    for i in range(7):
+        assert (flat[i, 0, -1] - real[plane, 0, -1]).abs().max() < 0.05
+    env.close()

@@ -144,5 +144,7 @@ def test_eval_with_a_blinded_camera(student_run, teachers):
     env.close()
     out = evaluate(EvalCfg(checkpoint=str(last), num_envs=2, duration_s=0.2, depth="far", zero_action_baseline=False))
     assert out["settings"]["depth"] == "far"
+    out = evaluate(EvalCfg(checkpoint=str(last), num_envs=2, duration_s=0.2, depth="flat", zero_action_baseline=False))
+    assert out["settings"]["depth"] == "flat" and out["policy"]["survival_time_s"] > 0
     with pytest.raises(ValueError, match="--depth 'far' is for methods with a camera"):
         evaluate(EvalCfg(checkpoint=teachers["ts_teacher"], num_envs=2, duration_s=0.2, depth="far"))

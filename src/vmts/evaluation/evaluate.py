@@ -65,8 +65,10 @@ class EvalCfg:
     pushes: bool = False
     """Keep the training's random pushes."""
     depth: str = "camera"
-    """Students: "camera" (their real depth images) or "far" (every pixel at the far clip, i.e. a
-    blinded camera): the difference shows whether the student uses its camera."""
+    """Methods with a camera: "camera" (their real depth images), "far" (every pixel at the far clip,
+    a blinded camera) or "flat" (the image the camera would give on flat ground from the same pose:
+    the plane at the height of the ground under the base, legs in view): whether, and how, the
+    policy uses what its camera sees."""
     zero_action_baseline: bool = True
     """Also evaluate the zero-action policy."""
     terrain_level: int = -1
@@ -262,6 +264,8 @@ def _run(cfg: EvalCfg, train_cfg: TrainCfg, data: dict, seed: int, zero_action: 
     """One rollout of the checkpoint's policy (or of the zero action) in the env of ``seed``."""
     env = make_eval_env(copy.deepcopy(train_cfg.env), cfg, seed)
     try:
+        if cfg.depth == "flat" and not zero_action:
+            show_flat_ground(env)
         if zero_action:
             policy: Policy = zero_policy(env)
         else:
@@ -273,8 +277,26 @@ def _run(cfg: EvalCfg, train_cfg: TrainCfg, data: dict, seed: int, zero_action: 
         env.close()
 
 
-DEPTH_MODES = ("camera", "far")
-"""What a student's depth input is during an evaluation."""
+DEPTH_MODES = ("camera", "far", "flat")
+"""What the depth input of a method with a camera is during an evaluation."""
+
+
+def show_flat_ground(env: LocomotionEnv) -> None:
+    """Make the env's camera see flat ground: the plane at the ground height under each base, every frame.
+
+    The camera's pipeline (refresh, latency, noise, legs, clipping) is unchanged; the current frames
+    are captured anew so the first observation already shows the plane.
+    """
+    terrain, camera = env.terrain, env.camera
+    if camera is None:
+        raise ValueError("--depth flat needs an env with the depth camera")
+
+    def ground_under(base_pos_w: torch.Tensor, env_ids: torch.Tensor | None) -> torch.Tensor:
+        return terrain.height(base_pos_w[:, None, :2], env_ids)[:, 0]
+
+    camera.flat_ground = ground_under
+    ids = torch.arange(env.num_envs, device=env.device)
+    camera.refresh(ids, terrain.mesh_index(), env.base_pos_w, env.base_quat)
 
 
 class _FarDepth:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -157,6 +158,10 @@ class DepthCamera:
         self.generator = generator
         self.leg_shape = leg_shape
         """Half-lengths [C] and radii [C] (m) of the leg capsules, used when ``include_legs``."""
+        self.flat_ground: Callable[[torch.Tensor, torch.Tensor | None], torch.Tensor] | None = None
+        """Ablation (``vmts eval --depth flat``): (base positions [K, 3], env ids or None) -> [K] ground
+        heights (m); when set, every frame shows the horizontal plane at that height instead of the
+        terrain: the image the camera would give on flat ground, from the same pose, legs included."""
         n = num_envs
         self.nominal_pos_b = torch.tensor(cfg.mount_pos_m or P1.camera_pos_m, device=device)
         self.mount_pos_b = self.nominal_pos_b.repeat(n, 1)
@@ -223,8 +228,9 @@ class DepthCamera:
         legs = None
         if self.cfg.include_legs and legs_w is not None and self.leg_shape is not None:
             legs = (legs_w[0], legs_w[1], *self.leg_shape)
+        plane = None if self.flat_ground is None else self.flat_ground(base_pos_w, env_ids)
         d = self.raycaster.render(
-            env_mesh, pos, rot, self.focal_px[ids], self.cfg.width, self.cfg.height, self.max_range_m, legs
+            env_mesh, pos, rot, self.focal_px[ids], self.cfg.width, self.cfg.height, self.max_range_m, legs, plane
         ).to(self.device)
         return torch.where(d < 0, torch.full_like(d, self.cfg.far_m), d)
 
@@ -264,6 +270,16 @@ class DepthCamera:
     ) -> None:
         """Re-randomize some cameras and fill their buffers with a fresh frame."""
         self.randomize(env_ids)
+        self.refresh(env_ids, env_mesh, base_pos_w, base_quat_w)
+
+    def refresh(
+        self,
+        env_ids: torch.Tensor,
+        env_mesh: torch.Tensor,
+        base_pos_w: torch.Tensor,
+        base_quat_w: torch.Tensor,
+    ) -> None:
+        """Fill some cameras' buffers (every frame of the stack) with a fresh frame, as after a reset."""
         frame = self.capture(env_mesh, base_pos_w, base_quat_w, env_ids)
         blocked = (frame < 0.05).float().mean(dim=(1, 2)) > BLIND_FRACTION
         if blocked.any():

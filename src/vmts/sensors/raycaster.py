@@ -89,6 +89,8 @@ def _depth_kernel(
     leg_half: wp.array(dtype=wp.float32),
     leg_radius: wp.array(dtype=wp.float32),
     num_legs: int,
+    plane_z: wp.array(dtype=wp.float32),
+    use_plane: int,
     env_offset: int,
     depth: wp.array2d(dtype=wp.float32),
 ):
@@ -100,9 +102,15 @@ def _depth_kernel(
     d_cam = wp.normalize(wp.vec3(1.0, -u / f, -v / f))  # camera frame: x optical axis, y left, z up
     d = cam_rot[e] * d_cam
     best = max_range
-    q = wp.mesh_query_ray(mesh_ids[env_mesh[e]], cam_pos[e], d, max_range)
-    if q.result:
-        best = q.t
+    if use_plane != 0:  # the ground replaced by the horizontal plane z = plane_z[e]
+        if d[2] < 0.0:
+            t_plane = (plane_z[e] - cam_pos[e][2]) / d[2]
+            if t_plane > 0.0 and t_plane < best:
+                best = t_plane
+    else:
+        q = wp.mesh_query_ray(mesh_ids[env_mesh[e]], cam_pos[e], d, max_range)
+        if q.result:
+            best = q.t
     for k in range(num_legs):
         t = ray_capsule(cam_pos[e], d, leg_pos[e, k], leg_axis[e, k], leg_half[k], leg_radius[k])
         if t > 0.0 and t < best:
@@ -160,6 +168,7 @@ class MeshRaycaster:
         height: int,
         max_range_m: float,
         legs: tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
+        plane_z: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """[N, H, W] z-depth (m) per pixel, -1 where no surface lies within ``max_range_m`` along the ray.
 
@@ -170,6 +179,8 @@ class MeshRaycaster:
             focal_px: [N] focal length in pixels.
             legs: optional capsules seen besides the mesh: centres [N, C, 3], unit axes [N, C, 3],
                 half-lengths [C] and radii [C] (m).
+            plane_z: [N] heights (m): each camera sees the horizontal plane at its height instead of
+                its mesh (flat ground under the same camera, the legs still in view).
         """
         n = cam_pos_w.shape[0]
         dev = self.device
@@ -184,6 +195,11 @@ class MeshRaycaster:
             height,
             float(max_range_m),
             *self._leg_args(legs, n, tdev),
+            wp.from_torch(
+                (torch.zeros(n, device=tdev) if plane_z is None else plane_z.to(tdev, torch.float32)).contiguous(),
+                dtype=wp.float32,
+            ),
+            0 if plane_z is None else 1,
         ]
         out = torch.empty(n, height * width, dtype=torch.float32, device=tdev)
         out_wp = wp.from_torch(out)
