@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Collect each student run into results/students/NAME (last checkpoint, metrics.csv, config.json, curves)
-# and evaluate it at levels 0, 3 and 6 (140 robots, 20 s, the tile protocol) with its real depth; the
-# VMTS student also with the depth replaced by the far clip (does it use its camera?). The zero-action
-# reference is evaluated once, with the first student. VMTS_SRC=path/to/src runs a frozen copy of the code.
+# and evaluate it at levels 0, 3 and 6 (140 robots, 20 s, the tile protocol) with its real depth. The zero-action
+# reference is evaluated once, with the first student. The VMTS student is also evaluated with its camera
+# blinded (--depth far) and seeing flat ground (--depth flat). VMTS_SRC=path/to/src runs a frozen copy of the code.
 set -eu
 cd "$(dirname "$0")/.."
 . runs/lib.sh
@@ -24,8 +24,10 @@ for name in ${NAMES:-vmts_student vmts_student_no_bt vmts_student_no_moe ts_stud
   first=0
   if [ "$name" = vmts_student ]; then
     for L in 0 6; do
-      vmts eval --checkpoint "$ckpt" --num-envs 140 --terrain-level "$L" --depth far \
-        --no-zero-action-baseline --output "$out/eval_level${L}_far_depth.json" > /dev/null
+      for mode in far flat; do
+        vmts eval --checkpoint "$ckpt" --num-envs 140 --terrain-level "$L" --depth "$mode" \
+          --no-zero-action-baseline --output "$out/eval_level${L}_${mode}_depth.json" > /dev/null
+      done
     done
   fi
 done
