@@ -2,7 +2,8 @@
 
 Written into the results folder: ``table.md``, ``table.csv``, ``table.json``, ``figures/`` (reward
 and terrain-level curves of every run, the Barlow Twins ablation, the MoE gate by terrain type, a
-depth strip of the VMTS student on stairs) and ``report.md`` with the images and the commands.
+depth strip of the VMTS student on stairs), ``pie_estimators.json`` (PIE's estimator RMSE on a
+held-out rollout) and ``report.md`` with the images and the commands.
 """
 
 from __future__ import annotations
@@ -127,6 +128,7 @@ def plot_barlow_level(root: Path, out: Path) -> Path:
 def write_report(root: Path, state: dict, p: ReproducePreset) -> dict:
     """Write the table, figures and report; returns their paths."""
     from vmts.evaluation.depth_video import DepthVideoCfg, record_depth
+    from vmts.evaluation.estimators import estimator_accuracy
 
     rows = table_rows(root)
     md = table_markdown(rows)
@@ -148,6 +150,19 @@ def write_report(root: Path, state: dict, p: ReproducePreset) -> dict:
         checkpoint=student, terrain_type="stairs_up", level=1 if p.tiny else 4, output=str(fig / "depth.mp4")
     )
     depth = [q for q in record_depth(strip_cfg) if q.suffix == ".png"][0]
+    pie = state["stages"]["train:pie"]["outputs"]["checkpoint"]
+    est = estimator_accuracy(
+        pie, num_envs=p.eval_num_envs or 64, duration_s=p.eval_duration_s or 10.0, level=1 if p.tiny else 3
+    )
+    atomic_write_text(root / "pie_estimators.json", json.dumps(est, indent=2) + "\n")
+    est_line = ", ".join(
+        f"{label} {est[f'{k}_rmse']:.3f} (zero estimate {est[f'{k}_zero_estimate_rmse']:.3f})"
+        for k, label in (
+            ("velocity_m_s", "velocity (m/s)"),
+            ("clearance_m", "clearance (m)"),
+            ("height_map_m", "height map (m)"),
+        )
+    )
     walls = "\n".join(f"| {k} | {v['wall_s'] / 60:.1f} |" for k, v in state["stages"].items())
     report = f"""# VMTS reproduction: preset `{p.name}`, N = {state["iterations"]}
 
@@ -162,6 +177,8 @@ over seeds.
 
 {md}
 {chr(10).join(f"- {c}" for c in orderings(rows))}
+
+PIE's estimators on a held-out rollout (`pie_estimators.json`, RMSE against the simulator's truth): {est_line}.
 
 ## Figures
 
@@ -184,4 +201,5 @@ over seeds.
         "table": str(root / "table.md"),
         "report": str(root / "report.md"),
         "figures": [str(q) for q in (curves, barlow, gates, depth)],
+        "pie_estimators": str(root / "pie_estimators.json"),
     }
