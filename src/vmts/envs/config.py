@@ -146,6 +146,24 @@ class InitStateCfg:
     far above the ground under it (forward kinematics of the sampled pose)."""
 
 
+SIM_BACKENDS = ("mujoco_cpu", "mujoco_warp")
+"""Physics backends (``vmts.sim``)."""
+
+
+@dataclass
+class SimCfg:
+    """The physics backend."""
+
+    backend: str = "mujoco_cpu"
+    """"mujoco_cpu" (MuJoCo C, one model per robot in native threads; flat ground and the curriculum) or
+    "mujoco_warp" (MuJoCo Warp, all robots in one batched model on the env's device, an NVIDIA GPU or
+    Warp's CPU; flat ground so far)."""
+    nconmax: int = 32
+    """mujoco_warp: contacts reserved per world."""
+    njmax: int = 128
+    """mujoco_warp: constraint rows reserved per world."""
+
+
 @dataclass
 class EnvCfg:
     """The locomotion task."""
@@ -165,7 +183,9 @@ class EnvCfg:
     gait_period_s: float = 0.5
     """Period T of the gait clock (paper: 0.5 s)."""
     nthread: int | None = None
-    """Physics threads; None = all cores."""
+    """Physics threads of the CPU backend; None = all cores."""
+    sim: SimCfg = field(default_factory=SimCfg)
+    """Physics backend."""
     seed: int = 0
     """Seed of every random draw of the env."""
     depth_camera: DepthCameraCfg = field(default_factory=DepthCameraCfg)
@@ -247,6 +267,17 @@ def validate_env_cfg(cfg: EnvCfg) -> EnvCfg:
         raise ValueError(f"env.decimation must be an integer >= 1, got {cfg.decimation!r}")
     if cfg.nthread is not None and (not isinstance(cfg.nthread, int) or cfg.nthread < 1):
         raise ValueError(f"env.nthread must be None or an integer >= 1, got {cfg.nthread!r}")
+    if cfg.sim.backend not in SIM_BACKENDS:
+        raise ValueError(f"unknown env.sim.backend {cfg.sim.backend!r}; expected one of {list(SIM_BACKENDS)}")
+    if cfg.sim.backend == "mujoco_warp" and cfg.terrain.kind != "flat":
+        raise ValueError(
+            f"env.sim.backend mujoco_warp simulates flat ground only so far, got env.terrain.kind "
+            f"{cfg.terrain.kind!r}; expected flat (or env.sim.backend mujoco_cpu)"
+        )
+    for name in ("nconmax", "njmax"):
+        v = getattr(cfg.sim, name)
+        if not isinstance(v, int) or v < 1:
+            raise ValueError(f"env.sim.{name} must be an integer >= 1, got {v!r}")
     c = cfg.commands
     _check_range("commands.lin_vel_x", c.lin_vel_x)
     _check_range("commands.lin_vel_y", c.lin_vel_y)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import mujoco
 import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
@@ -26,7 +27,7 @@ from vmts.robots.p1 import FOOT_NAMES, FOOT_RADIUS_M, LEG_CAPSULES, P1, TERMINAT
 from vmts.sensors.depth_camera import DepthCamera, DepthCameraCfg, validate_depth_cfg
 from vmts.sensors.height_map import grid_points, height_map_from_ground, scan_points_w
 from vmts.sensors.raycaster import MeshRaycaster
-from vmts.sim import MujocoCpuSim, SimState, build_scene
+from vmts.sim import MujocoCpuSim, PhysicsBackend, SimState, build_scene
 from vmts.sim.scene import build_tile_models
 from vmts.terrain import FlatTerrain, TileTerrain, make_terrain
 from vmts.terrain.curriculum import credited_progress
@@ -36,6 +37,15 @@ _GRAVITY_W = torch.tensor([0.0, 0.0, -1.0])
 _RING_ANGLES = torch.arange(16) * (2 * torch.pi / 16)
 _FOOT_RING = torch.cat([torch.zeros(1, 2), torch.stack([torch.cos(_RING_ANGLES), torch.sin(_RING_ANGLES)], 1)])
 """[17, 2] the centre and 16 points of the unit circle: where the ground under a foot is sampled at spawn."""
+
+
+def make_backend(cfg: EnvCfg, scene: mujoco.MjModel, device: torch.device) -> PhysicsBackend:
+    """The physics backend ``cfg.sim.backend`` names, built over the compiled scene."""
+    if cfg.sim.backend == "mujoco_warp":
+        from vmts.sim.mujoco_warp import MujocoWarpSim
+
+        return MujocoWarpSim(scene, cfg.num_envs, cfg.decimation, device, cfg.sim.nconmax, cfg.sim.njmax)
+    return MujocoCpuSim(scene, cfg.num_envs, cfg.decimation, cfg.nthread, device=device)
 
 
 def make_depth_camera(
@@ -90,7 +100,7 @@ class LocomotionEnv(VecEnv):
 
         self.terrain = make_terrain(cfg.terrain, n, dev, self.rng.curriculum)
         scene = build_scene(self.terrain, cfg.robot, timestep_s=cfg.sim_dt_s)
-        self.sim = MujocoCpuSim(scene, n, cfg.decimation, cfg.nthread, device=dev)
+        self.sim = make_backend(cfg, scene, dev)
         self._has_tiles = isinstance(self.terrain, TileTerrain)
         if self._has_tiles:
             self.sim.set_worlds(build_tile_models(self.terrain, cfg.robot, timestep_s=cfg.sim_dt_s))

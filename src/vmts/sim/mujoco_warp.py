@@ -1,0 +1,269 @@
+"""Batched MuJoCo Warp physics: every robot a world of one ``mujoco_warp`` model/data, on a GPU or Warp's CPU.
+
+The same MJCF and solver family as MuJoCo C (``vmts.sim.mujoco_cpu``), built for thousands of
+worlds on an NVIDIA GPU. One ``mjw.Model`` holds the scene; the fields that domain randomization
+changes per robot (base mass and centre of mass, geom friction, actuator gains) get a leading
+dimension of ``num_envs`` (``put_model(..., batch_sizes)``), so each world is simulated with its
+own draw. State and sensors are read through zero-copy torch views of the Warp arrays
+(``wp.to_torch``) and handed to the env as the same :class:`SimState` as the CPU backend's.
+
+Differences from the CPU backend, by design of the engine:
+
+- single precision (MuJoCo C runs in double): trajectories agree with MuJoCo C to the tolerance
+  ``tests/test_sim_warp.py`` states, not to the bit;
+- an unstable world is not reset by the engine (MuJoCo C resets it with a warning): a world
+  whose state is not finite or beyond ``DIVERGED_VEL`` is reported in ``SimState.diverged``, and
+  the env resets it, as on the CPU;
+- the tile worlds of the curriculum are not supported yet (one model cannot hold a different tile
+  per world the way one ``MjModel`` per robot can): :meth:`set_worlds` refuses them.
+
+Neither backend recomputes the model's derived constants (``mj_setConst``) after a mass change, so
+both simulate the same draw the same way.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+import torch
+
+from vmts.robots.p1 import COLLISION_SENSORS, FOOT_NAMES, LEG_CAPSULES
+from vmts.sim.state import SimState
+
+DIVERGED_VEL = 1e4
+"""A world whose |qvel| exceeds this (m/s or rad/s) has blown up (MuJoCo C's own limit is 1e10 on qacc)."""
+
+BATCHED_FIELDS = ("body_mass", "body_ipos", "geom_friction", "actuator_gainprm", "actuator_biasprm")
+"""Model fields with one value per world: what domain randomization draws per robot."""
+
+
+def _import_warp():  # noqa: ANN202 (the modules)
+    """``warp`` and ``mujoco_warp``, initialized quietly; a clear error where they are missing."""
+    try:
+        import mujoco_warp as mjw
+        import warp as wp
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise ValueError(
+            f"the mujoco_warp backend needs the mujoco-warp package ({exc}); "
+            "pip install mujoco-warp==4.0.0, or use --env.sim.backend mujoco_cpu"
+        ) from exc
+    from vmts.sensors.raycaster import init_warp
+
+    init_warp()
+    return wp, mjw
+
+
+class MujocoWarpSim:
+    """``num_envs`` worlds of one MuJoCo Warp model, stepped ``decimation`` times per policy step.
+
+    Args:
+        model: Compiled scene (robot + flat ground).
+        num_envs: Number of worlds (robots).
+        decimation: Physics steps per policy step.
+        device: Torch device of the state tensors; the Warp device is the same ("cpu" or "cuda[:i]").
+        nconmax: Contacts per world the engine reserves room for.
+        njmax: Constraint rows per world the engine reserves room for.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        num_envs: int,
+        decimation: int,
+        device: str | torch.device = "cpu",
+        nconmax: int = 32,
+        njmax: int = 128,
+    ) -> None:
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        if decimation < 1:
+            raise ValueError(f"decimation must be >= 1, got {decimation}")
+        wp, mjw = _import_warp()
+        self._wp, self._mjw = wp, mjw
+        self.model = model
+        self.num_envs = num_envs
+        self.decimation = decimation
+        self.device = torch.device(device)
+        self._wp_device = "cpu" if self.device.type == "cpu" else f"cuda:{self.device.index or 0}"
+        with wp.ScopedDevice(self._wp_device):
+            self._m = mjw.put_model(model, batch_sizes=dict.fromkeys(BATCHED_FIELDS, num_envs))
+            self._d = mjw.make_data(model, nworld=num_envs, nconmax=nconmax, njmax=njmax)
+        # In single precision the line search often ends at its iteration cap (the step still
+        # converges: the test's trajectories match MuJoCo C's); the engine would print that each step.
+        self._m.opt.warn_overflow &= ~int(mjw.OverflowType.LS_ITERATIONS)
+        t = wp.to_torch
+        self.qpos, self.qvel, self.ctrl = t(self._d.qpos), t(self._d.qvel), t(self._d.ctrl)
+        self.sensordata = t(self._d.sensordata)
+        self._fields = {name: t(getattr(self._m, name)) for name in BATCHED_FIELDS}
+        self._nominal = {name: v[0].clone() for name, v in self._fields.items()}
+        self._scratch = mujoco.MjData(model)
+        sens = {model.sensor(i).name: _sensor_slice(model, i) for i in range(model.nsensor)}
+        self._sens = sens
+        self._foot_force_idx = [sens[f"{f}_force"].start for f in FOOT_NAMES]
+        self._link_idx = [sens[s].start for s in COLLISION_SENSORS]
+        self._tau_idx = [sens[f"tau_{model.joint(model.actuator_trnid[a, 0]).name}"].start for a in range(model.nu)]
+        n, dev = num_envs, self.device
+        self._last_ctrl = torch.zeros(n, model.nu, device=dev)
+        self._foot_force = torch.zeros(n, len(FOOT_NAMES), device=dev)
+        self._link_force = torch.zeros(n, len(COLLISION_SENSORS), device=dev)
+        self._params = {
+            "payload_kg": np.zeros(n),
+            "com_shift_m": np.zeros((n, 3)),
+            "friction": float(model.geom_friction[:, 0].max()) * np.ones(n),
+            "kp_factor": np.ones(n),
+            "kd_factor": np.ones(n),
+        }
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, joint_targets: torch.Tensor, delay_substeps: torch.Tensor | None = None) -> SimState:
+        """Advance every world by one policy step; [N, 6] PD targets (rad), [N] substeps of latency."""
+        new = joint_targets.detach().to(self.device, torch.float32)
+        old = self._last_ctrl
+        self._foot_force.zero_()
+        self._link_force.zero_()
+        for k in range(self.decimation):
+            if delay_substeps is None:
+                self.ctrl.copy_(new)
+            else:
+                use_old = (delay_substeps.to(self.device) > k)[:, None]
+                self.ctrl.copy_(torch.where(use_old, old, new))
+            with self._wp.ScopedDevice(self._wp_device):
+                self._mjw.step(self._m, self._d)
+            s = self.sensordata
+            torch.maximum(self._foot_force, s[:, self._foot_force_idx], out=self._foot_force)
+            torch.maximum(self._link_force, s[:, self._link_idx], out=self._link_force)
+        self._last_ctrl = new.clone()
+        state = self.state()
+        finite = torch.isfinite(self.qpos).all(dim=1) & torch.isfinite(self.qvel).all(dim=1)
+        finite &= torch.isfinite(self.sensordata).all(dim=1)
+        state.diverged = ~finite | (self.qvel.abs().amax(dim=1) > DIVERGED_VEL)
+        return state
+
+    def state(self) -> SimState:
+        """The current state (sensors of the last substep; zeros before the first step)."""
+        s, idx = self.sensordata, self._sens
+
+        def stack(names: Sequence[str], suffix: str) -> torch.Tensor:
+            return torch.stack([s[:, idx[f"{n}{suffix}"]] for n in names], dim=1).clone()
+
+        return SimState(
+            qpos=self.qpos.clone(),
+            qvel=self.qvel.clone(),
+            base_lin_vel_b=s[:, idx["base_lin_vel"]].clone(),
+            base_ang_vel_b=s[:, idx["base_ang_vel"]].clone(),
+            foot_pos_w=stack(FOOT_NAMES, "_pos"),
+            foot_vel_w=stack(FOOT_NAMES, "_vel"),
+            foot_force=self._foot_force.clone(),
+            link_contact_force=self._link_force.clone(),
+            joint_torque=s[:, self._tau_idx].clone(),
+            leg_pos_w=stack(LEG_CAPSULES, "_pos"),
+            leg_axis_w=stack(LEG_CAPSULES, "_axis"),
+        )
+
+    def joint_state(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """[N, nq] qpos and [N, nv] qvel."""
+        return self.qpos.clone(), self.qvel.clone()
+
+    # ------------------------------------------------------------------ resets
+    def set_root_and_joints(self, env_ids: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
+        """Reset worlds to a state: the engine's defaults (warm starts, contacts), then [K, nq] qpos, [K, nv] qvel."""
+        ids = env_ids.to(self.device, torch.long)
+        mask = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        mask[ids] = True
+        with self._wp.ScopedDevice(self._wp_device):
+            self._mjw.reset_data(self._m, self._d, reset=self._wp.from_torch(mask))
+        self.qpos[ids] = qpos.to(self.device, torch.float32)
+        self.qvel[ids] = qvel.to(self.device, torch.float32)
+        self.ctrl[ids] = 0.0
+        self._last_ctrl[ids] = 0.0
+        self.sensordata[ids] = 0.0
+        self._foot_force[ids] = 0.0
+        self._link_force[ids] = 0.0
+
+    def add_base_velocity(self, env_ids: torch.Tensor, dv_w: torch.Tensor) -> None:
+        """Add [K, 3] world-frame linear velocity (m/s) to bases (pushes)."""
+        ids = env_ids.to(self.device, torch.long)
+        self.qvel[ids, :3] += dv_w.to(self.device, torch.float32)
+
+    def site_ids(self, names: Sequence[str]) -> list[int]:
+        """Ids of named sites."""
+        return [self.model.site(name).id for name in names]
+
+    def site_positions(self, env_ids: torch.Tensor, qpos: torch.Tensor, sites: Sequence[int]) -> torch.Tensor:
+        """[K, S, 3] world positions of sites of worlds posed at [K, nq] ``qpos`` (host kinematics, state unchanged)."""
+        q = qpos.detach().to("cpu", torch.float64).numpy()
+        out = np.zeros((len(q), len(sites), 3))
+        for k in range(len(q)):
+            self._scratch.qpos[:] = q[k]
+            mujoco.mj_kinematics(self.model, self._scratch)
+            out[k] = self._scratch.site_xpos[sites]
+        return torch.as_tensor(out, dtype=torch.float32, device=self.device)
+
+    def data_of(self, env_id: int) -> mujoco.MjData:
+        """A host ``MjData`` of world ``env_id``'s current state, forward dynamics computed on its own model."""
+        model = self.model_of(env_id)
+        data = mujoco.MjData(model)
+        data.qpos[:] = self.qpos[env_id].double().cpu().numpy()
+        data.qvel[:] = self.qvel[env_id].double().cpu().numpy()
+        data.ctrl[:] = self._last_ctrl[env_id].double().cpu().numpy()
+        mujoco.mj_forward(model, data)
+        return data
+
+    def model_of(self, env_id: int) -> mujoco.MjModel:
+        """A host ``MjModel`` with world ``env_id``'s physics draw."""
+        model = self.model.__copy__()
+        for name, values in self._fields.items():
+            getattr(model, name)[...] = values[env_id].double().cpu().numpy()
+        return model
+
+    # ------------------------------------------------------------------ parameters
+    def set_physical_params(
+        self,
+        env_ids: Sequence[int],
+        payload_kg: np.ndarray,
+        com_shift_m: np.ndarray,
+        friction: np.ndarray,
+        kp_factor: np.ndarray,
+        kd_factor: np.ndarray,
+    ) -> None:
+        """Per-world physical parameters, as ``MujocoCpuSim.set_physical_params`` (same meaning, same units)."""
+        ids = torch.as_tensor(np.asarray(env_ids, dtype=np.int64), device=self.device)
+        if len(ids) == 0:
+            return
+
+        def col(x: np.ndarray) -> torch.Tensor:
+            return torch.as_tensor(np.asarray(x, dtype=np.float32), device=self.device)
+
+        f, nom, base = self._fields, self._nominal, 1
+        f["body_mass"][ids, base] = nom["body_mass"][base] + col(payload_kg)
+        f["body_ipos"][ids, base] = nom["body_ipos"][base] + col(com_shift_m)
+        f["geom_friction"][ids, :, 0] = col(friction)[:, None]
+        kp, kd = col(kp_factor)[:, None], col(kd_factor)[:, None]
+        f["actuator_gainprm"][ids, :, 0] = nom["actuator_gainprm"][:, 0] * kp
+        f["actuator_biasprm"][ids, :, 1] = nom["actuator_biasprm"][:, 1] * kp
+        f["actuator_biasprm"][ids, :, 2] = nom["actuator_biasprm"][:, 2] * kd
+
+    def set_worlds(self, worlds: Sequence[mujoco.MjModel]) -> None:
+        """Terrain tiles are not supported by this backend yet.
+
+        Raises:
+            ValueError: always (use the CPU backend for the curriculum).
+        """
+        raise ValueError(
+            f"the mujoco_warp backend simulates flat ground only so far; got {len(worlds)} terrain tiles: "
+            "use --env.terrain.kind flat or --env.sim.backend mujoco_cpu"
+        )
+
+    def set_world(self, env_ids: Sequence[int], world_ids: Sequence[int]) -> None:
+        """See :meth:`set_worlds`."""
+        raise ValueError("the mujoco_warp backend has no terrain worlds to move robots into")
+
+    def close(self) -> None:
+        """Nothing to release beyond what Python frees (the Warp arrays)."""
+
+
+def _sensor_slice(model: mujoco.MjModel, i: int) -> slice:
+    adr = int(model.sensor_adr[i])
+    return slice(adr, adr + int(model.sensor_dim[i]))
