@@ -42,10 +42,7 @@ def multiray_rays_per_s(env: LocomotionEnv, reps: int) -> float:
     datas, jobs = [], []
     group = np.array([1, 0, 0, 0, 0, 0], np.uint8)
     for e in range(env.num_envs):
-        m = env.sim.models[e]
-        d = mujoco.MjData(m)
-        mujoco.mj_setState(m, d, env.sim._state[e], mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        mujoco.mj_forward(m, d)
+        m, d = env.sim.model_of(e), env.sim.data_of(e)  # the env's world and state, forward computed
         f = float(cam.focal_px[e])
         dc = torch.stack([torch.ones(w * h), -u / f, -v / f], 1)
         dc = dc / dc.norm(dim=1, keepdim=True)

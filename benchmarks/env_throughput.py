@@ -23,6 +23,7 @@ import platform
 import time
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import torch
 from mujoco import rollout
@@ -49,22 +50,24 @@ def all_terms_cfg(n: int) -> EnvCfg:
 
 
 def bench_raw(env: LocomotionEnv, steps: int) -> float:
-    sim = env.sim
-    ctrl = np.zeros_like(sim._ctrl)
-    state = sim._state.copy()
-    out_s, out_d = np.zeros_like(sim._out_state), np.zeros_like(sim._out_sens)
-    with rollout.Rollout(nthread=sim.nthread) as pool:
+    """Policy steps/s of one ``mujoco.rollout`` call over the env's own models and states (flat ground)."""
+    sim, n = env.sim, env.num_envs
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    models = [sim.model_of(i) for i in range(n)]
+    size = mujoco.mj_stateSize(models[0], spec)
+    state = np.zeros((n, size))
+    for i in range(n):
+        mujoco.mj_getState(models[i], sim.data_of(i), state[i], spec)
+    threads = os.cpu_count() or 1
+    datas = [mujoco.MjData(models[0]) for _ in range(threads)]
+    ctrl = np.zeros((n, sim.decimation, models[0].nu))
+    out_s = np.zeros((n, sim.decimation, size))
+    out_d = np.zeros((n, sim.decimation, models[0].nsensordata))
+    with rollout.Rollout(nthread=threads) as pool:
 
         def step() -> None:
             pool.rollout(
-                sim.models,
-                sim._datas[0],  # flat ground: one model layout
-                state,
-                ctrl,
-                skip_checks=True,
-                nstep=sim.decimation,
-                state=out_s,
-                sensordata=out_d,
+                models, datas, state, ctrl, skip_checks=True, nstep=sim.decimation, state=out_s, sensordata=out_d
             )
 
         step()  # warm-up
