@@ -1,0 +1,123 @@
+"""Throughput of the MuJoCo Warp backend: raw physics, the full env, and training with the PPO update.
+
+Run:  python benchmarks/gpu.py [--device cuda] [--sizes 1024 4096 8192] [--seconds 10] [--out results/gpu_bench.json]
+
+For each number of robots: policy steps/s of ``MujocoWarpSim.step`` alone (zero PD targets, 4
+physics steps each, so physics steps/s = 4 x), of the whole ``LocomotionEnv.step`` (rewards,
+observations, height scan; random actions) on flat ground, and training samples/s of the VMTS
+teacher (collection + PPO update, the gpu preset's networks) over 3 iterations after a warm-up
+one. The curriculum is reported as not measured: the Warp backend runs flat ground only so far.
+Without CUDA it runs on Warp's CPU device with a few robots (default sizes 8 and 32): that proves
+the script and backend run, and its figures are not GPU figures. Sized to finish within 8 minutes
+on one GPU.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+from machine import machine_info
+
+from vmts.envs import EnvCfg, LocomotionEnv
+from vmts.training.config import preset
+from vmts.training.runner import Trainer
+
+
+def _sync(device: str) -> None:
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+
+
+def _timed(step, seconds: float, device: str) -> tuple[int, float]:  # noqa: ANN001
+    step()  # warm-up (kernel compilation on the first call)
+    _sync(device)
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        step()
+        n += 1
+    _sync(device)
+    return n, time.perf_counter() - t0
+
+
+def env_cfg(n: int, device: str) -> EnvCfg:
+    cfg = EnvCfg(num_envs=n, seed=0)
+    cfg.sim.backend = "mujoco_warp"
+    return cfg
+
+
+def bench_raw(n: int, device: str, seconds: float) -> float:
+    env = LocomotionEnv(env_cfg(n, device), device=device)
+    targets = torch.zeros(n, 6, device=device)
+    steps, dt = _timed(lambda: env.sim.step(targets), seconds, device)
+    env.close()
+    return steps * n / dt
+
+
+def bench_env(n: int, device: str, seconds: float) -> float:
+    env = LocomotionEnv(env_cfg(n, device), device=device)
+    g = torch.Generator(device=device).manual_seed(0)
+    steps, dt = _timed(lambda: env.step(torch.rand(n, 6, generator=g, device=device) * 2 - 1), seconds, device)
+    env.close()
+    return steps * n / dt
+
+
+def bench_train(n: int, device: str, iters: int = 3) -> dict:
+    cfg = preset("gpu")
+    cfg.method, cfg.device = "vmts_teacher", device
+    cfg.env = env_cfg(n, device)
+    cfg.max_iterations, cfg.save_interval, cfg.max_minutes = iters + 1, 10_000, 0.0
+    with tempfile.TemporaryDirectory() as run:
+        t = Trainer(cfg, run_dir=run)
+        t.learn()
+        t.close()
+        rows = (Path(run) / "metrics.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    data = [dict(zip(header, r.split(","), strict=False)) for r in rows[2:]]  # drop the warm-up iteration
+    collect = sum(float(d["collect_s"]) for d in data) / len(data)
+    learn = sum(float(d["learn_s"]) for d in data) / len(data)
+    return {"collect_s": collect, "update_s": learn, "samples_per_s": n * cfg.num_steps_per_env / (collect + learn)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    ap.add_argument("--sizes", nargs="+", type=int, default=None)
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--out", default="")
+    args = ap.parse_args()
+    gpu = args.device.startswith("cuda")
+    sizes = args.sizes or ([1024, 4096, 8192] if gpu else [8, 32])
+    out = args.out or ("results/gpu_bench.json" if gpu else "results/gpu_bench_cpu_device.json")
+    rows = []
+    for n in sizes:
+        row = {"robots": n, "raw_policy_steps_per_s": bench_raw(n, args.device, args.seconds)}
+        row["raw_physics_steps_per_s"] = 4 * row["raw_policy_steps_per_s"]
+        row["env_policy_steps_per_s"] = bench_env(n, args.device, args.seconds)
+        row["train"] = bench_train(n, args.device)
+        row["curriculum"] = "not measured: the mujoco_warp backend runs flat ground only so far"
+        rows.append(row)
+        print(
+            f"{n:6d} robots | raw {row['raw_policy_steps_per_s']:10.0f} policy steps/s | env "
+            f"{row['env_policy_steps_per_s']:10.0f} | train {row['train']['samples_per_s']:10.0f} samples/s",
+            flush=True,
+        )
+    result = {
+        "settings": {"device": args.device, "sizes": sizes, "seconds": args.seconds, "decimation": 4},
+        "machine": machine_info(),
+        "gpu": torch.cuda.get_device_name() if gpu else None,
+        "note": None if gpu else "Warp's CPU device with a few robots: proves the benchmark runs, not GPU figures",
+        "rows": rows,
+    }
+    print(json.dumps(result["settings"]), json.dumps(result["machine"]))
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    Path(out).write_text(json.dumps(result, indent=2) + "\n")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
