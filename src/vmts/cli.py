@@ -46,12 +46,14 @@ def _train(argv: list[str]) -> int:
     )
     cfg = tyro.cli(TrainCfg, default=base, args=rest, prog=prog, description=description)
     trainer = Trainer(cfg)
-    print(f"run folder: {trainer.run_dir}", flush=True)
+    if trainer.is_main:  # rank 0 of a data-parallel run (torchrun), or the only process
+        print(f"run folder: {trainer.run_dir}", flush=True)
     try:
         last = trainer.learn()
     finally:
         trainer.close()
-    print(f"last checkpoint: {last}")
+    if trainer.is_main:
+        print(f"last checkpoint: {last}")
     return 0 if trainer.stop_signal is None else 128 + int(trainer.stop_signal)  # the shell's convention
 
 

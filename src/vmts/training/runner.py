@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import signal
@@ -16,6 +17,7 @@ from torch.utils.tensorboard import SummaryWriter
 from vmts.algorithms import build_algorithm
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.terrain import TERRAIN_TYPES
+from vmts.training import distributed
 from vmts.training.checkpoint import (
     RESUME_OVERRIDES,
     CheckpointError,
@@ -29,6 +31,7 @@ from vmts.training.checkpoint import (
     train_cfg_of,
 )
 from vmts.training.config import TrainCfg, validate_train_cfg
+from vmts.training.distributed import DistInfo
 from vmts.training.gate_stats import GateStats
 from vmts.training.methods import apply_method, get_method, rsl_rl_cfg
 from vmts.training.metrics_csv import MetricsCsv
@@ -41,9 +44,14 @@ SUMMED_LOGS = frozenset({"Episode/nan_resets"})
 """Env log entries summed over an iteration's steps (the others are averaged)."""
 
 
-def build_algorithm_for(env: LocomotionEnv, cfg: TrainCfg):  # noqa: ANN201 (an rsl_rl algorithm)
-    """The config's method's algorithm, models and storage for ``env``."""
-    return build_algorithm(env, rsl_rl_cfg(cfg), cfg.device)
+def build_algorithm_for(env: LocomotionEnv, cfg: TrainCfg, dist: DistInfo | None = None):  # noqa: ANN201
+    """The config's method's algorithm (an rsl_rl algorithm), models and storage for ``env``.
+
+    ``dist``: this process's rank in a data-parallel run (rsl_rl then averages gradients over ranks).
+    """
+    block = rsl_rl_cfg(cfg)
+    block["multi_gpu"] = None if dist is None else dist.rsl_rl_cfg()
+    return build_algorithm(env, block, cfg.device)
 
 
 class Trainer:
@@ -53,13 +61,21 @@ class Trainer:
     compute_returns, update). The run folder holds ``config.json``, ``metrics.csv`` (one row per
     iteration), tensorboard events and ``model_<it>.pt`` checkpoints; a mixture-of-experts actor
     adds its gate's entropy and mean weights per terrain type to the logs.
+
+    Under ``torchrun --nproc_per_node=N`` the run is data-parallel (``vmts.training.distributed``):
+    every rank simulates its own robots with seed + rank, gradients and normalizer statistics are
+    averaged over the ranks, and only rank 0 writes the run folder and prints.
     """
 
     def __init__(self, cfg: TrainCfg, run_dir: str | Path | None = None) -> None:
         self.cfg = validate_train_cfg(apply_method(cfg))
+        self.dist = distributed.from_environment()
+        self.is_main = self.dist is None or self.dist.is_main
+        cfg.device = distributed.setup(self.dist, cfg.device)
+        rank = 0 if self.dist is None else self.dist.rank
         if cfg.torch_threads > 0:
             torch.set_num_threads(cfg.torch_threads)
-        torch.manual_seed(cfg.env.seed)
+        torch.manual_seed(cfg.env.seed + rank)
         stamp = datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
         if run_dir:
             self.run_dir = Path(run_dir)
@@ -76,22 +92,29 @@ class Trainer:
             )
         # Everything that can be refused is checked before the env is built and the run folder made.
         resume_data = self._resume_checkpoint(cfg.resume) if cfg.resume else None
-        self.env = LocomotionEnv(cfg.env, device=cfg.device)
-        self.alg = build_algorithm_for(self.env, cfg)
+        env_cfg = cfg.env if rank == 0 else dataclasses.replace(cfg.env, seed=cfg.env.seed + rank)
+        self.env = LocomotionEnv(env_cfg, device=cfg.device)
+        self.alg = build_algorithm_for(self.env, cfg, self.dist)
         self.iteration = 0
         if resume_data is not None:
             self.load(cfg.resume, resume_data)
         elif self.method.is_student:
             load_teacher(self.alg, self.env, cfg)
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        for leftover in self.run_dir.glob("*.tmp"):  # half-written files of a killed run
-            leftover.unlink()
+        if self.dist is not None:  # every rank starts from rank 0's networks
+            self.alg.broadcast_parameters()
         self.stop_signal: int | None = None
         """The signal that stopped :meth:`learn` early (``None``: it ran to its end)."""
-        (self.run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
-        self.writer = SummaryWriter(str(self.run_dir))
-        self._csv = MetricsCsv(self.run_dir / "metrics.csv")
-        self.wall_offset_s = self._csv.truncate_after(self.iteration) if cfg.resume else 0.0
+        self.writer: SummaryWriter | None = None
+        self._csv: MetricsCsv | None = None
+        self.wall_offset_s = 0.0
+        if self.is_main:
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+            for leftover in self.run_dir.glob("*.tmp"):  # half-written files of a killed run
+                leftover.unlink()
+            (self.run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+            self.writer = SummaryWriter(str(self.run_dir))
+            self._csv = MetricsCsv(self.run_dir / "metrics.csv")
+            self.wall_offset_s = self._csv.truncate_after(self.iteration) if cfg.resume else 0.0
         policy = self.alg.get_policy()
         self._gate = GateStats(TERRAIN_TYPES, policy.num_experts) if hasattr(policy, "last_gate") else None
 
@@ -110,9 +133,10 @@ class Trainer:
         return payload
 
     def save(self, path: str | Path | None = None) -> Path:
-        """Write a checkpoint (default ``model_<it>.pt`` in the run folder)."""
+        """Write a checkpoint (default ``model_<it>.pt`` in the run folder; rank 0 only)."""
         path = Path(path) if path else self.run_dir / f"model_{self.iteration}.pt"
-        save_checkpoint(path, self.checkpoint_payload())
+        if self.is_main:
+            save_checkpoint(path, self.checkpoint_payload())
         return path
 
     def _resume_checkpoint(self, path: str | Path) -> dict:
@@ -237,7 +261,8 @@ class Trainer:
                 name = signal.Signals(self.stop_signal).name
                 print(f"\n{name}: saving a checkpoint of iteration {self.iteration} and stopping", flush=True)
             last = self.save()
-            self.writer.flush()  # metrics.csv is flushed row by row
+            if self.writer is not None:
+                self.writer.flush()  # metrics.csv is flushed row by row
         return last
 
     def _catch_stop_signals(self) -> dict[int, object]:
@@ -283,6 +308,8 @@ class Trainer:
             balance = getattr(self.alg.get_policy(), "last_balance_loss", None)
             if balance is not None:
                 row["loss/load_balance"] = float(balance)
+        if self.writer is None or self._csv is None:  # not rank 0: nothing to write or print
+            return
         for k, v in row.items():
             if k != "iteration" and not (isinstance(v, float) and math.isnan(v)):
                 self.writer.add_scalar(k if "/" in k else f"Train/{k}", v, it)
@@ -310,9 +337,13 @@ class Trainer:
 
     def close(self) -> None:
         """Close logs and physics threads."""
-        self.writer.close()
-        self._csv.close()
+        if self.writer is not None and self._csv is not None:
+            self.writer.close()
+            self._csv.close()
         self.env.close()
+        if self.dist is not None and torch.distributed.is_initialized():
+            torch.distributed.barrier()  # rank 0 has written its checkpoint; leave the group together
+            torch.distributed.destroy_process_group()
 
 
 def _first_line(exc: Exception) -> str:
