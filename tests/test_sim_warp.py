@@ -3,7 +3,11 @@
 Measured on this machine (3 worlds, 1 s of sinusoidal PD targets with three actuation delays and three
 physics draws, the robot falling onto its body): max |qpos| difference 1e-5, |qvel| 9e-5, foot
 contact force 7e-3 N; the whole env over 50 steps: observations within 3e-6. The tolerances below
-are those with a margin of about 100 (single against double precision).
+are those with a margin of about 100 (single against double precision). On the curriculum (one robot
+per terrain type at level 3 of 4, 1 s of random actions), base positions agree within 1e-4 m on
+plane, stairs and obstacles (boxes and planes collide the same way in both engines), and within
+2 mm (rough) and 6 mm (slope up) on heightfields, whose collision algorithms differ between the
+engines; the height query agrees with MuJoCo Warp's own ray cast within 0.01 mm.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from vmts.envs import EnvCfg, LocomotionEnv
 from vmts.robots.p1 import P1
 from vmts.sim import MujocoCpuSim, build_scene
 from vmts.sim.mujoco_warp import MujocoWarpSim
+from vmts.terrain import TERRAIN_TYPES
 from vmts.terrain.flat import FlatTerrain
 
 N = 3
@@ -125,7 +130,65 @@ def test_bad_backend_values_are_named():
     cfg.sim.backend = "physx"
     with pytest.raises(ValueError, match="unknown env.sim.backend 'physx'; expected one of"):
         validate_env_cfg(cfg)
-    cfg.sim.backend = "mujoco_warp"
-    cfg.terrain.kind = "curriculum"
-    with pytest.raises(ValueError, match="flat ground only so far, got env.terrain.kind 'curriculum'"):
+    cfg.sim.backend, cfg.sim.nconmax = "mujoco_warp", 0
+    with pytest.raises(ValueError, match="env.sim.nconmax must be an integer >= 1, got 0"):
         validate_env_cfg(cfg)
+
+
+def _curriculum_env(backend: str) -> LocomotionEnv:
+    cfg = EnvCfg(num_envs=len(TERRAIN_TYPES), nthread=1, seed=3)
+    cfg.sim.backend = backend
+    cfg.terrain.kind, cfg.terrain.num_levels, cfg.terrain.num_cols = "curriculum", 4, len(TERRAIN_TYPES)
+    cfg.terrain.proportions = dict.fromkeys(TERRAIN_TYPES, 1.0)
+    env = LocomotionEnv(cfg)
+    env.place_on_level(3)
+    return env
+
+
+HFIELD_TYPES = ("slope_up", "slope_down", "rough")
+
+
+def test_every_terrain_type_matches_mujoco_c():
+    pos = {}
+    for backend in ("mujoco_cpu", "mujoco_warp"):
+        env = _curriculum_env(backend)
+        g = torch.Generator().manual_seed(0)
+        for _ in range(50):
+            env.step(0.3 * torch.randn(env.num_envs, 6, generator=g))
+        pos[backend] = env.base_pos_w.clone()
+        types = [env.terrain.type_names[int(t)] for t in env.terrain.terrain_type()]
+        env.close()
+    diff = (pos["mujoco_cpu"] - pos["mujoco_warp"]).abs().amax(dim=1)
+    for name, d in zip(types, diff.tolist(), strict=True):
+        assert d <= (0.02 if name in HFIELD_TYPES else 1e-3), (name, d)
+
+
+def test_height_query_matches_the_engines_ray_cast():
+    env = _curriculum_env("mujoco_warp")
+    g = torch.Generator().manual_seed(1)
+    xy = (torch.rand(env.num_envs, 300, 2, generator=g) * 2 - 1) * 3.9
+    rays = env.sim.ground_heights(xy)
+    assert not torch.isnan(rays).any()
+    assert float((rays - env.terrain.height(xy)).abs().max()) <= 1e-3
+    env.close()
+
+
+def test_depth_camera_sees_the_same_on_both_backends():
+    images = {}
+    for backend in ("mujoco_cpu", "mujoco_warp"):
+        env = _curriculum_env_with_camera(backend)
+        for _ in range(10):
+            obs, _, _, _ = env.step(torch.zeros(env.num_envs, 6))
+        images[backend] = obs["depth"]
+        env.close()
+    assert float((images["mujoco_cpu"] - images["mujoco_warp"]).abs().max()) < 1e-3
+
+
+def _curriculum_env_with_camera(backend: str) -> LocomotionEnv:
+    cfg = EnvCfg(num_envs=len(TERRAIN_TYPES), nthread=1, seed=3)
+    cfg.sim.backend = backend
+    cfg.terrain.kind, cfg.terrain.num_levels, cfg.terrain.num_cols = "curriculum", 2, len(TERRAIN_TYPES)
+    cfg.terrain.proportions = dict.fromkeys(TERRAIN_TYPES, 1.0)
+    cfg.depth_camera.enabled, cfg.depth_camera.noise_std_m = True, 0.0
+    cfg.depth_camera.width, cfg.depth_camera.height = 24, 16
+    return LocomotionEnv(cfg)

@@ -155,9 +155,9 @@ class SimCfg:
     """The physics backend."""
 
     backend: str = "mujoco_cpu"
-    """"mujoco_cpu" (MuJoCo C, one model per robot in native threads; flat ground and the curriculum) or
+    """"mujoco_cpu" (MuJoCo C, one model per robot in native threads) or
     "mujoco_warp" (MuJoCo Warp, all robots in one batched model on the env's device, an NVIDIA GPU or
-    Warp's CPU; flat ground so far)."""
+    Warp's CPU; the curriculum's tiles as per-world terrain slots, see ``vmts.sim.warp_terrain``)."""
     nconmax: int = 32
     """mujoco_warp: contacts reserved per world."""
     njmax: int = 128
@@ -269,11 +269,6 @@ def validate_env_cfg(cfg: EnvCfg) -> EnvCfg:
         raise ValueError(f"env.nthread must be None or an integer >= 1, got {cfg.nthread!r}")
     if cfg.sim.backend not in SIM_BACKENDS:
         raise ValueError(f"unknown env.sim.backend {cfg.sim.backend!r}; expected one of {list(SIM_BACKENDS)}")
-    if cfg.sim.backend == "mujoco_warp" and cfg.terrain.kind != "flat":
-        raise ValueError(
-            f"env.sim.backend mujoco_warp simulates flat ground only so far, got env.terrain.kind "
-            f"{cfg.terrain.kind!r}; expected flat (or env.sim.backend mujoco_cpu)"
-        )
     for name in ("nconmax", "njmax"):
         v = getattr(cfg.sim, name)
         if not isinstance(v, int) or v < 1:

@@ -14,8 +14,8 @@ Differences from the CPU backend, by design of the engine:
 - an unstable world is not reset by the engine (MuJoCo C resets it with a warning): a world
   whose state is not finite or beyond ``DIVERGED_VEL`` is reported in ``SimState.diverged``, and
   the env resets it, as on the CPU;
-- the tile worlds of the curriculum are not supported yet (one model cannot hold a different tile
-  per world the way one ``MjModel`` per robot can): :meth:`set_worlds` refuses them.
+- one model cannot hold a different tile per world the way one ``MjModel`` per robot can: the
+  curriculum's tiles become per-world placements of fixed terrain slots (``vmts.sim.warp_terrain``).
 
 Neither backend recomputes the model's derived constants (``mj_setConst``) after a mass change, so
 both simulate the same draw the same way.
@@ -65,6 +65,7 @@ class MujocoWarpSim:
         device: Torch device of the state tensors; the Warp device is the same ("cpu" or "cuda[:i]").
         nconmax: Contacts per world the engine reserves room for.
         njmax: Constraint rows per world the engine reserves room for.
+        robot: The robot's name (``set_worlds`` rebuilds the model around it with terrain slots).
     """
 
     def __init__(
@@ -75,6 +76,7 @@ class MujocoWarpSim:
         device: str | torch.device = "cpu",
         nconmax: int = 32,
         njmax: int = 128,
+        robot: str = "p1",
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
@@ -82,28 +84,12 @@ class MujocoWarpSim:
             raise ValueError(f"decimation must be >= 1, got {decimation}")
         wp, mjw = _import_warp()
         self._wp, self._mjw = wp, mjw
-        self.model = model
         self.num_envs = num_envs
         self.decimation = decimation
         self.device = torch.device(device)
+        self.robot = robot
+        self._nconmax, self._njmax = nconmax, njmax
         self._wp_device = "cpu" if self.device.type == "cpu" else f"cuda:{self.device.index or 0}"
-        with wp.ScopedDevice(self._wp_device):
-            self._m = mjw.put_model(model, batch_sizes=dict.fromkeys(BATCHED_FIELDS, num_envs))
-            self._d = mjw.make_data(model, nworld=num_envs, nconmax=nconmax, njmax=njmax)
-        # In single precision the line search often ends at its iteration cap (the step still
-        # converges: the test's trajectories match MuJoCo C's); the engine would print that each step.
-        self._m.opt.warn_overflow &= ~int(mjw.OverflowType.LS_ITERATIONS)
-        t = wp.to_torch
-        self.qpos, self.qvel, self.ctrl = t(self._d.qpos), t(self._d.qvel), t(self._d.ctrl)
-        self.sensordata = t(self._d.sensordata)
-        self._fields = {name: t(getattr(self._m, name)) for name in BATCHED_FIELDS}
-        self._nominal = {name: v[0].clone() for name, v in self._fields.items()}
-        self._scratch = mujoco.MjData(model)
-        sens = {model.sensor(i).name: _sensor_slice(model, i) for i in range(model.nsensor)}
-        self._sens = sens
-        self._foot_force_idx = [sens[f"{f}_force"].start for f in FOOT_NAMES]
-        self._link_idx = [sens[s].start for s in COLLISION_SENSORS]
-        self._tau_idx = [sens[f"tau_{model.joint(model.actuator_trnid[a, 0]).name}"].start for a in range(model.nu)]
         n, dev = num_envs, self.device
         self._last_ctrl = torch.zeros(n, model.nu, device=dev)
         self._foot_force = torch.zeros(n, len(FOOT_NAMES), device=dev)
@@ -115,6 +101,34 @@ class MujocoWarpSim:
             "kp_factor": np.ones(n),
             "kd_factor": np.ones(n),
         }
+        self._terrain: dict[str, torch.Tensor] = {}  # per-tile values of the terrain fields (set_worlds)
+        self._build(model, BATCHED_FIELDS)
+
+    def _build(self, model: mujoco.MjModel, fields: Sequence[str]) -> None:
+        """(Re)create the Warp model and data of ``model`` with ``fields`` per world; state at the defaults."""
+        wp, mjw = self._wp, self._mjw
+        self.model = model
+        with wp.ScopedDevice(self._wp_device):
+            self._m = mjw.put_model(model, batch_sizes=dict.fromkeys(fields, self.num_envs))
+            self._d = mjw.make_data(model, nworld=self.num_envs, nconmax=self._nconmax, njmax=self._njmax)
+        # In single precision the line search often ends at its iteration cap (the step still
+        # converges: the test's trajectories match MuJoCo C's); the engine would print that each step.
+        self._m.opt.warn_overflow &= ~int(mjw.OverflowType.LS_ITERATIONS)
+        t = wp.to_torch
+        self.qpos, self.qvel, self.ctrl = t(self._d.qpos), t(self._d.qvel), t(self._d.ctrl)
+        self.sensordata = t(self._d.sensordata)
+        self._fields = {name: t(getattr(self._m, name)) for name in fields}
+        self._nominal = {name: v[0].clone() for name, v in self._fields.items()}
+        self._scratch = mujoco.MjData(model)
+        sens = {model.sensor(i).name: _sensor_slice(model, i) for i in range(model.nsensor)}
+        self._sens = sens
+        self._foot_force_idx = [sens[f"{f}_force"].start for f in FOOT_NAMES]
+        self._link_idx = [sens[s].start for s in COLLISION_SENSORS]
+        self._tau_idx = [sens[f"tau_{model.joint(model.actuator_trnid[a, 0]).name}"].start for a in range(model.nu)]
+        p = self._params
+        self.set_physical_params(
+            range(self.num_envs), p["payload_kg"], p["com_shift_m"], p["friction"], p["kp_factor"], p["kd_factor"]
+        )
 
     # ------------------------------------------------------------------ stepping
     def step(self, joint_targets: torch.Tensor, delay_substeps: torch.Tensor | None = None) -> SimState:
@@ -215,7 +229,8 @@ class MujocoWarpSim:
         """A host ``MjModel`` with world ``env_id``'s physics draw."""
         model = self.model.__copy__()
         for name, values in self._fields.items():
-            getattr(model, name)[...] = values[env_id].double().cpu().numpy()
+            host = getattr(model, name)
+            host[...] = values[env_id].cpu().numpy().astype(host.dtype).reshape(host.shape)
         return model
 
     # ------------------------------------------------------------------ parameters
@@ -229,7 +244,11 @@ class MujocoWarpSim:
         kd_factor: np.ndarray,
     ) -> None:
         """Per-world physical parameters, as ``MujocoCpuSim.set_physical_params`` (same meaning, same units)."""
-        ids = torch.as_tensor(np.asarray(env_ids, dtype=np.int64), device=self.device)
+        ids_np = np.asarray(list(env_ids), dtype=np.int64)
+        p = self._params
+        p["payload_kg"][ids_np], p["com_shift_m"][ids_np], p["friction"][ids_np] = payload_kg, com_shift_m, friction
+        p["kp_factor"][ids_np], p["kd_factor"][ids_np] = kp_factor, kd_factor
+        ids = torch.as_tensor(ids_np, device=self.device)
         if len(ids) == 0:
             return
 
@@ -246,19 +265,70 @@ class MujocoWarpSim:
         f["actuator_biasprm"][ids, :, 2] = nom["actuator_biasprm"][:, 2] * kd
 
     def set_worlds(self, worlds: Sequence[mujoco.MjModel]) -> None:
-        """Terrain tiles are not supported by this backend yet.
+        """Register the tile worlds: the model becomes the union of their terrain (``vmts.sim.warp_terrain``).
 
-        Raises:
-            ValueError: always (use the CPU backend for the curriculum).
+        Every world's state is reset to the defaults (the env calls this once, before any reset).
         """
-        raise ValueError(
-            f"the mujoco_warp backend simulates flat ground only so far; got {len(worlds)} terrain tiles: "
-            "use --env.terrain.kind flat or --env.sim.backend mujoco_cpu"
-        )
+        from vmts.sim.warp_terrain import TERRAIN_FIELDS, build_union_terrain
+
+        union = build_union_terrain(worlds, self.robot, float(self.model.opt.timestep))
+        self._build(union.model, BATCHED_FIELDS + TERRAIN_FIELDS)
+        self._terrain = {
+            f: torch.as_tensor(v, dtype=self._fields[f].dtype, device=self.device).reshape(
+                len(worlds), *self._fields[f].shape[1:]
+            )
+            for f, v in union.tables.items()
+        }
+        self._slots = torch.as_tensor(union.slots, dtype=torch.long, device=self.device)
+        self.world_ids = torch.full((self.num_envs,), -1, dtype=torch.long, device=self.device)
 
     def set_world(self, env_ids: Sequence[int], world_ids: Sequence[int]) -> None:
-        """See :meth:`set_worlds`."""
-        raise ValueError("the mujoco_warp backend has no terrain worlds to move robots into")
+        """Move worlds onto registered tiles (their terrain slots take the tile's geoms; physics draws stay)."""
+        if not self._terrain:
+            raise ValueError("no tile worlds registered: call set_worlds first")
+        ids = torch.as_tensor(list(env_ids), dtype=torch.long, device=self.device)
+        tiles = torch.as_tensor(list(world_ids), dtype=torch.long, device=self.device)
+        count = next(iter(self._terrain.values())).shape[0]
+        if len(tiles) and not (int(tiles.min()) >= 0 and int(tiles.max()) < count):
+            raise ValueError(f"world ids {tiles.tolist()} must be in [0, {count}) (the registered worlds)")
+        for f, table in self._terrain.items():
+            self._fields[f][ids] = table[tiles]
+        # MuJoCo Warp computes the world pose of static geoms once (make_data), not every step:
+        # the slots' poses are written here (unrotated geoms of the world body: position = geom_pos).
+        geom_xpos = self._wp.to_torch(self._d.geom_xpos)
+        slots = self._slots
+        geom_xpos[ids[:, None], slots[None, :]] = self._terrain["geom_pos"][tiles][:, slots]
+        self.world_ids[ids] = tiles
+
+    def ground_heights(self, xy: torch.Tensor, top_m: float = 50.0) -> torch.Tensor:
+        """[N, P] height (m) of the ground under [N, P, 2] points of every world, by the engine's own ray cast.
+
+        Vertical rays from ``top_m`` down against the terrain geoms (group 0), each world its own
+        tile: the check that the physics and the exact height query describe the same ground.
+        """
+        wp, mjw = self._wp, self._mjw
+        n, p = xy.shape[:2]
+        dev = self.device
+        pnt = torch.cat([xy.to(dev, torch.float32), torch.full((n, p, 1), top_m, device=dev)], dim=-1).contiguous()
+        vec = torch.zeros(n, p, 3, device=dev)
+        vec[..., 2] = -1.0
+        dist = torch.zeros(n, p, device=dev)
+        geom = torch.zeros(n, p, dtype=torch.int32, device=dev)
+        normal = torch.zeros(n, p, 3, device=dev)
+        with wp.ScopedDevice(self._wp_device):
+            mjw.rays(
+                self._m,
+                self._d,
+                wp.from_torch(pnt, dtype=wp.vec3),
+                wp.from_torch(vec, dtype=wp.vec3),
+                wp.types.vector(6, wp.float32)(1, 0, 0, 0, 0, 0),
+                True,
+                wp.from_torch(torch.full((p,), -1, dtype=torch.int32, device=dev)),
+                wp.from_torch(dist),
+                wp.from_torch(geom),
+                wp.from_torch(normal, dtype=wp.vec3),
+            )
+        return torch.where(dist >= 0, top_m - dist, torch.full_like(dist, float("nan")))
 
     def close(self) -> None:
         """Nothing to release beyond what Python frees (the Warp arrays)."""
