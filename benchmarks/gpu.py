@@ -2,11 +2,11 @@
 
 Run:  python benchmarks/gpu.py [--device cuda] [--sizes 1024 4096 8192] [--seconds 10] [--out results/gpu_bench.json]
 
-For each number of robots: policy steps/s of ``MujocoWarpSim.step`` alone (zero PD targets, 4
-physics steps each, so physics steps/s = 4 x), of the whole ``LocomotionEnv.step`` (rewards,
-observations, height scan; random actions) on flat ground, and training samples/s of the VMTS
-teacher (collection + PPO update, the gpu preset's networks) over 3 iterations after a warm-up
-one. The curriculum is reported as not measured: the Warp backend runs flat ground only so far.
+For each number of robots, on flat ground and on the curriculum (levels 0-5 as training starts):
+policy steps/s of ``MujocoWarpSim.step`` alone (zero PD targets, 4 physics steps each, so physics
+steps/s = 4 x) and of the whole ``LocomotionEnv.step`` (rewards, observations, height scan; random
+actions), and training samples/s of the VMTS teacher on the curriculum (collection + PPO update, the
+gpu preset's networks) over 3 iterations after a warm-up one.
 Without CUDA it runs on Warp's CPU device with a few robots (default sizes 8 and 32): that proves
 the script and backend run, and its figures are not GPU figures. Sized to finish within 8 minutes
 on one GPU.
@@ -44,22 +44,22 @@ def _timed(step, seconds: float, device: str) -> tuple[int, float]:  # noqa: ANN
     return n, time.perf_counter() - t0
 
 
-def env_cfg(n: int, device: str) -> EnvCfg:
-    cfg = EnvCfg(num_envs=n, seed=0)
-    cfg.sim.backend = "mujoco_warp"
+def env_cfg(n: int, terrain: str) -> EnvCfg:
+    cfg = preset("gpu").env
+    cfg.num_envs, cfg.seed, cfg.terrain.kind = n, 0, terrain
     return cfg
 
 
-def bench_raw(n: int, device: str, seconds: float) -> float:
-    env = LocomotionEnv(env_cfg(n, device), device=device)
+def bench_raw(n: int, device: str, seconds: float, terrain: str) -> float:
+    env = LocomotionEnv(env_cfg(n, terrain), device=device)
     targets = torch.zeros(n, 6, device=device)
     steps, dt = _timed(lambda: env.sim.step(targets), seconds, device)
     env.close()
     return steps * n / dt
 
 
-def bench_env(n: int, device: str, seconds: float) -> float:
-    env = LocomotionEnv(env_cfg(n, device), device=device)
+def bench_env(n: int, device: str, seconds: float, terrain: str) -> float:
+    env = LocomotionEnv(env_cfg(n, terrain), device=device)
     g = torch.Generator(device=device).manual_seed(0)
     steps, dt = _timed(lambda: env.step(torch.rand(n, 6, generator=g, device=device) * 2 - 1), seconds, device)
     env.close()
@@ -69,7 +69,7 @@ def bench_env(n: int, device: str, seconds: float) -> float:
 def bench_train(n: int, device: str, iters: int = 3) -> dict:
     cfg = preset("gpu")
     cfg.method, cfg.device = "vmts_teacher", device
-    cfg.env = env_cfg(n, device)
+    cfg.env = env_cfg(n, "curriculum")
     cfg.max_iterations, cfg.save_interval, cfg.max_minutes = iters + 1, 10_000, 0.0
     with tempfile.TemporaryDirectory() as run:
         t = Trainer(cfg, run_dir=run)
@@ -95,15 +95,21 @@ def main() -> None:
     out = args.out or ("results/gpu_bench.json" if gpu else "results/gpu_bench_cpu_device.json")
     rows = []
     for n in sizes:
-        row = {"robots": n, "raw_policy_steps_per_s": bench_raw(n, args.device, args.seconds)}
-        row["raw_physics_steps_per_s"] = 4 * row["raw_policy_steps_per_s"]
-        row["env_policy_steps_per_s"] = bench_env(n, args.device, args.seconds)
-        row["train"] = bench_train(n, args.device)
-        row["curriculum"] = "not measured: the mujoco_warp backend runs flat ground only so far"
+        row: dict = {"robots": n}
+        for terrain in ("flat", "curriculum"):
+            raw = bench_raw(n, args.device, args.seconds, terrain)
+            row[terrain] = {
+                "raw_policy_steps_per_s": raw,
+                "raw_physics_steps_per_s": 4 * raw,
+                "env_policy_steps_per_s": bench_env(n, args.device, args.seconds, terrain),
+            }
+        row["train_curriculum"] = bench_train(n, args.device)
         rows.append(row)
+        f, c = row["flat"], row["curriculum"]
         print(
-            f"{n:6d} robots | raw {row['raw_policy_steps_per_s']:10.0f} policy steps/s | env "
-            f"{row['env_policy_steps_per_s']:10.0f} | train {row['train']['samples_per_s']:10.0f} samples/s",
+            f"{n:6d} robots | flat: raw {f['raw_policy_steps_per_s']:9.0f}, env {f['env_policy_steps_per_s']:9.0f} "
+            f"| curriculum: raw {c['raw_policy_steps_per_s']:9.0f}, env {c['env_policy_steps_per_s']:9.0f} policy "
+            f"steps/s | train {row['train_curriculum']['samples_per_s']:9.0f} samples/s",
             flush=True,
         )
     result = {

@@ -39,7 +39,8 @@ def _train(argv: list[str]) -> int:
     description = (
         f"Train a method of the registry. --preset {{{','.join(PRESETS)}}} (default cpu) picks the starting "
         "config: cpu = 1024 robots on flat ground and small networks for 2 CPU cores, cpu_terrain = the same on "
-        "the terrain curriculum, gpu = 4096 robots and the field's networks on CUDA, smoke = a few seconds. "
+        "the terrain curriculum, gpu = 4096 robots on the curriculum with MuJoCo Warp physics and the field's "
+        "networks on CUDA, smoke = a few seconds. "
         "--resume CKPT continues a run from its checkpoint's config, in its folder, up to --max-iterations in "
         "total. --method <student> --teacher CKPT distils a teacher checkpoint into a depth student (starting "
         "from the teacher's env with the depth camera on and 256 robots). The options below override the preset."

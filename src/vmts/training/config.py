@@ -197,9 +197,15 @@ def _cpu_terrain() -> TrainCfg:
 
 
 def _gpu() -> TrainCfg:
-    """GPU machine: 4096 envs, the field's [512, 256, 128] networks, the paper's 4000 iterations."""
+    """One NVIDIA GPU: 4096 robots on the curriculum, MuJoCo Warp physics, the paper's 4000 iterations.
+
+    The depth camera's Warp kernel runs on the same device; the field's [512, 256, 128] networks; any method.
+    """
     cfg = TrainCfg()
     cfg.env.num_envs = 4096
+    cfg.env.terrain.kind = "curriculum"
+    cfg.env.sim.backend = "mujoco_warp"
+    cfg.env.sim.nconmax, cfg.env.sim.njmax = 64, 256
     cfg.device = "cuda"
     cfg.max_iterations = 4000
     return cfg
