@@ -6,7 +6,7 @@ set -u
 cd "$(dirname "$0")/.."
 . runs/lib.sh
 N=${N:-150}
-for beta in ${BETAS:-0.01 0.25 1.0}; do
+for beta in ${BETAS:-0.01 0.25}; do
   vmts train --method vmts_student --teacher "$(newest results/teachers/vmts_teacher)" --student.bt-coef "$beta" \
     --max-iterations "$N" --max-minutes 0 --log-root runs/logs --experiment "bt_sweep_$beta" >> "runs/bt_sweep_$beta.log" 2>&1
 done
