@@ -104,11 +104,21 @@ class MujocoWarpSim:
         self._terrain: dict[str, torch.Tensor] = {}  # per-tile values of the terrain fields (set_worlds)
         self._build(model, BATCHED_FIELDS)
 
+    def _scope(self):  # noqa: ANN202 (a Warp context manager)
+        """Where Warp runs: the CPU device, or torch's current CUDA stream.
+
+        On one stream, torch's writes into the shared arrays (controls, resets) and the engine's
+        kernels run in program order.
+        """
+        if self._wp_device == "cpu":
+            return self._wp.ScopedDevice("cpu")
+        return self._wp.ScopedStream(self._wp.stream_from_torch(torch.cuda.current_stream(self.device)))
+
     def _build(self, model: mujoco.MjModel, fields: Sequence[str]) -> None:
         """(Re)create the Warp model and data of ``model`` with ``fields`` per world; state at the defaults."""
         wp, mjw = self._wp, self._mjw
         self.model = model
-        with wp.ScopedDevice(self._wp_device):
+        with self._scope():
             self._m = mjw.put_model(model, batch_sizes=dict.fromkeys(fields, self.num_envs))
             self._d = mjw.make_data(model, nworld=self.num_envs, nconmax=self._nconmax, njmax=self._njmax)
         # In single precision the line search often ends at its iteration cap (the step still
@@ -143,7 +153,7 @@ class MujocoWarpSim:
             else:
                 use_old = (delay_substeps.to(self.device) > k)[:, None]
                 self.ctrl.copy_(torch.where(use_old, old, new))
-            with self._wp.ScopedDevice(self._wp_device):
+            with self._scope():
                 self._mjw.step(self._m, self._d)
             s = self.sensordata
             torch.maximum(self._foot_force, s[:, self._foot_force_idx], out=self._foot_force)
@@ -186,7 +196,7 @@ class MujocoWarpSim:
         ids = env_ids.to(self.device, torch.long)
         mask = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
         mask[ids] = True
-        with self._wp.ScopedDevice(self._wp_device):
+        with self._scope():
             self._mjw.reset_data(self._m, self._d, reset=self._wp.from_torch(mask))
         self.qpos[ids] = qpos.to(self.device, torch.float32)
         self.qvel[ids] = qvel.to(self.device, torch.float32)
@@ -315,7 +325,7 @@ class MujocoWarpSim:
         dist = torch.zeros(n, p, device=dev)
         geom = torch.zeros(n, p, dtype=torch.int32, device=dev)
         normal = torch.zeros(n, p, 3, device=dev)
-        with wp.ScopedDevice(self._wp_device):
+        with self._scope():
             mjw.rays(
                 self._m,
                 self._d,
