@@ -16,16 +16,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import tempfile
 import time
 from pathlib import Path
 
 import torch
 from machine import machine_info
+from training_rate import timed_training
 
 from vmts.envs import EnvCfg, LocomotionEnv
 from vmts.training.config import preset
-from vmts.training.runner import Trainer
 
 
 def _sync(device: str) -> None:
@@ -70,17 +69,7 @@ def bench_train(n: int, device: str, iters: int = 3) -> dict:
     cfg = preset("gpu")
     cfg.method, cfg.device = "vmts_teacher", device
     cfg.env = env_cfg(n, "curriculum")
-    cfg.max_iterations, cfg.save_interval, cfg.max_minutes = iters + 1, 10_000, 0.0
-    with tempfile.TemporaryDirectory() as run:
-        t = Trainer(cfg, run_dir=run)
-        t.learn()
-        t.close()
-        rows = (Path(run) / "metrics.csv").read_text().splitlines()
-    header = rows[0].split(",")
-    data = [dict(zip(header, r.split(","), strict=False)) for r in rows[2:]]  # drop the warm-up iteration
-    collect = sum(float(d["collect_s"]) for d in data) / len(data)
-    learn = sum(float(d["learn_s"]) for d in data) / len(data)
-    return {"collect_s": collect, "update_s": learn, "samples_per_s": n * cfg.num_steps_per_env / (collect + learn)}
+    return timed_training(cfg, iters)[0]
 
 
 def main() -> None:

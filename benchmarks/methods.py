@@ -15,42 +15,22 @@ from __future__ import annotations
 
 import argparse
 import json
-import tempfile
 from pathlib import Path
 
 from machine import machine_info
+from training_rate import timed_training
 
 from vmts.training.config import preset
 from vmts.training.methods import METHODS
-from vmts.training.runner import Trainer
 
 
 def measure(method: str, envs: int, iters: int) -> dict:
     cfg = preset("cpu_terrain")
     cfg.method = method
     cfg.env.num_envs = envs
-    cfg.max_iterations = iters + 1
-    cfg.save_interval = 10_000
-    cfg.max_minutes = 0.0
-    with tempfile.TemporaryDirectory() as run:
-        t = Trainer(cfg, run_dir=run)
-        t.learn()
-        t.close()
-        rows = (Path(run) / "metrics.csv").read_text().splitlines()
-    header = rows[0].split(",")
-    data = [dict(zip(header, r.split(","), strict=False)) for r in rows[2:]]  # drop the warm-up iteration
-    collect = sum(float(r["collect_s"]) for r in data) / len(data)
-    learn = sum(float(r["learn_s"]) for r in data) / len(data)
-    samples = envs * cfg.num_steps_per_env
+    rate, t = timed_training(cfg, iters)
     actor = t.alg.get_policy()
-    return {
-        "method": method,
-        "collect_s": round(collect, 3),
-        "update_s": round(learn, 3),
-        "samples_per_s": round(samples / (collect + learn)),
-        "actor_parameters": sum(p.numel() for p in actor.parameters()),
-        "iterations_measured": len(data),
-    }
+    return {"method": method, **rate, "actor_parameters": sum(p.numel() for p in actor.parameters())}
 
 
 def main() -> None:
