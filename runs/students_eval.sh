@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # Collect each student run into results/students/NAME (last checkpoint, metrics.csv, config.json, curves)
 # and evaluate it at levels 0, 3 and 6 (140 robots, 20 s, the tile protocol) with its real depth. The zero-action
-# reference is evaluated once, with the first student. The VMTS student is also evaluated with its camera
+# reference is evaluated once, with the first student (ZERO_ACTION=0: not at all). The VMTS student is also evaluated with its camera
 # blinded (--depth far) and seeing flat ground (--depth flat). VMTS_SRC=path/to/src runs a frozen copy of the code.
 set -eu
 cd "$(dirname "$0")/.."
 . runs/lib.sh
-first=1
+first=${ZERO_ACTION:-1}  # 0: no zero-action reference (already evaluated with another student)
 for name in ${NAMES:-vmts_student vmts_student_no_bt vmts_student_no_moe ts_student}; do
   run=$(ls -d runs/logs/"$name"/*/ | tail -1)
   last=$(newest "$run")
