@@ -1,11 +1,12 @@
-"""Tables of the teacher comparison from the eval JSONs that ``vmts eval`` wrote.
+"""Tables of a comparison from the eval JSONs that ``vmts eval`` wrote into each run's results folder.
 
-Run:  python benchmarks/teacher_table.py [--root results/teachers] [--methods vmts_teacher ts_teacher blind]
-                                         [--levels 0 3 6]
+Run:  python benchmarks/teacher_table.py [--runs results/teachers/vmts_teacher results/teachers/ts_teacher
+                                          results/teachers/blind] [--levels 0 3 6]
 
-Expects ``<root>/<method>/eval_level<L>.json`` (``vmts eval --checkpoint ... --terrain-level L --output ...``)
-and prints, per level, velocity error (m/s) / survival (s) per terrain type for every method and the
-zero-action robot, plus the mean terrain level at the end of training from each run's metrics.csv.
+Expects ``<run>/eval_level<L>.json`` (``vmts eval --checkpoint ... --terrain-level L --output ...``) in every
+run folder and prints, per level, velocity error (m/s) / survival (s) per terrain type for every run and
+the zero-action robot (from the first run whose JSON has it), the base height error, and the mean terrain
+level at the end of each run's training from its metrics.csv.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from pathlib import Path
 
 from vmts.evaluation.curves import read_metrics
 
+TEACHERS = ("results/teachers/vmts_teacher", "results/teachers/ts_teacher", "results/teachers/blind")
+
 
 def cell(m: dict) -> str:
     return f"{m['lin_vel_error_m_s']:.3f} / {m['survival_time_s']:.1f} s"
@@ -23,33 +26,32 @@ def cell(m: dict) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--root", default="results/teachers")
-    ap.add_argument("--methods", nargs="+", default=["vmts_teacher", "ts_teacher", "blind"])
+    ap.add_argument("--runs", nargs="+", default=list(TEACHERS))
     ap.add_argument("--levels", nargs="+", type=int, default=[0, 3, 6])
     args = ap.parse_args()
-    root = Path(args.root)
-    print("| method | iterations | final terrain level | mean of last 50 its |")
+    runs = [Path(r) for r in args.runs]
+    names = [r.name for r in runs]
+    print("| run | iterations | final terrain level | mean of last 50 its |")
     print("|---|---|---|---|")
-    for m in args.methods:
-        metrics = read_metrics(root / m)
+    for run in runs:
+        metrics = read_metrics(run)
         lv = [v for v in metrics["Curriculum/terrain_level"] if v == v]
-        print(f"| {m} | {int(metrics['iteration'][-1])} | {lv[-1]:.2f} | {sum(lv[-50:]) / len(lv[-50:]):.2f} |")
+        print(f"| {run.name} | {int(metrics['iteration'][-1])} | {lv[-1]:.2f} | {sum(lv[-50:]) / len(lv[-50:]):.2f} |")
     for level in args.levels:
-        runs = {m: json.loads((root / m / f"eval_level{level}.json").read_text()) for m in args.methods}
-        first = runs[args.methods[0]]
+        evals = {r.name: json.loads((r / f"eval_level{level}.json").read_text()) for r in runs}
+        zero = next((e["zero_action"] for e in evals.values() if "zero_action" in e), None)
+        first = evals[names[0]]
         types = list(first["policy"].get("per_terrain_type", {}))
         print(f"\nlevel {level}: lin. velocity error (m/s) / survival (s of {first['settings']['duration_s']:.0f})")
-        print("| type | " + " | ".join(args.methods) + " | zero action |")
-        print("|---" * (len(args.methods) + 2) + "|")
+        print("| type | " + " | ".join(names) + (" | zero action |" if zero else " |"))
+        print("|---" * (len(names) + 1 + bool(zero)) + "|")
         for t in [*types, "all"]:
-            cols = []
-            for m in args.methods:
-                p = runs[m]["policy"]
-                cols.append(cell(p if t == "all" else p["per_terrain_type"][t]))
-            z = first["zero_action"]
-            cols.append(cell(z if t == "all" else z["per_terrain_type"][t]))
+            policies = [evals[n]["policy"] for n in names]
+            cols = [cell(p if t == "all" else p["per_terrain_type"][t]) for p in policies]
+            if zero:
+                cols.append(cell(zero if t == "all" else zero["per_terrain_type"][t]))
             print(f"| {t} | " + " | ".join(cols) + " |")
-        heights = ", ".join(f"{m} {runs[m]['policy']['base_height_error_m']:.3f}" for m in args.methods)
+        heights = ", ".join(f"{n} {evals[n]['policy']['base_height_error_m']:.3f}" for n in names)
         print(f"base height error (m): {heights}")
 
 
