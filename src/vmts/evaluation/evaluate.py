@@ -230,7 +230,7 @@ def evaluate(cfg: EvalCfg) -> dict:
         raise ValueError(
             f"--depth {cfg.depth!r} is for methods with a camera; checkpoint of method {train_cfg.method!r} has none"
         )
-    eval_env_cfg(copy.deepcopy(train_cfg.env), cfg)  # every setting is refused before the first (long) run
+    checked = eval_env_cfg(copy.deepcopy(train_cfg.env), cfg)  # every setting is refused before the first run
     seeds = [cfg.seed + k for k in range(cfg.num_seeds)]
     runs: dict[str, list[dict]] = {"policy": [], "zero_action": []}
     for seed in seeds:
@@ -253,8 +253,7 @@ def evaluate(cfg: EvalCfg) -> dict:
     result["settings"] = asdict(cfg)
     result["terrain"] = asdict(train_cfg.env.terrain)
     if cfg.protocol == "paper":
-        world = eval_env_cfg(copy.deepcopy(train_cfg.env), cfg).terrain
-        result["eval_terrain"] = asdict(world)
+        result["eval_terrain"] = asdict(checked.terrain)
         result["robot_counts"] = robot_counts(train_cfg.env.terrain.proportions, cfg.num_envs)
     result["machine"] = f"{platform.node()} {platform.processor() or platform.machine()}"
     return result

@@ -89,7 +89,7 @@ class MujocoCpuSim:
         self._out_sens = np.zeros((num_envs, decimation, model.nsensordata))
         self._qpos_slice = slice(1, 1 + model.nq)
         self._qvel_slice = slice(1 + model.nq, 1 + model.nq + model.nv)
-        self._sens = {model.sensor(i).name: _sensor_slice(model, i) for i in range(model.nsensor)}
+        self._sens = {model.sensor(i).name: sensor_slice(model, i) for i in range(model.nsensor)}
         self._foot_force_idx = [self._sens[f"{f}_force"].start for f in FOOT_NAMES]
         self._link_idx = [self._sens[s].start for s in COLLISION_SENSORS]
         self._tau_idx = [self._sens[f"tau_{j}"].start for j in _joint_names(model)]
@@ -365,7 +365,8 @@ def _runs(labels: np.ndarray) -> list[tuple[int, int, int]]:
     return [(a, b, int(labels[a])) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
 
 
-def _sensor_slice(model: mujoco.MjModel, i: int) -> slice:
+def sensor_slice(model: mujoco.MjModel, i: int) -> slice:
+    """Columns of sensor ``i`` in ``sensordata``."""
     adr = int(model.sensor_adr[i])
     return slice(adr, adr + int(model.sensor_dim[i]))
 

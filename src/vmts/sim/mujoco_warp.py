@@ -30,6 +30,7 @@ import numpy as np
 import torch
 
 from vmts.robots.p1 import COLLISION_SENSORS, FOOT_NAMES, LEG_CAPSULES
+from vmts.sim.mujoco_cpu import sensor_slice
 from vmts.sim.state import SimState
 
 DIVERGED_VEL = 1e4
@@ -130,7 +131,7 @@ class MujocoWarpSim:
         self._fields = {name: t(getattr(self._m, name)) for name in fields}
         self._nominal = {name: v[0].clone() for name, v in self._fields.items()}
         self._scratch = mujoco.MjData(model)
-        sens = {model.sensor(i).name: _sensor_slice(model, i) for i in range(model.nsensor)}
+        sens = {model.sensor(i).name: sensor_slice(model, i) for i in range(model.nsensor)}
         self._sens = sens
         self._foot_force_idx = [sens[f"{f}_force"].start for f in FOOT_NAMES]
         self._link_idx = [sens[s].start for s in COLLISION_SENSORS]
@@ -342,8 +343,3 @@ class MujocoWarpSim:
 
     def close(self) -> None:
         """Nothing to release beyond what Python frees (the Warp arrays)."""
-
-
-def _sensor_slice(model: mujoco.MjModel, i: int) -> slice:
-    adr = int(model.sensor_adr[i])
-    return slice(adr, adr + int(model.sensor_dim[i]))
