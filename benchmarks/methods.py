@@ -1,12 +1,14 @@
 """Training samples/s of each method's model at 1024 envs on the terrain curriculum, in one run.
 
 Run:  python benchmarks/methods.py [--envs 1024] [--iters 6] [--methods blind ts_teacher vmts_teacher]
-      python benchmarks/methods.py --methods pie --envs 256 --out results/pie_bench.json
+      python benchmarks/methods.py --methods pie pie:single_steps --envs 256 --out results/pie_bench.json
 
 For each method it builds the CPU-terrain preset's trainer (same env, same critic, the method's
 actor), runs ``--iters`` PPO iterations (after one warm-up iteration) and reports the mean
 collection time (env steps + acting), update time, samples/s end to end and the actor's parameter
-count: the cost of the mixture of experts against the plain teacher and Blind. All methods run in
+count: the cost of the mixture of experts against the plain teacher and Blind. ``pie:single_steps``
+is PIE with rsl_rl's shuffle of single steps instead of camera-frame blocks (``--pie.frame-blocks
+False``), the cost that the blocks save. All methods run in
 the same process, one after another, so their ratios are comparable; absolute figures on a shared
 2-core machine vary by ~10% between runs.
 """
@@ -23,14 +25,20 @@ from training_rate import timed_training
 from vmts.training.config import preset
 from vmts.training.methods import METHODS
 
+VARIANTS = {"pie:single_steps": ("pie", {"frame_blocks": False})}
+"""Benchmark names that are a method with other PIE settings: name -> (method, PIECfg fields)."""
 
-def measure(method: str, envs: int, iters: int) -> dict:
+
+def measure(name: str, envs: int, iters: int) -> dict:
+    method, pie = VARIANTS.get(name, (name, {}))
     cfg = preset("cpu_terrain")
     cfg.method = method
     cfg.env.num_envs = envs
+    for field, value in pie.items():
+        setattr(cfg.pie, field, value)
     rate, t = timed_training(cfg, iters)
     actor = t.alg.get_policy()
-    return {"method": method, **rate, "actor_parameters": sum(p.numel() for p in actor.parameters())}
+    return {"method": name, **rate, "actor_parameters": sum(p.numel() for p in actor.parameters())}
 
 
 def main() -> None:
@@ -41,6 +49,9 @@ def main() -> None:
     ap.add_argument("--methods", nargs="+", default=[n for n, m in METHODS.items() if not m.depth_frames])
     ap.add_argument("--out", default="results/methods_bench.json")
     args = ap.parse_args()
+    unknown = [m for m in args.methods if m not in METHODS and m not in VARIANTS]
+    if unknown:
+        raise SystemExit(f"unknown --methods {unknown}; expected names of {sorted(METHODS) + sorted(VARIANTS)}")
     if args.iters < 1:
         raise SystemExit(f"--iters must be >= 1, got {args.iters}")
     rows = []

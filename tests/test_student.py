@@ -5,7 +5,8 @@ import torch
 from tensordict import TensorDict
 
 from vmts.algorithms.barlow_twins import barlow_twins_loss
-from vmts.policies.student import DepthEncoder, DepthStudent, encode_held_frames
+from vmts.policies.held_frames import encode_held_frames
+from vmts.policies.student import DepthEncoder, DepthStudent
 from vmts.policies.teachers import TSTeacher
 
 B, L, D = 6, 5, 29

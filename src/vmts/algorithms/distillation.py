@@ -13,7 +13,7 @@ Gradients are accumulated over ``gradient_length`` steps (truncated backpropagat
 as in rsl_rl. The teacher never receives a gradient and is never updated.
 
 A student with a depth CNN (``depth_group`` and ``step_with_depth_latent``) has each window's
-distinct images encoded once, in one batch (:func:`~vmts.policies.student.encode_held_frames`):
+distinct images encoded once, in one batch (:func:`~vmts.policies.held_frames.encode_held_frames`):
 the camera holds each frame for several policy steps, and the loss and gradients are the same
 as encoding every step.
 """
@@ -25,7 +25,7 @@ from rsl_rl.algorithms import Distillation
 from torch import nn
 
 from vmts.algorithms.barlow_twins import DEFAULT_LAMBDA, barlow_twins_loss
-from vmts.policies.student import encode_held_frames
+from vmts.policies.held_frames import encode_held_frames
 
 
 class BarlowTwinsDistillation(Distillation):

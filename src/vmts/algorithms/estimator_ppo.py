@@ -7,14 +7,19 @@ stores that observation's o_t group as the target of the step just taken (``next
 in the rollout's observation TensorDict, so rsl_rl's shuffled mini-batches carry them to the
 actor, whose forward pass adds its estimator loss to PPO's (``vmts.policies.pie``). Everything
 else is :class:`~vmts.algorithms.ppo.MaskedPPO`; ``update`` also returns the mean of each
-estimator term.
+estimator term. With ``frame_group`` its mini-batches are shuffled in blocks of the consecutive
+steps of one env that hold one frame of that group (:mod:`vmts.algorithms.frame_blocks`), so an
+actor that encodes each held camera frame once does so in the update too.
 """
 
 from __future__ import annotations
 
+import functools
+
 import torch
 from tensordict import TensorDict
 
+from vmts.algorithms.frame_blocks import frame_block_mini_batches
 from vmts.algorithms.ppo import MaskedPPO
 from vmts.policies.pie import NEXT_KEY, NEXT_VALID_KEY
 
@@ -24,12 +29,24 @@ class EstimatorPPO(MaskedPPO):
 
     Args:
         next_group: The observation group whose next value is the target (o_t, "policy").
+        frame_group: Stored observation group whose frames make the shuffled blocks of the
+            mini-batches (PIE: "depth"); None: rsl_rl's shuffle of single steps.
         *args, **kwargs: rsl_rl's ``PPO`` arguments.
     """
 
-    def __init__(self, *args, next_group: str = "policy", **kwargs) -> None:  # noqa: ANN002, ANN003
+    def __init__(self, *args, next_group: str = "policy", frame_group: str | None = None, **kwargs) -> None:  # noqa: ANN002, ANN003
         super().__init__(*args, **kwargs)
         self.next_group = next_group
+        self.frame_group = frame_group
+        if frame_group is not None:  # rsl_rl's update asks the storage for its mini-batches: hand it ours
+            if frame_group not in self.storage.observations:
+                raise ValueError(
+                    f"frame_group {frame_group!r} is not a stored observation group; expected one of "
+                    f"{sorted(self.storage.observations.keys())}"
+                )
+            self.storage.mini_batch_generator = functools.partial(  # type: ignore[method-assign]
+                frame_block_mini_batches, self.storage, frame_group=frame_group
+            )
         obs = self.storage.observations
         t, n = obs.batch_size
         obs[NEXT_KEY] = torch.zeros(t, n, obs[next_group].shape[-1], device=self.device)

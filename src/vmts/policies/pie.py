@@ -26,6 +26,10 @@ Choices where PIE is not specific, each stated:
   in metres, the next frame normalized by the actor's own running normalizer), so equal weights
   give equal say; the KL weight is a beta-VAE's small beta so the latent is not collapsed to the
   prior. Not tuned.
+- **Mini-batches in camera-frame blocks.** The PPO update shuffles blocks (the consecutive steps
+  of one env that hold one depth frame) instead of single steps (:mod:`vmts.algorithms.frame_blocks`),
+  so each frame is encoded once per mini-batch; the update's gradient stays unbiased
+  (``PIECfg.frame_blocks``; ``benchmarks/methods.py`` measures what it saves).
 - **Joint gradients.** The estimator losses are added to PPO's loss (through
   :class:`~vmts.policies.experts.AddAuxiliaryLoss`, which back-propagates them with PPO's
   gradient, clipped with it), and PPO's gradient also reaches the estimates: one network, one loss,
@@ -48,6 +52,7 @@ from tensordict import TensorDict
 from torch import nn
 
 from vmts.policies.experts import AddAuxiliaryLoss
+from vmts.policies.held_frames import HeldFrameCache, encode_held_frames
 from vmts.policies.student import DepthEncoder
 
 NEXT_KEY, NEXT_VALID_KEY = "next_policy", "next_valid"
@@ -134,6 +139,7 @@ class PIEActor(MLPModel):
         (and height_map [B, P] when the estimator loss ran)."""
         self._loss_sums: dict[str, float] = {}
         self._loss_count = 0
+        self._depth_cache = HeldFrameCache()
 
     # ------------------------------------------------------------------ MLPModel interface
     def _get_obs_dim(self, obs: TensorDict, obs_groups: dict[str, list[str]], obs_set: str) -> tuple[list[str], int]:
@@ -159,7 +165,7 @@ class PIEActor(MLPModel):
         proprio, history, depth = self._groups
         o_t = self.obs_normalizer(obs[proprio])
         hist = self.obs_normalizer(obs[history]).flatten(1)
-        f = self.fusion(torch.cat([self.depth_encoder(obs[depth]), self.history_encoder(hist)], dim=-1))
+        f = self.fusion(torch.cat([self.depth_latent(obs[depth]), self.history_encoder(hist)], dim=-1))
         v, c = self.velocity_head(f), self.clearance_head(f)
         mu, log_var = self.vae_head(f).chunk(2, dim=-1)
         t = self.terrain_head(f)
@@ -169,6 +175,18 @@ class PIEActor(MLPModel):
             aux = self.estimator_loss(obs, v, c, mu, log_var, t)
             latent = AddAuxiliaryLoss.apply(latent, aux)
         return latent
+
+    def depth_latent(self, depth: torch.Tensor) -> torch.Tensor:
+        """[B, F, H, W] stacked frames -> [B, depth_dim], each distinct stack encoded once.
+
+        Without gradient (rollouts, evaluation) an env's unchanged stack reuses its cached latent;
+        with gradient (the PPO update) a stack equal to the one before it in the batch shares its
+        latent (the frame-block mini-batches of :class:`~vmts.algorithms.estimator_ppo.EstimatorPPO`
+        put a held frame's steps next to each other). Both give the numbers of encoding every row.
+        """
+        if torch.is_grad_enabled():
+            return encode_held_frames(self.depth_encoder, depth[:, None])[:, 0]
+        return self._depth_cache(self.depth_encoder, depth)
 
     def estimator_loss(
         self,

@@ -21,7 +21,7 @@ walks the stored steps in order); its hidden state is zeroed for envs that are d
 The camera refreshes at 10 Hz and the policy runs at 50 Hz, so four steps in five hand the same
 image again. The CNN, the student's main cost, runs once per image: in rollouts (no gradient) the
 latent of an env whose image is unchanged is reused (:meth:`DepthStudent.depth_latent`); the
-distillation update encodes each distinct image of a window once (:func:`encode_held_frames`)
+distillation update encodes each distinct image of a window once (:func:`~vmts.policies.held_frames.encode_held_frames`)
 and passes the latents in (:meth:`DepthStudent.step_with_depth_latent`). Both give the same
 numbers as encoding every step.
 """
@@ -35,6 +35,8 @@ from rsl_rl.models import MLPModel
 from rsl_rl.modules import MLP, RNN, HiddenState
 from tensordict import TensorDict
 from torch import nn
+
+from vmts.policies.held_frames import HeldFrameCache
 
 
 class DepthEncoder(nn.Module):
@@ -148,8 +150,7 @@ class DepthStudent(MLPModel):
         self.to_encoding = nn.Linear(rnn_hidden_dim, encoding_dim)
         self.last_encoding: torch.Tensor | None = None
         """[B, encoding_dim] z_S of the last forward pass (with its graph, for the Barlow Twins loss)."""
-        self._depth_cache: tuple[torch.Tensor, torch.Tensor, tuple[int, ...]] | None = None
-        """(last images [B, 1, H, W], their latents [B, depth_dim], encoder parameter versions)."""
+        self._depth_cache = HeldFrameCache()
 
     @property
     def depth_group(self) -> str:
@@ -209,26 +210,10 @@ class DepthStudent(MLPModel):
     def depth_latent(self, depth: torch.Tensor) -> torch.Tensor:
         """[B, 1, H, W] images -> [B, depth_dim] latents; without gradient, unchanged images reuse theirs.
 
-        The cache holds the last batch's images and latents and is valid while the encoder's
-        parameters are unchanged (their version counters; an optimizer step or a state-dict load
-        invalidates it). With gradients on, every image is encoded (the graph must reach the CNN).
+        The cache (:class:`~vmts.policies.held_frames.HeldFrameCache`) is valid while the encoder's
+        parameters are unchanged; with gradients on, every image is encoded.
         """
-        if torch.is_grad_enabled():
-            return self.depth_encoder(depth)
-        versions = tuple(p._version for p in self.depth_encoder.parameters())
-        cache = self._depth_cache
-        if cache is None or cache[0].shape != depth.shape or cache[0].device != depth.device or cache[2] != versions:
-            latent = self.depth_encoder(depth)
-        else:
-            changed = (depth != cache[0]).flatten(1).any(dim=1)
-            if bool(changed.all()):
-                latent = self.depth_encoder(depth)
-            else:
-                latent = cache[1].clone()
-                if bool(changed.any()):
-                    latent[changed] = self.depth_encoder(depth[changed])
-        self._depth_cache = (depth.clone(), latent, versions)
-        return latent
+        return self._depth_cache(self.depth_encoder, depth)
 
     def encode(self, obs: TensorDict) -> torch.Tensor:
         """[B, encoding_dim] z_S of one step (advances the hidden state like a forward pass)."""
@@ -282,27 +267,6 @@ class DepthStudent(MLPModel):
             for name, buf in self.obs_normalizer.named_buffers():
                 src = dict(teacher.obs_normalizer.named_buffers())[name]
                 buf.copy_(src[..., :d] if src.dim() > 0 and src.shape[-1] >= d else src)
-
-
-def encode_held_frames(encoder: nn.Module, depth: torch.Tensor) -> torch.Tensor:
-    """Encode a window of stored images, each distinct one once: [T, B, 1, H, W] -> [T, B, D].
-
-    An env's image at step t counts as new when t = 0 or it differs from its image at t - 1 (the
-    camera holds a frame for several policy steps). The new images go through ``encoder`` in one
-    batch; every step gets the latent of its env's latest new image, so the gradient of a held
-    image's latent is the sum over the steps that saw it, as if each step had been encoded.
-    """
-    t, b = depth.shape[:2]
-    new = torch.ones(t, b, dtype=torch.bool, device=depth.device)
-    new[1:] = (depth[1:] != depth[:-1]).flatten(2).any(dim=2)
-    steps = torch.arange(t, device=depth.device)[:, None].expand(t, b)
-    source_step = torch.where(new, steps, torch.zeros_like(steps)).cummax(dim=0).values  # [T, B]
-    flat_new = new.flatten().nonzero(as_tuple=False).flatten()  # indices into the [T * B] images
-    latents = encoder(depth.flatten(0, 1)[flat_new])  # [U, D]
-    row = torch.full((t * b,), -1, dtype=torch.long, device=depth.device)
-    row[flat_new] = torch.arange(len(flat_new), device=depth.device)
-    source = source_step * b + torch.arange(b, device=depth.device)[None, :]
-    return latents[row[source.flatten()]].view(t, b, -1)
 
 
 class _OnnxStudent(nn.Module):

@@ -116,6 +116,9 @@ class PIECfg:
     """Weight of the next-frame reconstruction."""
     kl_coef: float = 1e-3
     """Weight of the VAE's KL term."""
+    frame_blocks: bool = True
+    """Shuffle PPO's mini-batches in blocks of the consecutive steps of one env that hold one depth frame,
+    so each frame is encoded once (``vmts.algorithms.frame_blocks``); False: rsl_rl's shuffle of single steps."""
 
 
 @dataclass

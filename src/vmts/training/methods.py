@@ -199,8 +199,11 @@ def rsl_rl_cfg(cfg: TrainCfg) -> dict:
     method = get_method(cfg.method)
     if method.is_student:
         return _distillation_cfg(cfg, method)
+    algorithm = {"class_name": method.algorithm, **vars(cfg.ppo)}
+    if method.algorithm == "EstimatorPPO" and cfg.pie.frame_blocks:
+        algorithm["frame_group"] = "depth"
     return {
-        "algorithm": {"class_name": method.algorithm, **vars(cfg.ppo)},
+        "algorithm": algorithm,
         "actor": method.actor_cfg(cfg),
         "critic": {
             "class_name": "MLPModel",
