@@ -4,7 +4,8 @@ Run:  python benchmarks/gpu.py [--device cuda] [--sizes 1024 4096 8192] [--secon
 
 For each number of robots, on flat ground and on the curriculum (levels 0-5 as training starts):
 policy steps/s of ``MujocoWarpSim.step`` alone (zero PD targets, 4 physics steps each, so physics
-steps/s = 4 x) and of the whole ``LocomotionEnv.step`` (rewards, observations, height scan; random
+steps/s = 4 x; replayed as a captured graph, and on the curriculum also without one) and of the
+whole ``LocomotionEnv.step`` (rewards, observations, height scan; random
 actions), and training samples/s of the VMTS teacher on the curriculum (collection + PPO update, the
 gpu preset's networks) over 3 iterations after a warm-up one.
 Without CUDA it runs on Warp's CPU device with a few robots (default sizes 8 and 32): that proves
@@ -43,18 +44,21 @@ def _timed(step, seconds: float, device: str) -> tuple[int, float]:  # noqa: ANN
     return n, time.perf_counter() - t0
 
 
-def env_cfg(n: int, terrain: str) -> EnvCfg:
+def env_cfg(n: int, terrain: str, graph_capture: bool = True) -> EnvCfg:
     cfg = preset("gpu").env
     cfg.num_envs, cfg.seed, cfg.terrain.kind = n, 0, terrain
+    cfg.sim.graph_capture = graph_capture
     return cfg
 
 
-def bench_raw(n: int, device: str, seconds: float, terrain: str) -> float:
-    env = LocomotionEnv(env_cfg(n, terrain), device=device)
+def bench_raw(n: int, device: str, seconds: float, terrain: str, graph_capture: bool = True) -> tuple[float, bool]:
+    """Policy steps/s of the backend's step alone, and whether it ran as a captured graph."""
+    env = LocomotionEnv(env_cfg(n, terrain, graph_capture), device=device)
     targets = torch.zeros(n, 6, device=device)
     steps, dt = _timed(lambda: env.sim.step(targets), seconds, device)
+    graph = bool(getattr(env.sim, "graph_capture", False))
     env.close()
-    return steps * n / dt
+    return steps * n / dt, graph
 
 
 def bench_env(n: int, device: str, seconds: float, terrain: str) -> float:
@@ -86,12 +90,17 @@ def main() -> None:
     for n in sizes:
         row: dict = {"robots": n}
         for terrain in ("flat", "curriculum"):
-            raw = bench_raw(n, args.device, args.seconds, terrain)
+            raw, graph = bench_raw(n, args.device, args.seconds, terrain)
             row[terrain] = {
                 "raw_policy_steps_per_s": raw,
                 "raw_physics_steps_per_s": 4 * raw,
+                "graph_capture": graph,
                 "env_policy_steps_per_s": bench_env(n, args.device, args.seconds, terrain),
             }
+        # what the graph gains: the same raw step with plain kernel launches
+        row["curriculum"]["raw_policy_steps_per_s_without_graph"] = bench_raw(
+            n, args.device, args.seconds, "curriculum", graph_capture=False
+        )[0]
         row["train_curriculum"] = bench_train(n, args.device)
         rows.append(row)
         f, c = row["flat"], row["curriculum"]

@@ -100,6 +100,33 @@ def test_resets_and_pushes_of_some_worlds(pair):
     torch.testing.assert_close(a.qvel, b.qvel, atol=1e-2, rtol=0)
 
 
+def test_graph_replay_and_a_failed_capture_step_the_same_physics(monkeypatch):
+    scene = build_scene(FlatTerrain())
+    graph, plain, failed = (MujocoWarpSim(scene, N, 4, graph_capture=g) for g in (True, False, True))
+
+    def no_capture(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202 (as a device that cannot capture)
+        raise RuntimeError("capture not supported here")
+
+    _start([graph, plain, failed])
+    graph.step(_targets(0))
+    plain.step(_targets(0))
+    with monkeypatch.context() as m:
+        m.setattr(failed._wp, "ScopedCapture", no_capture)
+        with pytest.warns(RuntimeWarning, match="capturing mjw.step in a graph failed on cpu"):
+            failed.step(_targets(0))
+    assert graph.graph_capture and graph._graph is not None  # Warp captures on its CPU device too
+    assert not failed.graph_capture and failed._graph is None and plain._graph is None
+    for k in range(1, 25):
+        for sim in (graph, plain, failed):
+            sim.step(_targets(k))
+    torch.testing.assert_close(graph.qpos, plain.qpos, rtol=0, atol=0)
+    torch.testing.assert_close(failed.qpos, plain.qpos, rtol=0, atol=0)
+    graph.set_worlds([scene])  # a rebuilt model is captured again at its next step
+    assert graph._graph is None
+    graph.step(_targets(0))
+    assert graph._graph is not None
+
+
 def test_host_model_and_data_of_a_world(pair):
     cpu, gpu = pair
     m = gpu.model_of(1)

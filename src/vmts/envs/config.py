@@ -162,6 +162,9 @@ class SimCfg:
     """mujoco_warp: contacts reserved per world."""
     njmax: int = 128
     """mujoco_warp: constraint rows reserved per world."""
+    graph_capture: bool = True
+    """mujoco_warp: replay the physics step as a captured Warp graph (a CUDA graph on a GPU; Warp captures
+    on its CPU device too); a failed capture warns and falls back to plain kernel launches."""
 
 
 @dataclass
@@ -273,6 +276,8 @@ def validate_env_cfg(cfg: EnvCfg) -> EnvCfg:
         v = getattr(cfg.sim, name)
         if not isinstance(v, int) or v < 1:
             raise ValueError(f"env.sim.{name} must be an integer >= 1, got {v!r}")
+    if not isinstance(cfg.sim.graph_capture, bool):
+        raise ValueError(f"env.sim.graph_capture must be true or false, got {cfg.sim.graph_capture!r}")
     c = cfg.commands
     _check_range("commands.lin_vel_x", c.lin_vel_x)
     _check_range("commands.lin_vel_y", c.lin_vel_y)

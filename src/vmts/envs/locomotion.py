@@ -44,7 +44,10 @@ def make_backend(cfg: EnvCfg, scene: mujoco.MjModel, device: torch.device) -> Ph
     if cfg.sim.backend == "mujoco_warp":
         from vmts.sim.mujoco_warp import MujocoWarpSim
 
-        return MujocoWarpSim(scene, cfg.num_envs, cfg.decimation, device, cfg.sim.nconmax, cfg.sim.njmax, cfg.robot)
+        s = cfg.sim
+        return MujocoWarpSim(
+            scene, cfg.num_envs, cfg.decimation, device, s.nconmax, s.njmax, cfg.robot, s.graph_capture
+        )
     return MujocoCpuSim(scene, cfg.num_envs, cfg.decimation, cfg.nthread, device=device)
 
 

@@ -23,6 +23,7 @@ both simulate the same draw the same way.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import mujoco
@@ -67,6 +68,10 @@ class MujocoWarpSim:
         nconmax: Contacts per world the engine reserves room for.
         njmax: Constraint rows per world the engine reserves room for.
         robot: The robot's name (``set_worlds`` rebuilds the model around it with terrain slots).
+        graph_capture: Capture one physics step in a Warp graph at the first step and replay it (a
+            CUDA graph on a GPU: one launch instead of the engine's hundreds of kernel launches; Warp
+            captures on its CPU device too, which removes the launches' Python overhead); a capture
+            that fails warns and falls back to launching the kernels.
     """
 
     def __init__(
@@ -78,6 +83,7 @@ class MujocoWarpSim:
         nconmax: int = 32,
         njmax: int = 128,
         robot: str = "p1",
+        graph_capture: bool = True,
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
@@ -91,6 +97,9 @@ class MujocoWarpSim:
         self.robot = robot
         self._nconmax, self._njmax = nconmax, njmax
         self._wp_device = "cpu" if self.device.type == "cpu" else f"cuda:{self.device.index or 0}"
+        self.graph_capture = graph_capture
+        """Whether the physics step runs as a captured graph (False when off, or after a failed capture)."""
+        self._graph = None  # the captured step of the current model/data (``_build`` drops it)
         n, dev = num_envs, self.device
         self._last_ctrl = torch.zeros(n, model.nu, device=dev)
         self._foot_force = torch.zeros(n, len(FOOT_NAMES), device=dev)
@@ -119,6 +128,7 @@ class MujocoWarpSim:
         """(Re)create the Warp model and data of ``model`` with ``fields`` per world; state at the defaults."""
         wp, mjw = self._wp, self._mjw
         self.model = model
+        self._graph = None
         with self._scope():
             self._m = mjw.put_model(model, batch_sizes=dict.fromkeys(fields, self.num_envs))
             self._d = mjw.make_data(model, nworld=self.num_envs, nconmax=self._nconmax, njmax=self._njmax)
@@ -154,8 +164,7 @@ class MujocoWarpSim:
             else:
                 use_old = (delay_substeps.to(self.device) > k)[:, None]
                 self.ctrl.copy_(torch.where(use_old, old, new))
-            with self._scope():
-                self._mjw.step(self._m, self._d)
+            self._physics_step()
             s = self.sensordata
             torch.maximum(self._foot_force, s[:, self._foot_force_idx], out=self._foot_force)
             torch.maximum(self._link_force, s[:, self._link_idx], out=self._link_force)
@@ -165,6 +174,41 @@ class MujocoWarpSim:
         finite &= torch.isfinite(self.sensordata).all(dim=1)
         state.diverged = ~finite | (self.qvel.abs().amax(dim=1) > DIVERGED_VEL)
         return state
+
+    def _physics_step(self) -> None:
+        """One ``mjw.step`` of every world: a replay of the captured graph where there is one."""
+        if self.graph_capture and self._graph is None:
+            self._graph = self._capture()
+        with self._scope():
+            if self._graph is not None:
+                self._wp.capture_launch(self._graph)  # CUDA: on torch's stream, after its writes of the controls
+            else:
+                self._mjw.step(self._m, self._d)
+
+    def _capture(self):  # noqa: ANN202 (a Warp graph)
+        """Capture one ``mjw.step`` of the current model/data in a graph (None, warned, where it fails).
+
+        The capture records the kernels and runs nothing. On CUDA it is made on Warp's own stream of
+        the device (CUDA cannot capture torch's legacy default stream) and replayed on torch's
+        current stream, so the replay stays ordered with torch's writes and reads of the shared arrays.
+        The graph reads the model and data arrays in place: per-world parameters, resets and
+        controls written into them between replays are seen; a rebuilt model (``set_worlds``) is
+        captured again.
+        """
+        wp = self._wp
+        try:
+            with wp.ScopedDevice(self._wp_device), wp.ScopedCapture(force_module_load=True) as capture:
+                self._mjw.step(self._m, self._d)
+        except Exception as exc:  # noqa: BLE001 (any failure of the capture falls back to plain launches)
+            warnings.warn(
+                f"capturing mjw.step in a graph failed on {self._wp_device} ({type(exc).__name__}: {exc}); "
+                "stepping without a graph (slower, same physics)",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+            self.graph_capture = False
+            return None
+        return capture.graph
 
     def state(self) -> SimState:
         """The current state (sensors of the last substep; zeros before the first step)."""
