@@ -76,6 +76,16 @@ def test_interrupted_stage_goes_on_and_finished_stages_are_skipped(tmp_path, mon
     assert _files(results) == before
 
 
+def test_a_cut_or_finished_run_keeps_only_its_newest_checkpoint(tmp_path):
+    from vmts.reproduce.run import _keep_newest
+
+    for it in (50, 100, 950, 1000):  # numeric order, not the names' (model_950 > model_1000 as text)
+        (tmp_path / f"model_{it}.pt").write_bytes(b"x")
+    (tmp_path / "metrics.csv").write_text("iteration\n")
+    _keep_newest(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["metrics.csv", "model_1000.pt"]
+
+
 @pytest.mark.parametrize(
     ("argv", "words"),
     [

@@ -6,7 +6,8 @@ finished, or when its inputs changed (a student whose teacher checkpoint is anot
 evaluation of another checkpoint). A training stage that was cut (Ctrl-C, a signal, a crash)
 goes on from its last checkpoint in ``runs/<method>/``; Ctrl-C during a training saves a
 checkpoint first (the trainer's signal handling), and an evaluation that was cut is redone.
-Only the last checkpoint of a finished run is kept (the folder is meant to be committed).
+Only the newest checkpoint of a run is kept when it finishes or is cut (the folder is meant to be
+committed, also between the sessions of a long reproduction).
 """
 
 from __future__ import annotations
@@ -151,12 +152,18 @@ def _train(s: Stage, p: ReproducePreset, state: dict, root: Path) -> dict:
         path = trainer.learn()
     finally:
         trainer.close()
+    _keep_newest(run)  # a cut run keeps the checkpoint it goes on from; a finished one its final checkpoint
     if trainer.stop_signal is not None:
         raise StageInterruptedError(s.name, int(trainer.stop_signal))
-    for old in run.glob("model_*.pt"):
-        if old != path:
-            old.unlink()
     return {"checkpoint": str(path), "sha256": _sha256(path), "run": str(run)}
+
+
+def _keep_newest(run: Path) -> None:
+    """Delete every checkpoint of ``run`` but the newest (the folder is committed between sessions)."""
+    newest = _newest(run)
+    for old in run.glob("model_*.pt"):
+        if old != newest:
+            old.unlink()
 
 
 def _sha256(path: Path) -> str:
