@@ -86,6 +86,42 @@ def test_a_cut_or_finished_run_keeps_only_its_newest_checkpoint(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["metrics.csv", "model_1000.pt"]
 
 
+def test_a_run_of_other_inputs_starts_over_and_one_of_the_same_inputs_goes_on(tmp_path, monkeypatch):
+    from vmts.reproduce import run as rr
+    from vmts.reproduce.plan import Stage
+    from vmts.training.config import preset
+
+    seen: list[str] = []
+
+    class FakeTrainer:  # records where it starts from, "trains" by writing the final checkpoint
+        def __init__(self, cfg, run_dir) -> None:  # noqa: ANN001
+            seen.append(cfg.resume)
+            self.run_dir, self.stop_signal = Path(run_dir), None
+
+        def learn(self) -> Path:
+            (self.run_dir / "model_2.pt").write_text("trained")
+            return self.run_dir / "model_2.pt"
+
+        def close(self) -> None:
+            pass
+
+    monkeypatch.setattr("vmts.training.runner.Trainer", FakeTrainer)
+    monkeypatch.setattr("vmts.training.checkpoint.load_train_cfg", lambda path: (preset("smoke"), {}))
+    monkeypatch.setattr(rr, "train_cfg_for", lambda s, p, teacher: preset("smoke"))
+    stage = Stage("train:ts_student", "ts_student", 2, "ts_teacher")
+    state = {"stages": {"train:ts_teacher": {"outputs": {"checkpoint": "teacher.pt"}}}}
+    run = tmp_path / "runs" / "ts_student"
+    run.mkdir(parents=True)
+    (run / "model_1.pt").write_text("of the old teacher")
+    (run / rr.STAGE_INPUTS_FILE).write_text(json.dumps({"iterations": 2, "teacher": {"sha256": "old"}}))
+    new = {"iterations": 2, "teacher": {"sha256": "new"}}
+    rr._train(stage, REPRODUCE_PRESETS["smoke"], state, tmp_path, new)
+    assert seen == [""]  # started over, not resumed from the old teacher's student
+    assert json.loads((run / rr.STAGE_INPUTS_FILE).read_text()) == new
+    rr._train(stage, REPRODUCE_PRESETS["smoke"], state, tmp_path, new)
+    assert seen == ["", str(run / "model_2.pt")]  # same inputs: goes on from its checkpoint
+
+
 @pytest.mark.parametrize(
     ("argv", "words"),
     [

@@ -39,6 +39,11 @@ class EstimatorPPO(MaskedPPO):
         self.next_group = next_group
         self.frame_group = frame_group
         if frame_group is not None:  # rsl_rl's update asks the storage for its mini-batches: hand it ours
+            if self.actor.is_recurrent or self.critic.is_recurrent:
+                raise ValueError(
+                    f"frame_group {frame_group!r} shuffles feed-forward mini-batches; a recurrent actor or critic "
+                    "trains on whole trajectories (rsl_rl's recurrent generator): set frame_group=None"
+                )
             if frame_group not in self.storage.observations:
                 raise ValueError(
                     f"frame_group {frame_group!r} is not a stored observation group; expected one of "

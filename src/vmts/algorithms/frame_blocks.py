@@ -8,11 +8,11 @@ frame once (:func:`~vmts.policies.held_frames.encode_held_frames` on the flat ba
 work of an update drops by about the camera period.
 
 Every transition still enters exactly one mini-batch per epoch and the blocks come in a uniformly
-random order, so each mini-batch gradient is still an unbiased estimate of the full-batch one; only
-its variance changes (a mini-batch holds fewer, longer pieces of trajectory, as recurrent PPO's
-mini-batches of whole trajectories do). With a block at every step this is rsl_rl's shuffle. As in
-rsl_rl, one order serves all epochs, and the remainder of the batch that does not fill a
-mini-batch is left out.
+random order, so a mini-batch's gradient is an unbiased estimate of the full batch's up to the edges
+of the mini-batches (blocks of about 5 steps in mini-batches of thousands); its variance grows a
+little (a mini-batch holds fewer, longer pieces of trajectory, as recurrent PPO's mini-batches of
+whole trajectories do). With a block at every step this is rsl_rl's shuffle. As in rsl_rl, one
+order serves all epochs, and the remainder of the batch that does not fill a mini-batch is left out.
 """
 
 from __future__ import annotations
@@ -53,7 +53,8 @@ def fixed_block_starts(num_steps: int, num_envs: int, block_steps: int) -> torch
 def frame_starts(frames: torch.Tensor) -> torch.Tensor:
     """[T, N] True where env n's stored frame [T, N, ...] differs from its frame one step earlier (and at t = 0)."""
     starts = torch.ones(frames.shape[:2], dtype=torch.bool, device=frames.device)
-    starts[1:] = (frames[1:] != frames[:-1]).flatten(2).any(dim=2)
+    for t in range(1, frames.shape[0]):  # one step at a time: no temporary the size of the whole buffer
+        starts[t] = (frames[t] != frames[t - 1]).flatten(1).any(dim=1)
     return starts
 
 

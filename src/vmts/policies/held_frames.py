@@ -21,9 +21,10 @@ from torch import nn
 class HeldFrameCache:
     """The last batch's images and latents, reused for the images that did not change (no gradient only).
 
-    The cache is valid while the encoder's parameters are unchanged (their version counters: an
-    optimizer step or a state-dict load invalidates it) and the batch has the same shape and
-    device. With gradients on, every image is encoded (the graph must reach the encoder).
+    The cache is valid while the encoder's parameters are unchanged (their storage and version
+    counters: an optimizer step, a state-dict load or a move invalidates it) and the batch has the
+    same shape and device. Writes that bypass autograd's version counter (``p.data`` in place, a
+    fused optimizer) need :meth:`clear`. With gradients on, every image is encoded (the graph must reach the encoder).
     """
 
     def __init__(self) -> None:
@@ -35,7 +36,7 @@ class HeldFrameCache:
         """[B, F, H, W] images -> [B, D] latents of ``encoder``."""
         if torch.is_grad_enabled():
             return encoder(images)
-        versions = tuple(p._version for p in encoder.parameters())
+        versions = tuple(v for p in encoder.parameters() for v in (p.data_ptr(), p._version))
         old = self._images
         if old is None or old.shape != images.shape or old.device != images.device or versions != self._versions:
             latents = encoder(images)

@@ -6,8 +6,9 @@ finished, or when its inputs changed (a student whose teacher checkpoint is anot
 evaluation of another checkpoint). A training stage that was cut (Ctrl-C, a signal, a crash)
 goes on from its last checkpoint in ``runs/<method>/``; Ctrl-C during a training saves a
 checkpoint first (the trainer's signal handling), and an evaluation that was cut is redone.
-Only the newest checkpoint of a run is kept when it finishes or is cut (the folder is meant to be
-committed, also between the sessions of a long reproduction).
+A training stage whose inputs changed starts its run over. Only the newest checkpoint of a run is
+kept when it finishes or is stopped by a signal (the folder is meant to be committed, also between
+the sessions of a long reproduction); after a crash every checkpoint stays.
 """
 
 from __future__ import annotations
@@ -22,6 +23,9 @@ from vmts.outputs import atomic_write_text, check_folder
 from vmts.reproduce.plan import REPRODUCE_PRESETS, ReproducePreset, Stage, stages, train_cfg_for
 
 STATE_FILE = "reproduce.json"
+STAGE_INPUTS_FILE = "stage_inputs.json"
+"""In each training run's folder: the inputs it was started from. A run whose inputs differ from the
+stage's current ones (a student of a retrained teacher) is started over instead of resumed."""
 
 
 @dataclass
@@ -103,7 +107,7 @@ def reproduce(cfg: ReproduceCfg) -> dict:
             continue
         print(f"[reproduce] {s.name}", flush=True)
         start = time.time()
-        outputs = _run_stage(s, p, state, root)
+        outputs = _run_stage(s, p, state, root, inputs)
         state["stages"][s.name] = {"inputs": inputs, "outputs": outputs, "wall_s": round(time.time() - start, 1)}
         root.mkdir(parents=True, exist_ok=True)
         atomic_write_text(root / STATE_FILE, json.dumps(state, indent=2) + "\n")
@@ -123,9 +127,9 @@ def _inputs(s: Stage, state: dict, root: Path) -> dict:
     return {k: v.get("outputs") for k, v in sorted(done.items()) if k != "report"}
 
 
-def _run_stage(s: Stage, p: ReproducePreset, state: dict, root: Path) -> dict:
+def _run_stage(s: Stage, p: ReproducePreset, state: dict, root: Path, inputs: dict) -> dict:
     if s.name.startswith("train:"):
-        return _train(s, p, state, root)
+        return _train(s, p, state, root, inputs)
     if s.name.startswith("eval:"):
         return _evaluate(s, p, state, root)
     from vmts.reproduce.report import write_report
@@ -133,18 +137,26 @@ def _run_stage(s: Stage, p: ReproducePreset, state: dict, root: Path) -> dict:
     return write_report(root, state, p)
 
 
-def _train(s: Stage, p: ReproducePreset, state: dict, root: Path) -> dict:
+def _train(s: Stage, p: ReproducePreset, state: dict, root: Path, inputs: dict) -> dict:
     from vmts.training.checkpoint import load_train_cfg
     from vmts.training.runner import Trainer
 
     run = root / "runs" / s.method
+    made_from = run / STAGE_INPUTS_FILE
+    if made_from.is_file() and json.loads(made_from.read_text()) != inputs:
+        for stale in run.glob("*"):  # the run of other inputs (e.g. an older teacher): start over
+            if stale.is_file():
+                stale.unlink()
     last = _newest(run)
+    run.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(made_from, json.dumps(inputs, indent=2) + "\n")
     if last is not None:  # a cut run goes on from its last checkpoint
         cfg, _ = load_train_cfg(last)
         cfg.resume, cfg.max_iterations = str(last), s.iterations
     else:
-        for leftover in run.glob("*") if run.is_dir() else []:  # a run cut before its first checkpoint
-            leftover.unlink()
+        for leftover in run.glob("*"):  # a run cut before its first checkpoint
+            if leftover != made_from:
+                leftover.unlink()
         teacher = state["stages"][f"train:{s.teacher}"]["outputs"]["checkpoint"] if s.teacher else ""
         cfg = train_cfg_for(s, p, teacher)
     trainer = Trainer(cfg, run_dir=run)

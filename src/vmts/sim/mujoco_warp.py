@@ -193,11 +193,14 @@ class MujocoWarpSim:
         current stream, so the replay stays ordered with torch's writes and reads of the shared arrays.
         The graph reads the model and data arrays in place: per-world parameters, resets and
         controls written into them between replays are seen; a rebuilt model (``set_worlds``) is
-        captured again.
+        captured again. A change of a host-side setting of the model (``opt`` fields) or a rebound
+        array would need a new capture too (set ``self._graph = None``); nothing here does either.
+        The kernels ``mjw.step`` builds per call are compiled during the capture (Warp's default),
+        not every module of the process ahead of it.
         """
         wp = self._wp
         try:
-            with wp.ScopedDevice(self._wp_device), wp.ScopedCapture(force_module_load=True) as capture:
+            with wp.ScopedDevice(self._wp_device), wp.ScopedCapture() as capture:
                 self._mjw.step(self._m, self._d)
         except Exception as exc:  # noqa: BLE001 (any failure of the capture falls back to plain launches)
             warnings.warn(
