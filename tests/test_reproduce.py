@@ -63,7 +63,7 @@ def test_interrupted_stage_goes_on_and_finished_stages_are_skipped(tmp_path, mon
         assert f"| {name} |" in table
     report = (results / "report.md").read_text()
     assert (results / "pie_estimators.json").is_file() and "PIE's estimators" in report
-    for fig in ("curves.png", "barlow_level.png", "gates.png", "depth_strip.png"):
+    for fig in ("curves.png", "barlow_level.png", "gates.png", "depth_strip.png", "pie_estimators.png"):
         assert (results / "figures" / fig).is_file() and fig in report
     rows = json.loads((results / "table.json").read_text())
     assert len(orderings(rows)) == 3 and all(r["seeds"] == 1 for r in rows)

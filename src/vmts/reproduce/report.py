@@ -2,8 +2,9 @@
 
 Written into the results folder: ``table.md``, ``table.csv``, ``table.json``, ``figures/`` (reward
 and terrain-level curves of every run, the Barlow Twins ablation, the MoE gate by terrain type, a
-depth strip of the VMTS student on stairs), ``pie_estimators.json`` (PIE's estimator RMSE on a
-held-out rollout) and ``report.md`` with the images and the commands.
+depth strip of the VMTS student on stairs, PIE's estimator errors during training beside their
+held-out RMSE), ``pie_estimators.json`` (PIE's estimator RMSE on a held-out rollout) and
+``report.md`` with the images and the commands.
 """
 
 from __future__ import annotations
@@ -125,10 +126,47 @@ def plot_barlow_level(root: Path, out: Path) -> Path:
     return out
 
 
+PIE_ESTIMATES = (
+    ("velocity", "velocity_m_s", "base velocity (m/s)"),
+    ("clearance", "clearance_m", "foot clearance (m)"),
+    ("height_map", "height_map_m", "height map (m)"),
+)
+"""PIE's regressions: training-loss term, key of ``pie_estimators.json``, title."""
+
+
+def plot_pie_estimators(m: dict[str, list[float]], est: dict, scales: dict[str, float], out: Path) -> Path:
+    """PIE's estimator RMSE during training (from its MSE terms, in physical units) beside the held-out RMSE.
+
+    Args:
+        m: PIE's run metrics (``loss/pie_<term>``: MSE in the targets' units).
+        est: :func:`~vmts.evaluation.estimators.estimator_accuracy` of its final checkpoint.
+        scales: Target units per physical unit of each term (velocity: the obs scale; clearance:
+            ``FOOT_CLEARANCE_SCALE``; height map: 1).
+    """
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    for ax, (term, key, title) in zip(axes, PIE_ESTIMATES, strict=True):
+        mse = m.get(f"loss/pie_{term}", [math.nan] * len(m["iteration"]))
+        ax.plot(m["iteration"], [math.sqrt(v) / scales[term] if v >= 0 else math.nan for v in mse], label="training")
+        ax.plot([est["iteration"]], [est[f"{key}_rmse"]], "o", color="C3", label="held-out rollout")
+        ax.axhline(est[f"{key}_zero_estimate_rmse"], ls="--", color="0.5", label="zero estimate (held out)")
+        ax.set_title(title)
+        ax.set_xlabel("iteration")
+        ax.set_ylabel("RMSE")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    atomic_write(out, lambda p: fig.savefig(p, dpi=90))
+    plt.close(fig)
+    return out
+
+
 def write_report(root: Path, state: dict, p: ReproducePreset) -> dict:
     """Write the table, figures and report; returns their paths."""
+    from vmts.envs.observations import FOOT_CLEARANCE_SCALE
     from vmts.evaluation.depth_video import DepthVideoCfg, record_depth
     from vmts.evaluation.estimators import estimator_accuracy
+    from vmts.training.checkpoint import load_train_cfg
 
     rows = table_rows(root)
     md = table_markdown(rows)
@@ -155,6 +193,9 @@ def write_report(root: Path, state: dict, p: ReproducePreset) -> dict:
         pie, num_envs=p.eval_num_envs or 64, duration_s=p.eval_duration_s or 10.0, level=1 if p.tiny else 3
     )
     atomic_write_text(root / "pie_estimators.json", json.dumps(est, indent=2) + "\n")
+    pie_cfg, _ = load_train_cfg(pie)
+    scales = {"velocity": pie_cfg.env.obs_scales.lin_vel, "clearance": FOOT_CLEARANCE_SCALE, "height_map": 1.0}
+    pie_fig = plot_pie_estimators(read_metrics(root / "runs" / "pie"), est, scales, fig / "pie_estimators.png")
     est_line = ", ".join(
         f"{label} {est[f'{k}_rmse']:.3f} (zero estimate {est[f'{k}_zero_estimate_rmse']:.3f})"
         for k, label in (
@@ -180,6 +221,8 @@ over seeds.
 
 PIE's estimators on a held-out rollout (`pie_estimators.json`, RMSE against the simulator's truth): {est_line}.
 
+![PIE's estimators](figures/pie_estimators.png)
+
 ## Figures
 
 ![reward and terrain level](figures/curves.png)
@@ -200,6 +243,6 @@ PIE's estimators on a held-out rollout (`pie_estimators.json`, RMSE against the 
     return {
         "table": str(root / "table.md"),
         "report": str(root / "report.md"),
-        "figures": [str(q) for q in (curves, barlow, gates, depth)],
+        "figures": [str(q) for q in (curves, barlow, gates, depth, pie_fig)],
         "pie_estimators": str(root / "pie_estimators.json"),
     }
