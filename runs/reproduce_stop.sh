@@ -4,7 +4,7 @@
 set -u
 cd "$(dirname "$0")/.."
 RESULTS=${RESULTS:-results/paper}
-pids=$(pgrep -f "vmts.cli import main.*reproduce" || true)
+pids=$(pgrep -f "vmts.cli import main.*reproduce.*--results $RESULTS" || true)
 for pid in $pids; do kill -TERM "$pid"; done  # (a background job ignores SIGINT outside training)
 for pid in $pids; do while kill -0 "$pid" 2> /dev/null; do sleep 2; done; done
 for run in "$RESULTS"/runs/*/; do
@@ -12,5 +12,4 @@ for run in "$RESULTS"/runs/*/; do
   keep=$(ls "$run"model_*.pt | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2)
   for ckpt in "$run"model_*.pt; do [ "$ckpt" = "$keep" ] || rm "$ckpt"; done
 done
-tail -3 runs/logs/reproduce_cpu.log
-git status --short "$RESULTS"
+git status --short -- "$RESULTS" 2> /dev/null || ls -R "$RESULTS"/runs
