@@ -24,7 +24,8 @@ class HeldFrameCache:
     The cache is valid while the encoder's parameters are unchanged (their storage and version
     counters: an optimizer step, a state-dict load or a move invalidates it) and the batch has the
     same shape and device. Writes that bypass autograd's version counter (``p.data`` in place, a
-    fused optimizer) need :meth:`clear`. With gradients on, every image is encoded (the graph must reach the encoder).
+    fused optimizer) need :meth:`clear`. With gradients on, every image is encoded (the graph must
+    reach the encoder).
     """
 
     def __init__(self) -> None:
