@@ -66,6 +66,14 @@ def _plt():  # noqa: ANN202
     return plt
 
 
+def save_figure(fig, out: Path) -> Path:  # noqa: ANN001 (a matplotlib Figure)
+    """Lay ``fig`` out, write it to ``out`` as a 90 dpi PNG (atomically) and close it."""
+    fig.tight_layout()
+    atomic_write(out, lambda p: fig.savefig(p, dpi=90))
+    _plt().close(fig)
+    return out
+
+
 def plot_curves(cfg: PlotCfg) -> Path:
     """Draw the figure(s) the config asks for; returns the main PNG."""
     runs = (cfg.run,) if isinstance(cfg.run, str) else tuple(cfg.run)
@@ -108,10 +116,7 @@ def plot_run(run: str, output: str = "") -> Path:
         ax.set_title(label)
         ax.grid(alpha=0.3)
     fig.suptitle(f"{Path(run).name}: {int(m['iteration'][-1])} iterations", fontsize=10)
-    fig.tight_layout()
-    out = Path(output) if output else Path(run) / "learning_curve.png"
-    atomic_write(out, lambda p: fig.savefig(p, dpi=90))
-    plt.close(fig)
+    out = save_figure(fig, Path(output) if output else Path(run) / "learning_curve.png")
     print(f"wrote {out}")
     return out
 
@@ -155,9 +160,7 @@ def plot_gates(m: dict[str, list[float]], out: Path, window: float, title: str) 
     ax1.legend(fontsize=8)
     ax1.grid(alpha=0.3)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    atomic_write(out, lambda p: fig.savefig(p, dpi=90))
-    plt.close(fig)
+    save_figure(fig, out)
     print(f"wrote {out}")
     return out
 
@@ -185,9 +188,6 @@ def plot_comparison(runs: tuple[str, ...], labels: tuple[str, ...], output: str 
         ax.set_title(title)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    out = Path(output) if output else Path(runs[0]).parent / "comparison.png"
-    atomic_write(out, lambda p: fig.savefig(p, dpi=90))
-    plt.close(fig)
+    out = save_figure(fig, Path(output) if output else Path(runs[0]).parent / "comparison.png")
     print(f"wrote {out}")
     return out

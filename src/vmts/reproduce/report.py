@@ -15,8 +15,8 @@ import json
 import math
 from pathlib import Path
 
-from vmts.evaluation.curves import _plt, plot_gates, read_metrics
-from vmts.outputs import atomic_write, atomic_write_text
+from vmts.evaluation.curves import _plt, plot_gates, read_metrics, save_figure
+from vmts.outputs import atomic_write_text
 from vmts.reproduce.plan import PAPER_TABLE, TABLE_METHODS, ReproducePreset
 
 METRICS = (
@@ -103,10 +103,7 @@ def plot_runs(root: Path, state: dict, out: Path) -> Path:
         ax.set_title(title)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.tight_layout()
-    atomic_write(out, lambda p: fig.savefig(p, dpi=90))
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def plot_barlow_level(root: Path, out: Path) -> Path:
@@ -120,10 +117,7 @@ def plot_barlow_level(root: Path, out: Path) -> Path:
     ax.set_ylabel("terrain level (mean)")
     ax.grid(alpha=0.3)
     ax.legend()
-    fig.tight_layout()
-    atomic_write(out, lambda p: fig.savefig(p, dpi=90))
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 PIE_ESTIMATES = (
@@ -155,10 +149,7 @@ def plot_pie_estimators(m: dict[str, list[float]], est: dict, scales: dict[str, 
         ax.set_ylabel("RMSE")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.tight_layout()
-    atomic_write(out, lambda p: fig.savefig(p, dpi=90))
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def write_report(root: Path, state: dict, p: ReproducePreset) -> dict:
