@@ -133,3 +133,16 @@ def test_pie_rollout_cache_reencodes_only_changed_stacks_and_resets_after_a_weig
         actor.depth_latent(depth)
         assert calls == [12]
     assert not torch.equal(first[4], second[4]) and torch.equal(first[3], second[3])
+
+
+@pytest.mark.parametrize("chunk", [1, 50, 700, 1 << 24])
+def test_frame_starts_are_the_same_whatever_the_chunk_of_the_comparison(chunk, monkeypatch):
+    from vmts.policies import held_frames
+
+    g = torch.Generator().manual_seed(0)
+    x = torch.rand(30, 7, 2, 5, 6, generator=g)
+    x[3], x[10:13, 4] = x[2], x[9, 4]  # held frames: all envs at step 3, env 4 at steps 10-12
+    monkeypatch.setattr(held_frames, "COMPARE_CHUNK_ELEMENTS", chunk)
+    starts = held_frames.frame_starts(x)
+    assert starts[0].all() and not starts[3].any() and not starts[10:13, 4].any()
+    assert starts.sum() == 30 * 7 - 7 - 3

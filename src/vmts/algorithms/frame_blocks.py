@@ -22,6 +22,10 @@ from collections.abc import Generator
 import torch
 from rsl_rl.storage import RolloutStorage
 
+from vmts.policies.held_frames import frame_starts
+
+__all__ = ["block_order", "fixed_block_starts", "frame_block_mini_batches", "frame_starts"]
+
 
 def block_order(block_starts: torch.Tensor) -> torch.Tensor:
     """A random order of the [T * N] flattened transitions (index t * N + n), in whole blocks.
@@ -48,14 +52,6 @@ def fixed_block_starts(num_steps: int, num_envs: int, block_steps: int) -> torch
     if isinstance(block_steps, bool) or not isinstance(block_steps, int) or block_steps < 1:
         raise ValueError(f"block_steps must be an integer >= 1, got {block_steps!r}")
     return (torch.arange(num_steps) % block_steps == 0)[:, None].expand(num_steps, num_envs)
-
-
-def frame_starts(frames: torch.Tensor) -> torch.Tensor:
-    """[T, N] True where env n's stored frame [T, N, ...] differs from its frame one step earlier (and at t = 0)."""
-    starts = torch.ones(frames.shape[:2], dtype=torch.bool, device=frames.device)
-    for t in range(1, frames.shape[0]):  # one step at a time: no temporary the size of the whole buffer
-        starts[t] = (frames[t] != frames[t - 1]).flatten(1).any(dim=1)
-    return starts
 
 
 def frame_block_mini_batches(

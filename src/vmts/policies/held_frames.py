@@ -57,6 +57,21 @@ class HeldFrameCache:
         self._images, self._latents, self._versions = None, None, ()
 
 
+COMPARE_CHUNK_ELEMENTS = 1 << 24
+"""Elements compared per pass of :func:`frame_starts`: a flat batch is one pass, a rollout buffer of
+thousands of envs goes step by step instead of building a mask the size of the whole buffer."""
+
+
+def frame_starts(frames: torch.Tensor) -> torch.Tensor:
+    """[T, B] True where env b's frame of [T, B, ...] differs from its frame one step earlier (and at t = 0)."""
+    starts = torch.ones(frames.shape[:2], dtype=torch.bool, device=frames.device)
+    steps = max(1, COMPARE_CHUNK_ELEMENTS // max(frames[0].numel(), 1))  # steps compared per pass
+    for t0 in range(1, frames.shape[0], steps):
+        t1 = min(t0 + steps, frames.shape[0])
+        starts[t0:t1] = (frames[t0:t1] != frames[t0 - 1 : t1 - 1]).flatten(2).any(dim=2)
+    return starts
+
+
 def encode_held_frames(encoder: nn.Module, depth: torch.Tensor) -> torch.Tensor:
     """Encode a window of stored images, each distinct one once: [T, B, F, H, W] -> [T, B, D].
 
@@ -66,8 +81,7 @@ def encode_held_frames(encoder: nn.Module, depth: torch.Tensor) -> torch.Tensor:
     (``depth[:, None]``).
     """
     t, b = depth.shape[:2]
-    new = torch.ones(t, b, dtype=torch.bool, device=depth.device)
-    new[1:] = (depth[1:] != depth[:-1]).flatten(2).any(dim=2)
+    new = frame_starts(depth)
     steps = torch.arange(t, device=depth.device)[:, None].expand(t, b)
     source_step = torch.where(new, steps, torch.zeros_like(steps)).cummax(dim=0).values  # [T, B]
     flat_new = new.flatten().nonzero(as_tuple=False).flatten()  # indices into the [T * B] images
