@@ -143,22 +143,19 @@ def _train(s: Stage, p: ReproducePreset, state: dict, root: Path, inputs: dict) 
 
     run = root / "runs" / s.method
     made_from = run / STAGE_INPUTS_FILE
-    if made_from.is_file() and json.loads(made_from.read_text()) != inputs:
-        for stale in run.glob("*"):  # the run of other inputs (e.g. an older teacher): start over
-            if stale.is_file():
-                stale.unlink()
-    last = _newest(run)
+    stale = made_from.is_file() and json.loads(made_from.read_text()) != inputs  # e.g. of an older teacher
+    last = None if stale else _newest(run)
     run.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(made_from, json.dumps(inputs, indent=2) + "\n")
     if last is not None:  # a cut run goes on from its last checkpoint
         cfg, _ = load_train_cfg(last)
         cfg.resume, cfg.max_iterations = str(last), s.iterations
-    else:
-        for leftover in run.glob("*"):  # a run cut before its first checkpoint
-            if leftover != made_from:
+    else:  # a fresh run: nothing stays of a stale run or of one cut before its first checkpoint
+        for leftover in run.glob("*"):
+            if leftover.is_file():
                 leftover.unlink()
         teacher = state["stages"][f"train:{s.teacher}"]["outputs"]["checkpoint"] if s.teacher else ""
         cfg = train_cfg_for(s, p, teacher)
+    atomic_write_text(made_from, json.dumps(inputs, indent=2) + "\n")
     trainer = Trainer(cfg, run_dir=run)
     try:
         path = trainer.learn()
