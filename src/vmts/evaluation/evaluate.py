@@ -154,7 +154,11 @@ def make_eval_env(base: EnvCfg, cfg: EvalCfg, seed: int | None = None) -> Locomo
 
 
 def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> dict:
-    """Run ``policy`` for ``duration_s``; the protocol's metrics over all robots and per terrain type."""
+    """Run ``policy`` for ``duration_s``; the protocol's metrics over all robots and per terrain type.
+
+    The run ends early once every robot has fallen (the zero-action reference falls within a second of
+    a 100 s run): the metrics are those of the whole window.
+    """
     n, dev = env.num_envs, env.device
     steps = int(round(duration_s / env.dt))
     alive = torch.ones(n, dtype=torch.bool, device=dev)
@@ -185,6 +189,8 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
         newly_dead = alive & dones
         survival[newly_dead] = float(t + 1)
         alive &= ~dones
+        if not alive.any():  # fallen robots stay fallen: no later step can change a metric
+            break
     denom = torch.clamp(alive_steps, min=1.0)
     per_env = {
         "lin_vel_error_m_s": sums["vel"] / denom,
