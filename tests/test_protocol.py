@@ -158,23 +158,20 @@ def test_metrics_of_a_scripted_robot_that_falls_at_a_known_time():
     assert plane["on_terrain_fraction"] == pytest.approx(3 / 5) and rough["on_terrain_fraction"] == 1.0
 
 
+class _AllFallAtStep3(ScriptedEnv):
+    """ScriptedEnv in which robot 0 is done at step 3 too."""
+
+    def step(self, actions: torch.Tensor):  # noqa: ANN201
+        obs, rew, dones, extras = super().step(actions)
+        return obs, rew, dones | (self.t == 3), extras
+
+
 def test_rollout_stops_once_every_robot_has_fallen():
-    env = ScriptedEnv()
-    env.step = _falls_at_step(env.step, 3)
+    env = _AllFallAtStep3()
     out = rollout_metrics(env, _Still(), duration_s=100.0)  # 5000 steps asked for
     assert env.t == 3  # no step after the last fall
     assert out["survival_time_s"] == pytest.approx(0.06) and out["survival_fraction"] == 0.0
     assert out["lin_vel_error_m_s"] == pytest.approx(math.sqrt(0.2))  # the two counted steps of each robot
-
-
-def _falls_at_step(step, k: int):  # noqa: ANN001, ANN202
-    """``step`` of a ScriptedEnv in which both robots are done at step ``k``."""
-
-    def stepped(actions: torch.Tensor):  # noqa: ANN202
-        obs, rew, dones, extras = step(actions)
-        return obs, rew, dones | torch.tensor(step.__self__.t == k), extras
-
-    return stepped
 
 
 def test_protocol_defaults_and_bad_values():
