@@ -6,37 +6,20 @@ import pytest
 import torch
 
 from vmts.envs import EnvCfg, LocomotionEnv
-from vmts.envs.commands import heading_yaw_rate, sample_commands, wrap_to_pi
+from vmts.envs.commands import heading_yaw_rate, ideal_tracker_episodes
 from vmts.envs.config import CommandsCfg
 from vmts.envs.locomotion import base_height_over_ground
 from vmts.envs.rng import RngStreams, stream_seed
 from vmts.robots.p1 import FOOT_NAMES, FOOT_RADIUS_M
 from vmts.sensors.height_map import HeightMapCfg, grid_points, scan_points_w
-from vmts.terrain import TERRAIN_TYPES, TerrainCfg, TileTerrain
+from vmts.terrain import TERRAIN_TYPES, TerrainCfg, TileTerrain, validate_terrain_cfg
 from vmts.terrain.curriculum import command_progress, credited_progress, update_levels
 
 
 def _ideal_tracker_episodes(num: int, heading: bool, seed: int = 0, speed_factor: float = 1.0):
     """Robots that track their commands (body velocity = speed_factor x command, yaw rate = command) for 20 s."""
-    cfg = CommandsCfg(heading_command=heading)
     g = torch.Generator().manual_seed(seed)
-    dt, steps, every = 0.02, 1000, 500  # 50 Hz, 20 s, commands resampled after 10 s
-    xy, yaw = torch.zeros(num, 2), torch.rand(num, generator=g) * 2 * math.pi - math.pi
-    cmd, head = sample_commands(cfg, num, g, "cpu")
-    progress, asked = torch.zeros(num), torch.zeros(num)
-    for t in range(steps):
-        if t > 0 and t % every == 0:
-            cmd, head = sample_commands(cfg, num, g, "cpu")
-        if heading:
-            cmd[:, 2] = heading_yaw_rate(cfg, head, yaw)
-        c, s = torch.cos(yaw), torch.sin(yaw)
-        v_w = speed_factor * torch.stack([c * cmd[:, 0] - s * cmd[:, 1], s * cmd[:, 0] + c * cmd[:, 1]], dim=1)
-        yaw = wrap_to_pi(yaw + cmd[:, 2] * dt)
-        step = v_w * dt
-        xy = xy + step
-        progress += credited_progress(step, yaw - cmd[:, 2] * dt, cmd[:, :2], dt)
-        asked += torch.linalg.norm(cmd[:, :2], dim=1) * dt
-    return torch.linalg.norm(xy, dim=1), progress, asked
+    return ideal_tracker_episodes(CommandsCfg(heading_command=heading), num, g, speed_factor=speed_factor)
 
 
 @pytest.mark.parametrize("heading", [True, False])
@@ -49,6 +32,28 @@ def test_ideal_tracker_is_never_demoted_and_promoted_past_half_a_tile(heading):
     assert torch.equal(new == 5, distance > 4.0)  # promoted exactly when the command carried it past 4 m
     if heading:  # heading commands walk (nearly) straight: most commands carry the robot off the centre
         assert (new == 5).float().mean() > 0.3
+
+
+def test_promote_distance_option_moves_the_promotion_threshold():
+    distance, progress, asked = _ideal_tracker_episodes(4000, heading=True)
+    levels = torch.full((4000,), 4)
+    new = update_levels(levels, distance, progress, asked, 8.0, 10, promote_distance_m=3.0)
+    assert (new >= 4).all()  # still never demoted
+    assert torch.equal(new == 5, distance > 3.0)  # promoted exactly past 3 m
+    half = update_levels(levels, distance, progress, asked, 8.0, 10)
+    assert (new == 5).sum() > (half == 5).sum()
+    # hand case: 3.5 m from the spawn and credited 3.5 m: promoted at 3 m, kept at half an 8 m tile
+    one = [torch.tensor([v]) for v in (4, 3.5, 3.5, 5.0)]
+    assert update_levels(*one, 8.0, 10, promote_distance_m=3.0).item() == 5
+    assert update_levels(*one, 8.0, 10).item() == 4
+    assert TerrainCfg().promote_threshold_m == 4.0
+    assert TerrainCfg(promote_distance_m=3.0).promote_threshold_m == 3.0
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, 4.5, "3"])
+def test_promote_distance_out_of_range_is_refused(bad):
+    with pytest.raises(ValueError, match="promote_distance_m"):
+        validate_terrain_cfg(TerrainCfg(promote_distance_m=bad))
 
 
 def test_overshooting_or_drifting_robot_is_not_promoted_for_it():

@@ -15,6 +15,7 @@ import math
 import torch
 
 from vmts.envs.config import CommandsCfg
+from vmts.terrain.curriculum import credited_progress
 
 
 def _uniform(rng: tuple[float, float], n: int, g: torch.Generator, device: torch.device | str) -> torch.Tensor:
@@ -47,3 +48,51 @@ def heading_yaw_rate(cfg: CommandsCfg, heading: torch.Tensor, yaw: torch.Tensor)
     """[N] yaw-rate command clip(k * wrap(heading - yaw), yaw range), k = ``cfg.heading_stiffness`` (1/s)."""
     rate = cfg.heading_stiffness * wrap_to_pi(heading - yaw)
     return torch.clamp(rate, cfg.ang_vel_yaw[0], cfg.ang_vel_yaw[1])
+
+
+def ideal_tracker_episodes(
+    cfg: CommandsCfg,
+    num: int,
+    generator: torch.Generator,
+    episode_s: float = 20.0,
+    dt_s: float = 0.02,
+    speed_factor: float = 1.0,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Whole episodes of robots that track the sampler's commands exactly, for the curriculum rule.
+
+    Each robot starts at the origin with a uniform yaw, draws its commands as the env does (resampled
+    every ``cfg.resampling_time_s``; with heading commands the yaw rate follows
+    :func:`heading_yaw_rate` every step), and moves its base at ``speed_factor`` x the commanded body
+    velocity and at the commanded yaw rate. No physics: this is what the rule of
+    :mod:`vmts.terrain.curriculum` sees of a perfect (or uniformly slow, ``speed_factor`` < 1) policy.
+
+    Args:
+        cfg: Command sampler.
+        num: Number of robots.
+        generator: RNG of the yaws and commands.
+        episode_s: Episode length (s).
+        dt_s: Policy step (s).
+        speed_factor: Walked speed per commanded speed.
+
+    Returns:
+        distance_m: [num] straight-line distance from the spawn at the end (m).
+        progress_m: [num] credited progress along the commands, summed over the episode (m).
+        asked_m: [num] commanded distance |v_cmd_xy| integrated over the episode (m).
+    """
+    steps, every = round(episode_s / dt_s), round(cfg.resampling_time_s / dt_s)
+    xy = torch.zeros(num, 2)
+    yaw = torch.rand(num, generator=generator) * 2 * math.pi - math.pi
+    cmd, head = sample_commands(cfg, num, generator, "cpu")
+    progress, asked = torch.zeros(num), torch.zeros(num)
+    for t in range(steps):
+        if t > 0 and t % every == 0:
+            cmd, head = sample_commands(cfg, num, generator, "cpu")
+        if cfg.heading_command:
+            cmd[:, 2] = heading_yaw_rate(cfg, head, yaw)
+        c, s = torch.cos(yaw), torch.sin(yaw)
+        step = speed_factor * dt_s * torch.stack([c * cmd[:, 0] - s * cmd[:, 1], s * cmd[:, 0] + c * cmd[:, 1]], 1)
+        progress += credited_progress(step, yaw, cmd[:, :2], dt_s)
+        asked += torch.linalg.norm(cmd[:, :2], dim=1) * dt_s
+        xy = xy + step
+        yaw = wrap_to_pi(yaw + cmd[:, 2] * dt_s)
+    return torch.linalg.norm(xy, dim=1), progress, asked

@@ -83,6 +83,16 @@ class TerrainCfg:
     """Obstacle height at d = 1."""
     curriculum: bool = True
     """Move robots between levels at reset (promote > half a tile, demote < half the command)."""
+    promote_distance_m: float | None = None
+    """Distance (m) a robot must end from its spawn, and be credited along its commands, to be
+    promoted; None = half a tile (legged_gym). A shorter one promotes more of the episodes a slow
+    command allows (see ``benchmarks/curriculum_rule.py``)."""
+
+    @property
+    def promote_threshold_m(self) -> float:
+        """The promotion distance: ``promote_distance_m``, or half a tile."""
+        return 0.5 * self.tile_size_m if self.promote_distance_m is None else self.promote_distance_m
+
     max_init_level: int | None = None
     """Initial levels are drawn from 0 .. max_init_level; None = min(5, num_levels - 1) (legged_gym
     starts robots on the lower 6 of its 10 rows)."""
@@ -148,6 +158,13 @@ def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
         raise ValueError(
             f"terrain.tile_size_m {cfg.tile_size_m} is too small for a staircase: it needs >= {min_tile} m "
             f"(platform {2 * cfg.platform_half_m} m, two {cfg.step_width_m} m steps and a 0.5 m rim per side)"
+        )
+    if cfg.promote_distance_m is not None and not (
+        isinstance(cfg.promote_distance_m, int | float) and 0.0 < cfg.promote_distance_m <= 0.5 * cfg.tile_size_m
+    ):
+        raise ValueError(
+            f"terrain.promote_distance_m must be None or a distance in (0, half a tile = {0.5 * cfg.tile_size_m}] m "
+            f"(a robot spawned at the centre cannot end farther and stay on its tile), got {cfg.promote_distance_m!r}"
         )
     if cfg.max_init_level is not None and (
         not isinstance(cfg.max_init_level, int) or not 0 <= cfg.max_init_level < cfg.num_levels

@@ -71,11 +71,12 @@ def update_levels(
     tile_size_m: float,
     num_levels: int,
     generator: torch.Generator | None = None,
+    promote_distance_m: float | None = None,
 ) -> torch.Tensor:
     """New levels of robots at reset.
 
-    Promote a robot that ended more than half a tile from its spawn *and* was credited more than
-    half a tile along its commands; demote one whose credited progress is below half its
+    Promote a robot that ended more than half a tile (or ``promote_distance_m``) from its spawn
+    *and* was credited more than that along its commands; demote one whose credited progress is below half its
     commanded distance (and was not promoted). Robots that solve the top level are sent to a
     random level; levels never go below 0.
 
@@ -90,10 +91,11 @@ def update_levels(
         tile_size_m: Tile side.
         num_levels: Number of levels.
         generator: RNG of the random level of top-level robots.
+        promote_distance_m: Promotion distance (m); None = half a tile (legged_gym).
 
     """
-    half_tile = 0.5 * tile_size_m
-    up = (distance_m > half_tile) & (progress_m > half_tile)
+    far = 0.5 * tile_size_m if promote_distance_m is None else promote_distance_m
+    up = (distance_m > far) & (progress_m > far)
     down = (progress_m < 0.5 * command_distance_m) & ~up
     new = levels + up.long() - down.long()
     solved = new >= num_levels

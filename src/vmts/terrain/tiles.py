@@ -126,6 +126,7 @@ class TileTerrain:
                 self.cfg.tile_size_m,
                 self.cfg.num_levels,
                 self.generator,
+                self.cfg.promote_threshold_m,
             )
 
     def level_stats(self) -> dict[str, float]:

@@ -1,0 +1,88 @@
+"""How often can the terrain curriculum promote a robot? Ideal trackers under the real sampler and rule.
+
+Run:  python benchmarks/curriculum_rule.py [--robots 4000] [--seeds 3] [--out results/curriculum_rule.json]
+
+A robot that tracks every command of the env's sampler exactly (no physics: see
+:func:`vmts.envs.commands.ideal_tracker_episodes`) walks 20 s episodes from the tile centre; the
+curriculum rule (:func:`vmts.terrain.curriculum.update_levels`) then promotes, keeps or demotes it.
+The fraction promoted is the most a policy can climb per episode: a policy promoted in a fraction p
+of its episodes needs about 1 / p episodes per level, and a 2-core training of 1000 iterations x
+24 steps gives each robot at most 24 episodes of 20 s. Printed per rule variant, for a perfect
+tracker and one that walks at 80% of every command (about the velocity error of the committed
+teacher), as the range over seeds:
+
+- ``default``: the shared setup of the reproduction (promote past half an 8 m tile, commands
+  re-drawn every 10 s);
+- ``promote_3m``: ``--env.terrain.promote-distance-m 3``;
+- ``one_command``: one command per episode (``--env.commands.resampling-time-s 20``);
+- ``both``: the two above together;
+- ``resample_5s``: LimX's pointfoot setup re-draws commands every 5 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import torch
+from machine import machine_info
+
+from vmts.envs.commands import ideal_tracker_episodes
+from vmts.envs.config import CommandsCfg
+from vmts.outputs import atomic_write_text
+from vmts.terrain.curriculum import update_levels
+
+TILE_M, LEVELS, START_LEVEL = 8.0, 10, 4
+
+VARIANTS: dict[str, tuple[CommandsCfg, float | None]] = {
+    "default": (CommandsCfg(), None),
+    "promote_3m": (CommandsCfg(), 3.0),
+    "one_command": (replace(CommandsCfg(), resampling_time_s=20.0), None),
+    "both": (replace(CommandsCfg(), resampling_time_s=20.0), 3.0),
+    "resample_5s": (replace(CommandsCfg(), resampling_time_s=5.0), None),
+}
+
+
+def rates(cfg: CommandsCfg, promote_m: float | None, robots: int, seed: int, speed: float) -> tuple[float, float]:
+    """(promoted, demoted) fractions of ``robots`` episodes of a tracker at ``speed`` x its commands."""
+    g = torch.Generator().manual_seed(seed)
+    distance, progress, asked = ideal_tracker_episodes(cfg, robots, g, speed_factor=speed)
+    levels = torch.full((robots,), START_LEVEL)
+    new = update_levels(levels, distance, progress, asked, TILE_M, LEVELS, promote_distance_m=promote_m)
+    return float((new > START_LEVEL).float().mean()), float((new < START_LEVEL).float().mean())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--robots", type=int, default=4000)
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args()
+    torch.set_num_threads(1)  # light: leave the other core to whatever trains beside it
+    t0 = time.perf_counter()
+    results: dict[str, dict] = {}
+    print(f"{args.robots} robots x {args.seeds} seeds, 20 s episodes, {TILE_M} m tiles; range over seeds")
+    print(f"{'variant':<12} {'speed':>5}  {'promoted':>13}  {'demoted':>13}  episodes/level")
+    for name, (cfg, promote_m) in VARIANTS.items():
+        results[name] = {"resampling_time_s": cfg.resampling_time_s, "promote_distance_m": promote_m or TILE_M / 2}
+        for speed in (1.0, 0.8):
+            pairs = [rates(cfg, promote_m, args.robots, seed, speed) for seed in range(args.seeds)]
+            up, down = [p for p, _ in pairs], [d for _, d in pairs]
+            results[name][f"speed_{speed}"] = {"promoted": up, "demoted": down}
+            print(
+                f"{name:<12} {speed:>5.1f}  {min(up):5.1%}-{max(up):5.1%}  {min(down):5.1%}-{max(down):5.1%}"
+                f"  {1 / max(up):.1f}-{1 / min(up):.1f}"
+            )
+    wall = time.perf_counter() - t0
+    print(f"{wall:.1f} s on {machine_info()}")
+    if args.out:
+        out = {"robots": args.robots, "seeds": args.seeds, "tile_m": TILE_M, "variants": results}
+        atomic_write_text(args.out, json.dumps(out | {"wall_s": wall, "machine": machine_info()}, indent=2))
+        print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
