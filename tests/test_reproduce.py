@@ -10,7 +10,7 @@ import pytest
 
 from vmts.cli import main
 from vmts.reproduce.plan import REPRODUCE_PRESETS, TABLE_METHODS, stages
-from vmts.reproduce.report import orderings
+from vmts.reproduce.report import orderings, stage_wall_s
 from vmts.training.runner import Trainer
 
 
@@ -143,3 +143,13 @@ def test_a_results_folder_of_another_preset_is_refused(tmp_path, capsys):
     assert main(["reproduce", "--preset", "smoke", "--results", str(root)]) == 2
     err = capsys.readouterr().err
     assert "--preset gpu and N = 4000" in err and "--preset smoke and N = 1" in err
+
+
+def test_stage_wall_time_of_a_resumed_training_is_its_whole_clock(tmp_path):
+    # reproduce.json times only the last call (a resumed training: 60 s); the run's metrics.csv keeps its clock
+    run = tmp_path / "runs" / "pie"
+    run.mkdir(parents=True)
+    (run / "metrics.csv").write_text("iteration,wall_s\n1,5.0\n2,9000.0\n3,9060.0\n")
+    assert stage_wall_s(tmp_path, "train:pie", {"wall_s": 60.0}) == 9060.0
+    assert stage_wall_s(tmp_path, "train:blind", {"wall_s": 42.0}) == 42.0  # no run folder: the record
+    assert stage_wall_s(tmp_path, "eval:pie", {"wall_s": 7.5}) == 7.5

@@ -27,6 +27,23 @@ METRICS = (
 """The paper's three columns, as the eval JSON names them."""
 
 
+def stage_wall_s(root: Path, name: str, record: dict) -> float:
+    """Wall time (s) of a finished stage.
+
+    A training stage may span several calls (``--resume`` after a stop), and reproduce.json times only
+    the last; its run's metrics.csv keeps the training's own clock across them, so that is used where
+    it exists.
+    """
+    if name.startswith("train:"):
+        try:
+            wall = read_metrics(root / "runs" / name.removeprefix("train:")).get("wall_s", [])
+        except ValueError:  # no metrics.csv (moved or pruned): fall back on the stage's record
+            wall = []
+        if wall and not math.isnan(wall[-1]):
+            return wall[-1]
+    return float(record["wall_s"])
+
+
 def _cell(mean: float, ci: float | None, digits: int) -> str:
     return f"{mean:.{digits}f}" + ("" if ci is None else f" ± {ci:.{digits}f}")
 
@@ -195,7 +212,7 @@ def write_report(root: Path, state: dict, p: ReproducePreset) -> dict:
             ("height_map_m", "height map (m)"),
         )
     )
-    walls = "\n".join(f"| {k} | {v['wall_s'] / 60:.1f} |" for k, v in state["stages"].items())
+    walls = "\n".join(f"| {k} | {stage_wall_s(root, k, v) / 60:.1f} |" for k, v in state["stages"].items())
     report = f"""# VMTS reproduction: preset `{p.name}`, N = {state["iterations"]}
 
 Reproduce: `vmts reproduce --preset {p.name} --results {root}` (resumable: run it again to go on).
@@ -225,6 +242,9 @@ PIE's estimators on a held-out rollout (`pie_estimators.json`, RMSE against the 
 ![VMTS student on stairs](figures/{depth.name})
 
 ## Stage wall times
+
+Training stages: the run's own clock (``wall_s`` of its metrics.csv, summed over resumed sessions);
+the others: the last call that ran them.
 
 | stage | minutes |
 |---|---|
