@@ -243,3 +243,15 @@ def test_level_stats_per_type():
     terrain.cols[:] = torch.tensor([0, 0, 6, 6])  # columns 0-2: plane, 3-6: rough
     terrain.levels[:] = torch.tensor([0, 1, 2, 2])
     assert terrain.level_stats() == {"terrain_level": 1.25, "terrain_level/plane": 0.5, "terrain_level/rough": 2.0}
+
+
+@pytest.mark.parametrize(("promote_m", "expected"), [(None, [1, 0]), (3.0, [2, 0])])
+def test_curriculum_reset_uses_the_configured_promotion_distance(promote_m, expected):
+    # both robots walked 3.5 m out and were credited 3.5 m of a 5 m command: promoted past 3 m only;
+    # the second was credited 1 m of 5 m: demoted either way
+    cfg = small_cfg(proportions={"plane": 1.0}, promote_distance_m=promote_m)
+    terrain = TileTerrain(cfg, 2, "cpu", torch.Generator().manual_seed(0))
+    terrain.levels[:] = 1
+    ids = torch.tensor([0, 1])
+    terrain.reset(ids, torch.tensor([3.5, 3.5]), torch.tensor([3.5, 1.0]), torch.tensor([5.0, 5.0]))
+    assert terrain.levels.tolist() == expected

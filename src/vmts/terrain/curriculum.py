@@ -10,7 +10,8 @@ policy step credits the displacement projected on the commanded direction, cappe
 |v_cmd| dt, so walking faster than asked, sideways, or without a command earns nothing.
 
 - promotion: legged_gym's test (ended more than half a tile from the spawn, i.e. left the easy
-  centre of its tile) *and* a credited progress above half a tile;
+  centre of its tile) *and* a credited progress above half a tile (``TerrainCfg.promote_distance_m``
+  sets another distance for both tests);
 - demotion: credited progress below half the commanded distance (and not promoted).
 
 A robot that tracks its command exactly has credited progress = commanded distance >= its distance
@@ -76,8 +77,8 @@ def update_levels(
     """New levels of robots at reset.
 
     Promote a robot that ended more than half a tile (or ``promote_distance_m``) from its spawn
-    *and* was credited more than that along its commands; demote one whose credited progress is below half its
-    commanded distance (and was not promoted). Robots that solve the top level are sent to a
+    *and* was credited more than that along its commands; demote one whose credited progress is
+    below half its commanded distance (and was not promoted). Robots that solve the top level are sent to a
     random level; levels never go below 0.
 
     Args:
