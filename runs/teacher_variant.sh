@@ -2,7 +2,8 @@
 # #8's curriculum variant: the VMTS teacher of the reproduction (N = 1000 iterations of 1024 robots,
 # the paper's rewards) with robots promoted at 3 m instead of half a tile; then the level-6 survival
 # of it and of the reproduction's teacher (same budget, shared setup), evaluated alike, 3 seeds.
-# Resumable: run it again after a stop and it goes on from the newest checkpoint.
+# Resumable within a session (run it again after a stop: it goes on from the newest checkpoint in
+# runs/logs, which is not committed); about 65 + 15 min on 2 cores. Outputs: results/teachers/vmts_teacher_promote3m/
 set -eu
 cd "$(dirname "$0")/.."
 . runs/lib.sh
