@@ -33,25 +33,29 @@ from machine import machine_info
 from vmts.envs.commands import ideal_tracker_episodes
 from vmts.envs.config import CommandsCfg
 from vmts.outputs import atomic_write_text
+from vmts.terrain import TerrainCfg
 from vmts.terrain.curriculum import update_levels
 
-TILE_M, LEVELS, START_LEVEL = 8.0, 10, 4
+START_LEVEL = 4
+"""Level every robot starts its episode on (any level below the top behaves alike)."""
 
-VARIANTS: dict[str, tuple[CommandsCfg, float | None]] = {
-    "default": (CommandsCfg(), None),
-    "promote_3m": (CommandsCfg(), 3.0),
-    "one_command": (replace(CommandsCfg(), resampling_time_s=20.0), None),
-    "both": (replace(CommandsCfg(), resampling_time_s=20.0), 3.0),
-    "resample_5s": (replace(CommandsCfg(), resampling_time_s=5.0), None),
+VARIANTS: dict[str, tuple[CommandsCfg, TerrainCfg]] = {
+    "default": (CommandsCfg(), TerrainCfg()),
+    "promote_3m": (CommandsCfg(), TerrainCfg(promote_distance_m=3.0)),
+    "one_command": (replace(CommandsCfg(), resampling_time_s=20.0), TerrainCfg()),
+    "both": (replace(CommandsCfg(), resampling_time_s=20.0), TerrainCfg(promote_distance_m=3.0)),
+    "resample_5s": (replace(CommandsCfg(), resampling_time_s=5.0), TerrainCfg()),
 }
 
 
-def rates(cfg: CommandsCfg, promote_m: float | None, robots: int, seed: int, speed: float) -> tuple[float, float]:
+def rates(cfg: CommandsCfg, terrain: TerrainCfg, robots: int, seed: int, speed: float) -> tuple[float, float]:
     """(promoted, demoted) fractions of ``robots`` episodes of a tracker at ``speed`` x its commands."""
     g = torch.Generator().manual_seed(seed)
     distance, progress, asked = ideal_tracker_episodes(cfg, robots, g, speed_factor=speed)
     levels = torch.full((robots,), START_LEVEL)
-    new = update_levels(levels, distance, progress, asked, TILE_M, LEVELS, promote_distance_m=promote_m)
+    new = update_levels(
+        levels, distance, progress, asked, terrain.tile_size_m, terrain.num_levels, None, terrain.promote_threshold_m
+    )
     return float((new > START_LEVEL).float().mean()), float((new < START_LEVEL).float().mean())
 
 
@@ -64,12 +68,13 @@ def main() -> None:
     torch.set_num_threads(1)  # light: leave the other core to whatever trains beside it
     t0 = time.perf_counter()
     results: dict[str, dict] = {}
-    print(f"{args.robots} robots x {args.seeds} seeds, 20 s episodes, {TILE_M} m tiles; range over seeds")
+    tile_m = TerrainCfg().tile_size_m
+    print(f"{args.robots} robots x {args.seeds} seeds, 20 s episodes, {tile_m} m tiles; range over seeds")
     print(f"{'variant':<12} {'speed':>5}  {'promoted':>13}  {'demoted':>13}  episodes/level")
-    for name, (cfg, promote_m) in VARIANTS.items():
-        results[name] = {"resampling_time_s": cfg.resampling_time_s, "promote_distance_m": promote_m or TILE_M / 2}
+    for name, (cfg, terrain) in VARIANTS.items():
+        results[name] = {"resampling_time_s": cfg.resampling_time_s, "promote_distance_m": terrain.promote_threshold_m}
         for speed in (1.0, 0.8):
-            pairs = [rates(cfg, promote_m, args.robots, seed, speed) for seed in range(args.seeds)]
+            pairs = [rates(cfg, terrain, args.robots, seed, speed) for seed in range(args.seeds)]
             up, down = [p for p, _ in pairs], [d for _, d in pairs]
             results[name][f"speed_{speed}"] = {"promoted": up, "demoted": down}
             print(
@@ -79,7 +84,7 @@ def main() -> None:
     wall = time.perf_counter() - t0
     print(f"{wall:.1f} s on {machine_info()}")
     if args.out:
-        out = {"robots": args.robots, "seeds": args.seeds, "tile_m": TILE_M, "variants": results}
+        out = {"robots": args.robots, "seeds": args.seeds, "tile_m": tile_m, "variants": results}
         atomic_write_text(args.out, json.dumps(out | {"wall_s": wall, "machine": machine_info()}, indent=2))
         print(f"wrote {args.out}")
 

@@ -78,8 +78,8 @@ def update_levels(
 
     Promote a robot that ended more than half a tile (or ``promote_distance_m``) from its spawn
     *and* was credited more than that along its commands; demote one whose credited progress is
-    below half its commanded distance (and was not promoted). Robots that solve the top level are sent to a
-    random level; levels never go below 0.
+    below half its commanded distance (and was not promoted). Robots that solve the top level are
+    sent to a random level; levels never go below 0.
 
     Args:
         levels: [K] current levels.
