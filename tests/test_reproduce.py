@@ -153,3 +153,38 @@ def test_stage_wall_time_of_a_resumed_training_is_its_whole_clock(tmp_path):
     assert stage_wall_s(tmp_path, "train:pie", {"wall_s": 60.0}) == 9060.0
     assert stage_wall_s(tmp_path, "train:blind", {"wall_s": 42.0}) == 42.0  # no run folder: the record
     assert stage_wall_s(tmp_path, "eval:pie", {"wall_s": 7.5}) == 7.5
+
+
+def _rows(vel: dict[str, tuple[float, float]], height: dict[str, float], survival: tuple[float, float]) -> list[dict]:
+    """Table rows of the six methods: velocity error (mean, 95% half-width), height error, Ours' survival."""
+    names = {"vmts_student": "Ours", "pie": "PIE", "ts_student": "TS", "blind": "Blind"}
+    rows = []
+    for m in TABLE_METHODS:
+        v, v_ci = vel.get(m, (0.5, 0.01))
+        s, s_ci = survival if m == "vmts_student" else (50.0, 1.0)
+        rows.append({
+            "method": m, "paper_name": names.get(m, m), "duration_s": 100.0,
+            "lin_vel_error_m_s": v, "lin_vel_error_m_s_ci95": v_ci,
+            "base_height_error_m": height.get(m, 0.05), "base_height_error_m_ci95": 0.002,
+            "survival_time_s": s, "survival_time_s_ci95": s_ci,
+        })  # fmt: skip
+    return rows
+
+
+def test_orderings_judge_the_paper_claims_on_means_and_on_intervals():
+    apart = {"vmts_student": (0.2, 0.01), "pie": (0.3, 0.01), "ts_student": (0.4, 0.01), "blind": (0.5, 0.01)}
+    vel, height, survival = orderings(_rows(apart, {"vmts_student": 0.03}, (95.0, 2.0)))
+    assert vel.endswith(": holds, every 95% interval apart")
+    assert height.endswith(": holds, every 95% interval apart")  # 0.03 + 0.002 < 0.05 - 0.002
+    assert survival == "Ours survives >= 88.5% of the run (88.5 s of 100 s): holds, its 95% interval above the goal"
+
+    close = dict(apart, pie=(0.25, 0.04))  # PIE's interval [0.21, 0.29] reaches Ours' [0.19, 0.21]
+    vel, height, survival = orderings(_rows(close, {"vmts_student": 0.049}, (89.0, 1.0)))
+    assert vel.endswith(": holds on the means only: the 95% intervals of Ours/PIE overlap")
+    assert "holds on the means only" in height and "Ours/PIE" in height  # 0.049 vs 0.05, each ± 0.002
+    assert survival.endswith(": holds, on the mean only")  # 89 - 1 < 88.5
+
+    swapped = dict(apart, blind=(0.1, 0.01))
+    vel, height, survival = orderings(_rows(swapped, {"blind": 0.01}, (37.3, 3.0)))
+    assert vel.endswith(": does not hold") and height.endswith(": does not hold (lowest: Blind)")
+    assert survival.endswith(": does not hold (37.3 s, 95% interval up to 40.3 s)")

@@ -76,20 +76,61 @@ def table_rows(root: Path) -> list[dict]:
     return rows
 
 
-def orderings(rows: list[dict]) -> list[str]:
-    """The paper's claims, each checked on our means: 'holds' or 'does not hold'."""
-    by = {r["method"]: r for r in rows}
-    v = {m: by[m]["lin_vel_error_m_s"] for m in TABLE_METHODS}
-    h = {m: by[m]["base_height_error_m"] for m in TABLE_METHODS}
-    claims = [
-        ("velocity error Ours < PIE < TS < Blind", v["vmts_student"] < v["pie"] < v["ts_student"] < v["blind"]),
-        ("Ours has the lowest height error", h["vmts_student"] == min(h.values())),
-        (
-            "Ours survives >= 88.5% of the run (88.5 s of 100 s)",
-            by["vmts_student"]["survival_time_s"] >= 0.885 * by["vmts_student"]["duration_s"],
-        ),
+def _interval(row: dict, key: str) -> tuple[float, float]:
+    """(low, high) of a row's 95% interval of ``key`` (the mean alone when it has no interval)."""
+    half = row.get(f"{key}_ci95") or 0.0
+    return row[key] - half, row[key] + half
+
+
+def _below(rows: dict[str, dict], key: str, chain: list[str]) -> tuple[bool, list[str]]:
+    """Whether the means of ``chain`` increase, and the adjacent pairs whose 95% intervals overlap."""
+    means = [rows[m][key] for m in chain]
+    overlap = [
+        f"{rows[a]['paper_name']}/{rows[b]['paper_name']}"
+        for a, b in zip(chain, chain[1:], strict=False)
+        if _interval(rows[a], key)[1] >= _interval(rows[b], key)[0]
     ]
-    return [f"{text}: {'holds' if ok else 'does not hold'}" for text, ok in claims]
+    return all(x < y for x, y in zip(means, means[1:], strict=False)), overlap
+
+
+def _verdict(holds: bool, overlap: list[str]) -> str:
+    if not holds:
+        return "does not hold"
+    if not overlap:
+        return "holds, every 95% interval apart"
+    return f"holds on the means only: the 95% intervals of {', '.join(overlap)} overlap"
+
+
+def orderings(rows: list[dict]) -> list[str]:
+    """The paper's claims, each checked on our means and on our 95% intervals over seeds.
+
+    A claim "holds, every 95% interval apart" when it holds on the means and no two intervals it
+    compares overlap; "holds on the means only" names the pairs whose intervals overlap (with a few
+    seeds the difference is not resolved); otherwise it "does not hold" (the measured winner is named).
+    """
+    by = {r["method"]: r for r in rows}
+    names = {m: by[m]["paper_name"] for m in TABLE_METHODS}
+    vel = _below(by, "lin_vel_error_m_s", ["vmts_student", "pie", "ts_student", "blind"])
+    best = min(TABLE_METHODS, key=lambda m: by[m]["base_height_error_m"])
+    if best == "vmts_student":
+        overlap = [
+            f"Ours/{names[m]}" for m in TABLE_METHODS if m != best and _below(by, "base_height_error_m", [best, m])[1]
+        ]
+        height = _verdict(True, overlap)
+    else:
+        height = f"does not hold (lowest: {names[best]})"
+    ours = by["vmts_student"]
+    goal = 0.885 * ours["duration_s"]
+    low, high = _interval(ours, "survival_time_s")
+    if ours["survival_time_s"] < goal:
+        survival = f"does not hold ({ours['survival_time_s']:.1f} s, 95% interval up to {high:.1f} s)"
+    else:
+        survival = "holds, " + ("its 95% interval above the goal" if low >= goal else "on the mean only")
+    return [
+        f"velocity error Ours < PIE < TS < Blind: {_verdict(*vel)}",
+        f"Ours has the lowest height error: {height}",
+        f"Ours survives >= 88.5% of the run ({goal:.1f} s of {ours['duration_s']:.0f} s): {survival}",
+    ]
 
 
 def table_markdown(rows: list[dict]) -> str:
