@@ -1,6 +1,6 @@
 # Shell helpers of the run scripts (sourced).
-# newest DIR: the model_<N>.pt of DIR with the largest N (numerically), or nothing.
-newest() { ls "$1"/model_*.pt 2>/dev/null | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2; }
+# newest DIR: the model_<N>.pt of DIR with the largest N (numerically), or nothing (DIR/ or DIR alike).
+newest() { ls "${1%/}"/model_*.pt 2>/dev/null | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2; }
 # vmts ARGS...: the CLI of this tree, or of a frozen copy of the code when VMTS_SRC=path/to/src is set
 # (so that editing the tree cannot touch a queued run).
 vmts() {

@@ -10,6 +10,6 @@ for pid in $pids; do while kill -0 "$pid" 2> /dev/null; do sleep 2; done; done
 for run in results/teachers/vmts_teacher_promote3m/run/*/; do
   keep=$(newest "$run")
   [ -n "$keep" ] || continue
-  for ckpt in "$run"model_*.pt; do [ "$ckpt" = "$keep" ] || rm "$ckpt"; done
+  for ckpt in "$run"model_*.pt; do [ "$(basename "$ckpt")" = "$(basename "$keep")" ] || rm "$ckpt"; done
 done
 git status --short -- results/teachers/vmts_teacher_promote3m
