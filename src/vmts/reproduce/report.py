@@ -106,7 +106,8 @@ def orderings(rows: list[dict]) -> list[str]:
 
     A claim "holds, every 95% interval apart" when it holds on the means and no two intervals it
     compares overlap; "holds on the means only" names the pairs whose intervals overlap (with a few
-    seeds the difference is not resolved); otherwise it "does not hold" (the measured winner is named).
+    seeds the difference is not resolved); otherwise it "does not hold" (with the lowest height error
+    or the measured survival).
     """
     by = {r["method"]: r for r in rows}
     names = {m: by[m]["paper_name"] for m in TABLE_METHODS}
