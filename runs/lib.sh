@@ -10,3 +10,18 @@ vmts() {
     .venv/bin/vmts "$@"
   fi
 }
+# keep_newest DIR: delete every model_<N>.pt of DIR but the newest (what a stopped run commits).
+keep_newest() {
+  local keep ckpt
+  keep=$(newest "$1")
+  [ -n "$keep" ] || return 0
+  for ckpt in "${1%/}"/model_*.pt; do [ "$(basename "$ckpt")" = "$(basename "$keep")" ] || rm "$ckpt"; done
+}
+# stop_matching PATTERN: SIGTERM every process whose command line matches PATTERN (a training saves a
+# checkpoint and exits), and wait until each has exited.
+stop_matching() {
+  local pids pid
+  pids=$(pgrep -f "$1" || true)
+  for pid in $pids; do kill -TERM "$pid"; done
+  for pid in $pids; do while kill -0 "$pid" 2> /dev/null; do sleep 2; done; done
+}
