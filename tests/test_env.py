@@ -3,6 +3,7 @@ import torch
 
 from vmts.envs import EnvCfg, LocomotionEnv
 from vmts.envs.config import validate_env_cfg
+from vmts.envs.locomotion import TERMINATION_CAUSES
 from vmts.envs.observations import group_layout
 
 
@@ -43,6 +44,7 @@ def test_step_shapes_and_timeouts():
         obs, rew, done, extras = e.step(torch.zeros(2, 6))
         assert rew.shape == (2,) and done.shape == (2,)
     assert done.all() and extras["time_outs"].all()  # 5 steps x 0.02 s = 0.1 s
+    assert extras["log"]["Episode_Termination/time_out"] == 1.0 and extras["log"]["Episode_Termination/tilt"] == 0.0
     assert "Episode_Reward/tracking_lin_vel" in extras["log"]
     assert (e.episode_length_buf == 0).all()
     e.close()
@@ -54,8 +56,34 @@ def test_fall_terminates_not_timeout():
     for _ in range(150):  # zero action: the point-foot robot topples within ~1 s
         _, _, done, extras = e.step(torch.zeros(2, 6))
         assert not extras["time_outs"].any()
+        causes = extras["termination_causes"]
+        assert tuple(causes) == TERMINATION_CAUSES
+        assert torch.equal(torch.stack(list(causes.values())).any(dim=0), done)  # every fall has a cause
         ended |= done
     assert ended.all()
+    e.close()
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "cause"),
+    [("min_base_height_m", 10.0, "low_base"), ("max_tilt_rad", -1.0, "tilt"), ("contact_force_n", -1.0, None)],
+)
+def test_each_termination_cause_alone(field, value, cause):
+    """A threshold every state crosses ends every episode on the first step, by that cause alone.
+
+    A contact force is >= 0, so a threshold of -1 N makes base and abad "in contact" at once.
+    """
+    cfg = EnvCfg(num_envs=2, nthread=1, seed=2)
+    cfg.termination.max_tilt_rad, cfg.termination.min_base_height_m, cfg.termination.contact_force_n = 3.2, -1.0, 1e9
+    setattr(cfg.termination, field, value)
+    e = LocomotionEnv(cfg)
+    _, _, done, extras = e.step(torch.zeros(2, 6))
+    hit = {c for c, v in extras["termination_causes"].items() if v.all()}
+    assert done.all() and hit == ({cause} if cause else {"base_contact", "abad_contact"})
+    assert not any(v.any() for c, v in extras["termination_causes"].items() if c not in hit)
+    log = extras["log"]
+    assert {c for c in TERMINATION_CAUSES if log[f"Episode_Termination/{c}"] == 1.0} == hit
+    assert log["Episode_Termination/time_out"] == 0.0
     e.close()
 
 

@@ -133,7 +133,8 @@ class ScriptedEnv:
         self.base_height = torch.tensor([0.62, 0.56])
         self.base_pos_w = torch.tensor([[float(self.t), 0.0, 0.6], [float(self.t), 0.0, 0.6]])
         dones = torch.tensor([False, self.t == 3])
-        return torch.zeros(2, 1), torch.zeros(2), dones, {}
+        causes = {"tilt": dones.clone(), "low_base": torch.tensor([False, self.t in (2, 3)])}
+        return torch.zeros(2, 1), torch.zeros(2), dones, {"termination_causes": causes}
 
 
 class _Still:
@@ -153,6 +154,9 @@ def test_metrics_of_a_scripted_robot_that_falls_at_a_known_time():
     assert plane["base_height_error_m"] == pytest.approx(0.02) and rough["base_height_error_m"] == pytest.approx(0.04)
     assert plane["survival_time_s"] == pytest.approx(0.10) and rough["survival_time_s"] == pytest.approx(0.06)
     assert out["survival_time_s"] == pytest.approx(0.08) and out["survival_fraction"] == 0.5
+    # robot 1 falls by tilt and low base at step 3 (low base at step 2 is no fall); robot 0 never falls
+    assert out["fell_by_tilt"] == 0.5 and out["fell_by_low_base"] == 0.5
+    assert rough["fell_by_tilt"] == 1.0 and plane["fell_by_tilt"] == 0.0
     # alive robot-time: robot 0 steps x = 1..5, robot 1 steps x = 1, 2; inside |x| <= 3.5: 3 + 2 of 7
     assert out["on_terrain_fraction"] == pytest.approx(5 / 7) and out["on_platform_fraction"] == pytest.approx(2 / 7)
     assert plane["on_terrain_fraction"] == pytest.approx(3 / 5) and rough["on_terrain_fraction"] == 1.0

@@ -33,6 +33,8 @@ from vmts.terrain import FlatTerrain, TileTerrain, make_terrain
 from vmts.terrain.curriculum import credited_progress
 
 _TERMINATION_LINKS = [_LINKS.index(n) for n in TERMINATION_CONTACT_SENSORS]
+TERMINATION_CAUSES: tuple[str, ...] = ("base_contact", "abad_contact", "tilt", "low_base")
+"""Why an episode ends early (``extras["termination_causes"]``); a fall may have several at once."""
 _GRAVITY_W = torch.tensor([0.0, 0.0, -1.0])
 _RING_ANGLES = torch.arange(16) * (2 * torch.pi / 16)
 _FOOT_RING = torch.cat([torch.zeros(1, 2), torch.stack([torch.cos(_RING_ANGLES), torch.sin(_RING_ANGLES)], 1)])
@@ -212,7 +214,8 @@ class LocomotionEnv(VecEnv):
         )
         self.commanded_m += torch.linalg.norm(self.commands[:, :2], dim=1) * self.dt
         inputs = self._reward_inputs(state)
-        terminated = self._terminated(state)
+        causes = self._termination_causes(state)
+        terminated = torch.stack(list(causes.values())).any(dim=0)
         time_outs = self.episode_length_buf >= self.max_episode_length
         inputs.terminated = terminated
         rewards = self._rewards(inputs)
@@ -220,7 +223,7 @@ class LocomotionEnv(VecEnv):
 
         dones = terminated | time_outs | invalid
         time_outs = time_outs & ~invalid
-        self.extras = {"time_outs": time_outs, "invalid": invalid, "log": {}}
+        self.extras = {"time_outs": time_outs, "invalid": invalid, "termination_causes": causes, "log": {}}
         done_ids = (dones & ~invalid).nonzero(as_tuple=False).flatten()
         if len(done_ids) > 0:
             self._log_episodes(done_ids)
@@ -333,12 +336,17 @@ class LocomotionEnv(VecEnv):
         self.last_lin_vel_xy, self.last_lin_acc_xy = lin_vel_xy.clone(), lin_acc_xy
         return inputs
 
-    def _terminated(self, state: SimState) -> torch.Tensor:
+    def _termination_causes(self, state: SimState) -> dict[str, torch.Tensor]:
+        """[N] bool per cause of ``TERMINATION_CAUSES``, of the state after this step's physics."""
         t = self.cfg.termination
-        contact = (state.link_contact_force[:, _TERMINATION_LINKS] > t.contact_force_n).any(dim=1)
-        tilt = torch.acos(torch.clamp(-self.projected_gravity_b[:, 2], -1.0, 1.0)) > t.max_tilt_rad
-        low = self.base_height < t.min_base_height_m  # non-finite states never get here (the NaN guard in step)
-        return contact | tilt | low
+        force = state.link_contact_force[:, _TERMINATION_LINKS]  # [N, 3]: base, abad L, abad R (N)
+        return {
+            "base_contact": force[:, 0] > t.contact_force_n,
+            "abad_contact": (force[:, 1:] > t.contact_force_n).any(dim=1),
+            "tilt": torch.acos(torch.clamp(-self.projected_gravity_b[:, 2], -1.0, 1.0)) > t.max_tilt_rad,
+            # non-finite states never get here (the NaN guard in step)
+            "low_base": self.base_height < t.min_base_height_m,
+        }
 
     def _rewards(self, inputs: RewardInputs) -> torch.Tensor:
         total = torch.zeros(self.num_envs, device=self.device)
@@ -361,6 +369,9 @@ class LocomotionEnv(VecEnv):
         log["Episode/distance_m"] = torch.mean(walked)
         log["Episode/progress_m"] = torch.mean(self.path_progress_m[ids])
         log["Episode/length_s"] = torch.mean(self.episode_length_buf[ids].float()) * self.dt
+        for cause, hit in self.extras["termination_causes"].items():  # share of the episodes ended now
+            log[f"Episode_Termination/{cause}"] = torch.mean(hit[ids].float())
+        log["Episode_Termination/time_out"] = torch.mean(self.extras["time_outs"][ids].float())
 
     def _reset_envs(self, ids: torch.Tensor, curriculum: bool = True) -> None:
         """Move robots on the curriculum, randomize physics, pose and velocity, clear buffers."""

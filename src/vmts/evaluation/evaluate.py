@@ -157,12 +157,15 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
     """Run ``policy`` for ``duration_s``; the protocol's metrics over all robots and per terrain type.
 
     The run ends early once every robot has fallen (the zero-action reference falls within a second of
-    a 100 s run): the metrics are those of the whole window.
+    a 100 s run): the metrics are those of the whole window. Where the env reports why each episode
+    ends (``extras["termination_causes"]``), ``fell_by_<cause>`` is the share of robots that fell with
+    that cause true (a fall can have several: a robot that tips over has its base on the ground too).
     """
     n, dev = env.num_envs, env.device
     steps = int(round(duration_s / env.dt))
     alive = torch.ones(n, dtype=torch.bool, device=dev)
     survival = torch.full((n,), float(steps), device=dev)
+    fell_by: dict[str, torch.Tensor] = {}
     sums = {k: torch.zeros(n, device=dev) for k in ("vel", "yaw", "height")}
     alive_steps = torch.zeros(n, device=dev)
     tc = env.cfg.terrain
@@ -172,7 +175,7 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
     obs = env.get_observations()
     for t in range(steps):
         command = env.commands.clone()  # the command this step is taken under (heading commands update it)
-        obs, _, dones, _ = env.step(policy(obs))
+        obs, _, dones, extras = env.step(policy(obs))
         policy.reset(dones)
         # Errors are read before the env resets a fallen robot: step() reports the pre-reset
         # state through its done flags, so only still-alive, not-done robots are counted.
@@ -188,6 +191,9 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
             on_platform += (counted & (r <= tc.platform_half_m)).float()
         newly_dead = alive & dones
         survival[newly_dead] = float(t + 1)
+        for cause, hit in extras.get("termination_causes", {}).items():
+            fell_by.setdefault(cause, torch.zeros(n, dtype=torch.bool, device=dev))
+            fell_by[cause] |= newly_dead & hit
         alive &= ~dones
         if not alive.any():  # fallen robots stay fallen: no later step can change a metric
             break
@@ -198,6 +204,7 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
         "base_height_error_m": sums["height"] / denom,
         "survival_time_s": survival * env.dt,
         "survival_fraction": alive.float(),
+        **{f"fell_by_{cause}": hit.float() for cause, hit in fell_by.items()},
     }
 
     out: dict = {k: float(v.mean()) for k, v in per_env.items()}
