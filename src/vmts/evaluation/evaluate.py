@@ -159,7 +159,7 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
     The run ends early once every robot has fallen (the zero-action reference falls within a second of
     a 100 s run): the metrics are those of the whole window. Where the env reports why each episode
     ends (``extras["termination_causes"]``), ``fell_by_<cause>`` is the share of robots that fell with
-    that cause true (a fall can have several: a robot that tips over has its base on the ground too).
+    that cause true (a fall can have several: a robot tipping over can be tilted and low at once).
     """
     n, dev = env.num_envs, env.device
     steps = int(round(duration_s / env.dt))
