@@ -25,3 +25,19 @@ stop_matching() {
   for pid in $pids; do kill -TERM "$pid"; done
   for pid in $pids; do while kill -0 "$pid" 2> /dev/null; do sleep 2; done; done
 }
+# frozen_copy: the path of a detached worktree of HEAD under /tmp (made if missing), whose src/ a
+# queued run imports, so that editing the tree cannot touch it.
+frozen_copy() {
+  local frozen
+  frozen=/tmp/vmts_frozen_$(git rev-parse --short HEAD)
+  [ -d "$frozen" ] || git worktree add --quiet --detach "$frozen" HEAD
+  echo "$frozen"
+}
+# in_background SCRIPT LOG: run "SCRIPT --here" with nohup on a frozen copy of HEAD, appending to LOG.
+in_background() {
+  local frozen
+  frozen=$(frozen_copy)
+  mkdir -p "$(dirname "$2")"
+  VMTS_SRC=$frozen/src nohup "$1" --here >> "$2" 2>&1 &
+  echo "started: pid $! on $frozen; log $2"
+}

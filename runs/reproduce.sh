@@ -6,8 +6,8 @@
 # goes on from it (finished stages are never re-run).
 set -eu
 cd "$(dirname "$0")/.."
-frozen=/tmp/vmts_frozen_$(git rev-parse --short HEAD)
-[ -d "$frozen" ] || git worktree add --detach "$frozen" HEAD > /dev/null
+. runs/lib.sh
+frozen=$(frozen_copy)
 mkdir -p runs/logs
 nohup bash -c ". runs/lib.sh; VMTS_SRC=$frozen/src vmts reproduce --preset ${PRESET:-cpu} --results ${RESULTS:-results/paper}" \
   >> "runs/logs/reproduce_${PRESET:-cpu}.log" 2>&1 &

@@ -6,15 +6,11 @@
 # checkpoint of results/teachers/vmts_teacher_promote3m_e512/run/<timestamp>/ until 90 min in all.
 set -eu
 cd "$(dirname "$0")/.."
+. runs/lib.sh
 if [ "${1:-}" != "--here" ]; then
-  frozen=/tmp/vmts_frozen_$(git rev-parse --short HEAD)
-  [ -d "$frozen" ] || git worktree add --detach "$frozen" HEAD > /dev/null
-  mkdir -p runs/logs
-  VMTS_SRC=$frozen/src nohup "$0" --here >> runs/logs/vmts_teacher_promote3m_e512.log 2>&1 &
-  echo "started: pid $! on $frozen; log runs/logs/vmts_teacher_promote3m_e512.log"
+  in_background "$0" runs/logs/vmts_teacher_promote3m_e512.log
   exit 0
 fi
-. runs/lib.sh
 MINUTES=${MINUTES:-90}
 name=vmts_teacher_promote3m_e512
 out=results/teachers/$name

@@ -7,15 +7,11 @@
 # runs/teacher_variant_stop.sh, which keeps only the newest checkpoint); run this again to go on.
 set -eu
 cd "$(dirname "$0")/.."
+. runs/lib.sh
 if [ "${1:-}" != "--here" ]; then
-  frozen=/tmp/vmts_frozen_$(git rev-parse --short HEAD)
-  [ -d "$frozen" ] || git worktree add --detach "$frozen" HEAD > /dev/null
-  mkdir -p runs/logs
-  VMTS_SRC=$frozen/src nohup "$0" --here >> runs/logs/vmts_teacher_promote3m.log 2>&1 &
-  echo "started: pid $! on $frozen; log runs/logs/vmts_teacher_promote3m.log"
+  in_background "$0" runs/logs/vmts_teacher_promote3m.log
   exit 0
 fi
-. runs/lib.sh
 N=${N:-1000}
 name=vmts_teacher_promote3m
 out=results/teachers/$name
