@@ -16,10 +16,8 @@ the same process, one after another, so their ratios are comparable; absolute fi
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 
-from machine import machine_info
+from machine import write_results
 from training_rate import timed_training
 
 from vmts.training.config import preset
@@ -66,15 +64,8 @@ def main() -> None:
     base = rows[0]["samples_per_s"]
     for r in rows:
         r["samples_per_s_over_first"] = round(r["samples_per_s"] / base, 3)
-    out = {
-        "settings": {"num_envs": args.envs, "steps_per_env": 24, "iters": args.iters, "preset": "cpu_terrain"},
-        "machine": machine_info(),
-        "methods": rows,
-    }
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
-    print(json.dumps(out["settings"]), json.dumps(out["machine"]))
-    print(f"wrote {args.out}")
+    settings = {"num_envs": args.envs, "steps_per_env": 24, "iters": args.iters, "preset": "cpu_terrain"}
+    write_results(args.out, settings, methods=rows)
 
 
 if __name__ == "__main__":

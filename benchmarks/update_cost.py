@@ -19,13 +19,13 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from pathlib import Path
 
 import torch
-from machine import machine_info
+from machine import write_results
 from torch import nn
 
 from vmts.envs.locomotion import LocomotionEnv
+from vmts.policies.experts import ExpertLinear
 from vmts.training.config import preset
 from vmts.training.methods import METHODS, apply_method
 from vmts.training.runner import build_algorithm_for
@@ -38,7 +38,7 @@ def linear_macs(*modules: nn.Module) -> int:
         for layer in m.modules():
             if isinstance(layer, nn.Linear):
                 total += layer.in_features * layer.out_features
-            elif type(layer).__name__ == "ExpertLinear":
+            elif isinstance(layer, ExpertLinear):
                 total += layer.weight.numel()
     return total
 
@@ -117,15 +117,8 @@ def main() -> None:
         r = measure(m, args.batch, args.reps, not args.no_compile)
         rows.append(r)
         print(json.dumps(r), flush=True)
-    out = {
-        "settings": {"batch": args.batch, "reps": args.reps, "preset": "cpu_terrain", "compile": not args.no_compile},
-        "machine": machine_info(),
-        "methods": rows,
-    }
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
-    print(json.dumps(out["settings"]), json.dumps(out["machine"]))
-    print(f"wrote {args.out}")
+    settings = {"batch": args.batch, "reps": args.reps, "preset": "cpu_terrain", "compile": not args.no_compile}
+    write_results(args.out, settings, methods=rows)
 
 
 if __name__ == "__main__":
