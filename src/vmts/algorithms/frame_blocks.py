@@ -22,6 +22,7 @@ from collections.abc import Generator
 import torch
 from rsl_rl.storage import RolloutStorage
 
+from vmts.algorithms.mini_batches import ordered_mini_batches
 from vmts.policies.held_frames import frame_starts
 
 __all__ = ["block_order", "fixed_block_starts", "frame_block_mini_batches", "frame_starts"]
@@ -60,25 +61,5 @@ def frame_block_mini_batches(
     """rsl_rl's ``mini_batch_generator`` with transitions shuffled in blocks of one frame of ``frame_group``."""
     if storage.training_type != "rl":
         raise ValueError("frame-block mini-batches are only for reinforcement learning storage")
-    t, n = storage.num_transitions_per_env, storage.num_envs
-    mini_batch_size = (t * n) // num_mini_batches
-    order = block_order(frame_starts(storage.observations[frame_group]))[: num_mini_batches * mini_batch_size]
-    observations = storage.observations.flatten(0, 1)
-    actions = storage.actions.flatten(0, 1)
-    values = storage.values.flatten(0, 1)
-    returns = storage.returns.flatten(0, 1)
-    log_prob = storage.actions_log_prob.flatten(0, 1)
-    advantages = storage.advantages.flatten(0, 1)
-    params = tuple(p.flatten(0, 1) for p in storage.distribution_params)  # type: ignore[union-attr]
-    for _ in range(num_epochs):
-        for i in range(num_mini_batches):
-            idx = order[i * mini_batch_size : (i + 1) * mini_batch_size]
-            yield RolloutStorage.Batch(
-                observations=observations[idx],  # type: ignore[arg-type]
-                actions=actions[idx],
-                values=values[idx],
-                advantages=advantages[idx],
-                returns=returns[idx],
-                old_actions_log_prob=log_prob[idx],
-                old_distribution_params=tuple(p[idx] for p in params),
-            )
+    order = block_order(frame_starts(storage.observations[frame_group]))
+    return ordered_mini_batches(storage, num_mini_batches, num_epochs, order=order)

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import functools
+
 import torch
 from rsl_rl.algorithms import PPO
 from tensordict import TensorDict
+
+from vmts.algorithms.mini_batches import ordered_mini_batches
 
 
 class MaskedPPO(PPO):
@@ -14,7 +18,9 @@ class MaskedPPO(PPO):
     reports the step with reward 0 and ``done``, so no return crosses it. Here the step gets
     advantage 0 (no policy gradient), return = its value estimate (no value gradient), and the
     advantages are normalized over the valid transitions only. A non-finite stored action is
-    replaced by 0 so that its log-probability stays finite. Everything else is rsl_rl's PPO.
+    replaced by 0 so that its log-probability stays finite. The feed-forward mini-batches are
+    rsl_rl's, gathered once per update (:mod:`vmts.algorithms.mini_batches`). Everything else is
+    rsl_rl's PPO.
     """
 
     def __init__(self, *args, **kwargs) -> None:  # noqa: ANN002, ANN003 (rsl_rl's signature)
@@ -22,6 +28,8 @@ class MaskedPPO(PPO):
         st = self.storage
         self.invalid = torch.zeros(st.num_transitions_per_env, st.num_envs, 1, dtype=torch.bool, device=self.device)
         """[T, N, 1] transitions of the current rollout that are masked out of the update."""
+        if not (self.actor.is_recurrent or self.critic.is_recurrent):  # rsl_rl's update asks the storage for them
+            self.storage.mini_batch_generator = functools.partial(ordered_mini_batches, st)  # type: ignore[method-assign]
 
     def process_env_step(
         self, obs: TensorDict, rewards: torch.Tensor, dones: torch.Tensor, extras: dict[str, torch.Tensor]
