@@ -150,7 +150,7 @@ def instrument(trainer: Trainer, timers: Timers) -> None:
     """Put timers around the parts of the env step, acting and the update."""
     env, alg = trainer.env, trainer.alg
     sim = env.sim
-    timers.wrap(sim, "_step_share", "_share")  # per worker; summed over workers, reported per worker below
+    timers.wrap(sim, "_step_chunks", "_share")  # per thread; summed over threads, reported per thread below
     timers.wrap(sim, "step", "env: physics (backend step)")
     for name, label in (
         ("_refresh_base_state", "env: base state + height scan"),
@@ -202,7 +202,7 @@ def measure(preset_name: str, method: str, iters: int, profile_iters: int, raw_s
     n = cfg.env.num_envs * cfg.num_steps_per_env
     per_it = {k: v / profile_iters for k, v in timers.seconds.items()}
     share = per_it.pop("_share", 0.0) / trainer.env.sim.nthread
-    parts = {"env: physics, MuJoCo rollout (per worker)": share, **per_it}
+    parts = {"env: physics, MuJoCo rollout (mean per thread)": share, **per_it}
     collect_env_s = n / raw
     return {
         "collect_s": round(collect, 3),

@@ -8,6 +8,7 @@ randomization, each defined and tested in its own module.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 
 import mujoco
 import torch
@@ -90,10 +91,16 @@ class LocomotionEnv(VecEnv):
     Args:
         cfg: Task configuration (validated here).
         device: Torch device of all env tensors.
+        observed_groups: The observation groups the env hands over (``get_observations``, ``step``);
+            None: every group of ``obs_groups`` (plus ``depth`` and ``proprio_history`` with a
+            camera). A trainer names just what its method reads, so no step computes, checks or
+            stores a group nobody reads. The definitions of every group stay in ``obs_groups``.
 
+    Raises:
+        ValueError: ``observed_groups`` names a group the env does not have.
     """
 
-    def __init__(self, cfg: EnvCfg, device: str = "cpu") -> None:
+    def __init__(self, cfg: EnvCfg, device: str = "cpu", observed_groups: Sequence[str] | None = None) -> None:
         self.cfg = validate_env_cfg(cfg)
         self.device = torch.device(device)
         self.num_envs = cfg.num_envs
@@ -120,6 +127,17 @@ class LocomotionEnv(VecEnv):
         self.reward_weights = cfg.rewards.resolved_weights()
         self.reward_scale = self.dt if cfg.rewards.scale_by_dt else 1.0
         self.obs_groups = obs_lib.default_groups(cfg.terrain_categories)
+        camera_groups = ("depth", "proprio_history") if cfg.depth_camera.enabled else ()
+        available = (*self.obs_groups, *camera_groups)
+        observed = available if observed_groups is None else tuple(dict.fromkeys(observed_groups))
+        unknown = [g for g in observed if g not in available]
+        if unknown:
+            raise ValueError(f"observed_groups {unknown} are not observation groups of this env; expected {available}")
+        self.observed_groups: tuple[str, ...] = observed
+        """The groups of every observation the env hands over."""
+        self._computed_groups = [g for g in self.obs_groups if g in observed or (g == "policy" and camera_groups)]
+        self._flat_ground = isinstance(self.terrain, FlatTerrain)
+        """The ground is the plane z = 0: the height scan under the robots is constant zeros."""
         self.height_points_b = grid_points(cfg.height_map, dev)
         self.height_map_obs = torch.zeros(n, self.height_points_b.shape[0], device=dev)
         self.ground_heights = torch.zeros(n, self.height_points_b.shape[0], device=dev)
@@ -142,7 +160,13 @@ class LocomotionEnv(VecEnv):
         """[N, 2] height (m) of each foot's sole above the ground under it, as of the last physics step."""
         self.privileged_params = z(n, 8)
         self.delay_substeps = torch.zeros(n, dtype=torch.long, device=dev)
-        self.episode_sums = {name: z(n) for name in self.reward_weights}
+        self.reward_names = tuple(self.reward_weights)
+        self._reward_fns = [REWARD_TERMS[name] for name in self.reward_names]
+        self._reward_coefs = torch.tensor(
+            [w * self.reward_scale for w in self.reward_weights.values()], device=dev
+        )  # [T] weight x dt of each term
+        self.episode_sums = z(len(self.reward_names), n)
+        """[T, N] each reward term's weighted sum over the running episode, in ``reward_names`` order."""
         self.episode_start_xy = z(n, 2)
         self.extras: dict = {}
 
@@ -173,14 +197,17 @@ class LocomotionEnv(VecEnv):
         self.height_map_obs = height_map_from_ground(
             self.cfg.height_map, self.base_pos_w[:, 2], self.ground_heights, self.rng.noise
         )
-        groups = {k: obs_lib.compute_group(self, g, self.rng.noise) for k, g in self.obs_groups.items()}
+        groups = {k: obs_lib.compute_group(self, self.obs_groups[k], self.rng.noise) for k in self._computed_groups}
         if self.camera is not None:
             if update_history:
                 self.proprio_history = torch.cat([self.proprio_history[:, 1:], groups["policy"][:, None]], dim=1)
             # top-level groups (rsl_rl's models read top-level groups): [N, F, H, W] and [N, L, D]
-            groups["depth"] = self.camera.observation()
-            groups["proprio_history"] = self.proprio_history.clone()
-        return TensorDict(groups, batch_size=[self.num_envs], device=self.device)
+            if "depth" in self.observed_groups:
+                groups["depth"] = self.camera.observation()
+            if "proprio_history" in self.observed_groups:
+                groups["proprio_history"] = self.proprio_history.clone()
+        observed = {k: groups[k] for k in self.observed_groups}
+        return TensorDict(observed, batch_size=[self.num_envs], device=self.device)
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         """Apply [N, 6] actions for one policy step (4 physics steps of 5 ms).
@@ -262,7 +289,7 @@ class LocomotionEnv(VecEnv):
         """Derive the base quantities every observation and reward reads from [N, 13] qpos, [N, 12] qvel.
 
         The ground under the height-map grid is re-scanned for envs ``ids`` only (default all): after
-        resets, only the reset robots moved.
+        resets, only the reset robots moved. Flat ground is never scanned: its heights are zeros.
         """
         self.qpos, self.qvel = qpos, qvel
         self.base_pos_w, self.base_quat = qpos[:, :3], qpos[:, 3:7]
@@ -272,10 +299,11 @@ class LocomotionEnv(VecEnv):
             self.base_quat, _GRAVITY_W.to(self.device).expand(self.num_envs, 3)
         )
         self.joint_pos, self.joint_vel = qpos[:, 7:], qvel[:, 6:]
-        if ids is None:
-            self.ground_heights = self.terrain.height(
-                scan_points_w(self.base_pos_w, self.base_quat, self.height_points_b)
-            )
+        if self._flat_ground:
+            pass  # the plane z = 0 under every grid point: ground_heights stays the zeros it was made as
+        elif ids is None:
+            pts = scan_points_w(self.base_pos_w, self.base_quat, self.height_points_b)
+            self.ground_heights = self.terrain.height(pts)
         else:
             pts = scan_points_w(self.base_pos_w[ids], self.base_quat[ids], self.height_points_b)
             self.ground_heights[ids] = self.terrain.height(pts, ids)
@@ -349,12 +377,11 @@ class LocomotionEnv(VecEnv):
         }
 
     def _rewards(self, inputs: RewardInputs) -> torch.Tensor:
-        total = torch.zeros(self.num_envs, device=self.device)
+        """[N] the step's reward: every term x its weight x dt, summed (terms in ``reward_names`` order)."""
         params = self.cfg.rewards.params
-        for name, weight in self.reward_weights.items():
-            value = REWARD_TERMS[name](inputs, params) * (weight * self.reward_scale)
-            self.episode_sums[name] += value
-            total += value
+        values = torch.stack([fn(inputs, params) for fn in self._reward_fns]) * self._reward_coefs[:, None]  # [T, N]
+        self.episode_sums += values
+        total = values.sum(dim=0)
         if self.cfg.rewards.only_positive:
             total = torch.clamp(total, min=0.0)
         return total
@@ -362,9 +389,10 @@ class LocomotionEnv(VecEnv):
     # ------------------------------------------------------------------ resets and events
     def _log_episodes(self, ids: torch.Tensor) -> None:
         log = self.extras["log"]
-        for name, sums in self.episode_sums.items():
-            log[f"Episode_Reward/{name}"] = torch.mean(sums[ids]) / self.cfg.episode_length_s
-            sums[ids] = 0.0
+        means = self.episode_sums[:, ids].mean(dim=1) / self.cfg.episode_length_s  # [T]
+        for name, mean in zip(self.reward_names, means, strict=True):
+            log[f"Episode_Reward/{name}"] = mean
+        self.episode_sums[:, ids] = 0.0
         walked = torch.linalg.norm(self.base_pos_w[ids, :2] - self.episode_start_xy[ids], dim=1)
         log["Episode/distance_m"] = torch.mean(walked)
         log["Episode/progress_m"] = torch.mean(self.path_progress_m[ids])
@@ -434,8 +462,7 @@ class LocomotionEnv(VecEnv):
 
     def _reset_void(self, ids: torch.Tensor) -> None:
         """Reset envs whose step was void (non-finite numbers): no curriculum move, no episode log."""
-        for sums in self.episode_sums.values():
-            sums[ids] = 0.0
+        self.episode_sums[:, ids] = 0.0
         self._reset_envs(ids, curriculum=False)
         self._refresh_base_state(*self.sim.joint_state(), ids=ids)
 
@@ -548,8 +575,16 @@ def _sanitized(state: SimState, invalid: torch.Tensor, qpos: torch.Tensor, qvel:
 
 
 def _finite_rows(obs: TensorDict) -> torch.Tensor:
-    """[N] bool: every observation value of the env is finite."""
+    """[N] bool: every observation value of the env is finite.
+
+    First one sum over every value: a NaN or an infinity anywhere makes it non-finite, so a finite
+    sum clears every row at once (the usual case); only a non-finite one (or an overflow of huge
+    finite values) looks at each row.
+    """
+    leaves = list(obs.values(include_nested=True, leaves_only=True))
+    if torch.isfinite(torch.stack([v.sum() for v in leaves]).sum()):
+        return torch.ones(obs.batch_size[0], dtype=torch.bool, device=obs.device)
     ok = torch.ones(obs.batch_size[0], dtype=torch.bool, device=obs.device)
-    for v in obs.values(include_nested=True, leaves_only=True):
+    for v in leaves:
         ok &= torch.isfinite(v.reshape(v.shape[0], -1)).all(dim=1)
     return ok

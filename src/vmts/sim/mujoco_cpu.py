@@ -1,18 +1,22 @@
 """Batched MuJoCo physics on the CPU: one ``MjModel`` per env stepped in native threads.
 
 ``mujoco.rollout`` steps every env for ``decimation`` substeps in native code with the GIL
-released, one call per worker thread and run of envs whose models share a layout (one run on
-flat ground, one per terrain type on the curriculum, whose columns are contiguous); each worker
-steps its share of every run, so the workers meet once per policy step.
+released. The envs are cut into chunks of one model layout (one run of envs on flat ground, one
+per terrain type on the curriculum, whose columns are contiguous; each run in pieces of about
+``num_envs / (8 nthread)`` envs), and the calling thread and ``nthread - 1`` worker threads take
+chunks from one queue until none is left, each with its own single-threaded rollout: a worker that
+drew cheap robots (standing, few contacts) takes more chunks, so no core idles while another
+finishes its half, and the threads meet once per policy step.
 Each env owns a copy of its world's model, which makes per-env physical parameters (mass,
 centre of mass, friction, PD gains) real model parameters, exactly as the engine uses them.
 """
 
 from __future__ import annotations
 
+import itertools
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
 import mujoco
@@ -25,6 +29,9 @@ from vmts.sim.state import SimState
 from vmts.sim.worlds import array_names, copy_arrays, differing_arrays, layout_key
 
 _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+CHUNKS_PER_THREAD = 8
+"""Chunks of envs per thread and policy step: enough to even out the threads, few enough that the
+Python work per rollout call stays small (``benchmarks/training_loop.py``)."""
 
 
 def _mujoco_warning(message: str) -> None:
@@ -81,7 +88,7 @@ class MujocoCpuSim:
         # One single-threaded rollout per worker thread (rollout releases the GIL); each worker steps
         # its share of every run, so several runs cost no more thread synchronisation than one.
         self._rollouts = [rollout.Rollout(nthread=0) for _ in range(self.nthread)]
-        self._workers = ThreadPoolExecutor(self.nthread) if self.nthread > 1 else None
+        self._workers = ThreadPoolExecutor(self.nthread - 1) if self.nthread > 1 else None
         self.nstate = mujoco.mj_stateSize(model, _STATE_SPEC)
         self._state = np.zeros((num_envs, self.nstate))
         self._ctrl = np.zeros((num_envs, decimation, model.nu))
@@ -90,9 +97,25 @@ class MujocoCpuSim:
         self._qpos_slice = slice(1, 1 + model.nq)
         self._qvel_slice = slice(1 + model.nq, 1 + model.nq + model.nv)
         self._sens = {model.sensor(i).name: sensor_slice(model, i) for i in range(model.nsensor)}
-        self._foot_force_idx = [self._sens[f"{f}_force"].start for f in FOOT_NAMES]
-        self._link_idx = [self._sens[s].start for s in COLLISION_SENSORS]
-        self._tau_idx = [self._sens[f"tau_{j}"].start for j in _joint_names(model)]
+        foot_force = [self._sens[f"{f}_force"].start for f in FOOT_NAMES]
+        self._force_cols = foot_force + [self._sens[s].start for s in COLLISION_SENSORS]
+        """Sensor columns of the contact forces that the state reduces over the substeps: feet, then links."""
+        groups = {
+            "base_lin_vel": ["base_lin_vel"],
+            "base_ang_vel": ["base_ang_vel"],
+            "foot_pos": [f"{f}_pos" for f in FOOT_NAMES],
+            "foot_vel": [f"{f}_vel" for f in FOOT_NAMES],
+            "tau": [f"tau_{j}" for j in _joint_names(model)],
+            "leg_pos": [f"{g}_pos" for g in LEG_CAPSULES],
+            "leg_axis": [f"{g}_axis" for g in LEG_CAPSULES],
+        }
+        self._last_cols: list[int] = []
+        """Sensor columns of the last substep that the state reads, grouped as ``_last_offsets`` says."""
+        self._last_offsets: dict[str, slice] = {}
+        for field, names in groups.items():
+            cols = [c for name in names for c in range(self._sens[name].start, self._sens[name].stop)]
+            self._last_offsets[field] = slice(len(self._last_cols), len(self._last_cols) + len(cols))
+            self._last_cols += cols
         # Nominal parameters, the base of every randomization, and each env's current draw.
         self._body_mass0 = model.body_mass.copy()
         self._body_ipos0 = model.body_ipos.copy()
@@ -129,32 +152,39 @@ class MujocoCpuSim:
             use_old = np.arange(self.decimation)[None, :] < delay
             self._ctrl[:] = np.where(use_old[..., None], self._ctrl[:, -1:, :], new[:, None, :])
         expected_time = self._state[:, 0] + self.decimation * self.model.opt.timestep
-        if self._workers is None:
-            self._step_share(0)
-        else:
-            list(self._workers.map(self._step_share, range(self.nthread)))
+        queue = itertools.count()  # next() is atomic under the GIL: each chunk is taken once
+        helpers = [self._workers.submit(self._step_chunks, w, queue) for w in range(1, self.nthread)]
+        self._step_chunks(0, queue)
+        for h in helpers:
+            h.result()
         self._state[:] = self._out_state[:, -1]
         # MuJoCo resets a world whose qpos, qvel or qacc became non-finite or huge (its time
         # restarts at 0); either way the step's physics is void.
         time_lost = np.abs(self._state[:, 0] - expected_time) > 0.5 * self.model.opt.timestep
-        bad = ~np.isfinite(self._state).all(axis=1) | ~np.isfinite(self._out_sens).all(axis=(1, 2))
+        if np.isfinite(self._state.sum() + self._out_sens.sum()):  # a NaN or inf anywhere makes the sum one
+            bad = np.zeros(self.num_envs, dtype=bool)
+        else:
+            bad = ~np.isfinite(self._state).all(axis=1) | ~np.isfinite(self._out_sens).all(axis=(1, 2))
         state = self.state()
         state.diverged = torch.as_tensor(time_lost | bad, device=self.device)
         return state
 
     def _set_runs(self, runs: list[tuple[int, int, int]]) -> None:
-        """Set the runs of envs of one layout, (start, stop, layout), and each worker's share of every run."""
+        """Set the runs of envs of one layout, (start, stop, layout), and the chunks the threads step them in."""
         self._runs = runs
-        self._shares: list[list[tuple[int, int, int]]] = [[] for _ in range(self.nthread)]
+        size = max(1, self.num_envs // (CHUNKS_PER_THREAD * self.nthread))
+        self._chunks: list[tuple[int, int, int]] = []
         for start, stop, layout in runs:
-            bounds = np.linspace(start, stop, self.nthread + 1).astype(int).tolist()
-            for worker, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
-                if b > a:
-                    self._shares[worker].append((a, b, layout))
+            pieces = -(-(stop - start) // size)  # ceil
+            bounds = np.linspace(start, stop, pieces + 1).astype(int).tolist()
+            self._chunks += [(a, b, layout) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
 
-    def _step_share(self, worker: int) -> None:
-        """Step worker ``worker``'s contiguous share of every run of envs that share a model layout."""
-        for a, b, layout in self._shares[worker]:
+    def _step_chunks(self, worker: int, queue: Iterator[int]) -> None:
+        """Step chunks taken from ``queue`` until none is left, with worker ``worker``'s rollout and data."""
+        for k in queue:
+            if k >= len(self._chunks):
+                return
+            a, b, layout = self._chunks[k]
             self._rollouts[worker].rollout(
                 self.models[a:b],
                 [self._datas[layout][worker]],
@@ -167,35 +197,42 @@ class MujocoCpuSim:
             )
 
     def state(self) -> SimState:
-        """The current state (sensors from the last step; zeros before the first step)."""
-        last = self._out_sens[:, -1]
-        s = self._sens
-        t = self._to_torch
+        """The current state (sensors from the last step; zeros before the first step).
+
+        Two gathers build it: the last substep's sensor columns that the state reads, and the contact
+        forces' maximum over the substeps, each converted to float32 once; the fields are views of them.
+        """
+        n = self.num_envs
+        last = self._to_torch(self._out_sens[:, -1, self._last_cols])  # [N, 48]
+        forces = self._to_torch(self._out_sens[:, :, self._force_cols].max(axis=1))  # [N, 2 + 7]
+        o = self._last_offsets
         qpos, qvel = self.joint_state()
-        foot_pos = np.stack([last[:, s[f"{f}_pos"]] for f in FOOT_NAMES], axis=1)
-        foot_vel = np.stack([last[:, s[f"{f}_vel"]] for f in FOOT_NAMES], axis=1)
-        leg_pos = np.stack([last[:, s[f"{g}_pos"]] for g in LEG_CAPSULES], axis=1)
-        leg_axis = np.stack([last[:, s[f"{g}_axis"]] for g in LEG_CAPSULES], axis=1)
         return SimState(
             qpos=qpos,
             qvel=qvel,
-            base_lin_vel_b=t(last[:, s["base_lin_vel"]]),
-            base_ang_vel_b=t(last[:, s["base_ang_vel"]]),
-            foot_pos_w=t(foot_pos),
-            foot_vel_w=t(foot_vel),
-            foot_force=t(self._out_sens[:, :, self._foot_force_idx].max(axis=1)),
-            link_contact_force=t(self._out_sens[:, :, self._link_idx].max(axis=1)),
-            joint_torque=t(last[:, self._tau_idx]),
-            leg_pos_w=t(leg_pos),
-            leg_axis_w=t(leg_axis),
+            base_lin_vel_b=last[:, o["base_lin_vel"]],
+            base_ang_vel_b=last[:, o["base_ang_vel"]],
+            foot_pos_w=last[:, o["foot_pos"]].view(n, len(FOOT_NAMES), 3),
+            foot_vel_w=last[:, o["foot_vel"]].view(n, len(FOOT_NAMES), 3),
+            foot_force=forces[:, : len(FOOT_NAMES)],
+            link_contact_force=forces[:, len(FOOT_NAMES) :],
+            joint_torque=last[:, o["tau"]],
+            leg_pos_w=last[:, o["leg_pos"]].view(n, len(LEG_CAPSULES), 3),
+            leg_axis_w=last[:, o["leg_axis"]].view(n, len(LEG_CAPSULES), 3),
         )
 
     def joint_state(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """[N, nq] qpos and [N, nv] qvel of the current state (cheaper than ``state()``, no sensors)."""
-        return self._to_torch(self._state[:, self._qpos_slice]), self._to_torch(self._state[:, self._qvel_slice])
+        """[N, nq] qpos and [N, nv] qvel of the current state (cheaper than ``state()``, no sensors).
+
+        Views of one float32 copy of the state's position and velocity columns.
+        """
+        q = self._to_torch(self._state[:, self._qpos_slice.start : self._qvel_slice.stop])
+        nq = self._qpos_slice.stop - self._qpos_slice.start
+        return q[:, :nq], q[:, nq:]
 
     def _to_torch(self, x: np.ndarray) -> torch.Tensor:
-        return torch.as_tensor(np.ascontiguousarray(x), dtype=torch.float32, device=self.device)
+        """A float32 copy of ``x`` on the device (never a view of the backend's buffers)."""
+        return torch.from_numpy(np.ascontiguousarray(x)).to(self.device, torch.float32, copy=True)
 
     # ------------------------------------------------------------------ resets
     def set_root_and_joints(self, env_ids: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:

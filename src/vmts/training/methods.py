@@ -56,6 +56,17 @@ class Method:
     """Students: add the Barlow Twins alignment of z_S with z_T to the action loss."""
     depth_frames: int = 0
     """Depth frames the actor sees (0: no camera); the trainer turns the camera on for it (:func:`apply_method`)."""
+    loss_groups: tuple[str, ...] = ()
+    """Observation groups the training loss reads beside the actor's and critic's (PIE: its estimator targets)."""
+
+    @property
+    def observed_groups(self) -> tuple[str, ...]:
+        """Every observation group training this method reads: actor, critic, teacher and loss groups, in order.
+
+        The trainer's env computes, checks and stores just these (``LocomotionEnv(observed_groups=...)``).
+        """
+        teacher = get_method(self.teacher_method).actor_groups if self.is_student else ()
+        return tuple(dict.fromkeys((*self.actor_groups, *self.critic_groups, *teacher, *self.loss_groups)))
 
     @property
     def is_student(self) -> bool:
@@ -168,6 +179,7 @@ METHODS: dict[str, Method] = {
             PIEActor,
             "EstimatorPPO",
             depth_frames=PIE_DEPTH_FRAMES,
+            loss_groups=("estimator_targets", "height_map"),
         ),
     )
 }
