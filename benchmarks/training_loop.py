@@ -51,8 +51,10 @@ class Timers:
         self._patches: list[tuple[object, str, object]] = []
 
     def wrap(self, owner: object, name: str, label: str) -> None:
-        """Replace ``owner.name`` by a timed call of itself (undone by :meth:`restore`)."""
-        fn = getattr(owner, name)
+        """Replace ``owner.name`` by a timed call of itself (undone by :meth:`restore`); absent: nothing."""
+        fn = getattr(owner, name, None)
+        if fn is None:  # another version of the code (the benchmark also profiles older commits)
+            return
 
         @functools.wraps(fn)
         def timed(*args: object, **kwargs: object) -> object:
@@ -150,7 +152,8 @@ def instrument(trainer: Trainer, timers: Timers) -> None:
     """Put timers around the parts of the env step, acting and the update."""
     env, alg = trainer.env, trainer.alg
     sim = env.sim
-    timers.wrap(sim, "_step_chunks", "_share")  # per thread; summed over threads, reported per thread below
+    for name in ("_step_chunks", "_step_share"):  # this code's name, and that of older commits
+        timers.wrap(sim, name, "_share")  # per thread; summed over threads, reported per thread below
     timers.wrap(sim, "step", "env: physics (backend step)")
     for name, label in (
         ("_refresh_base_state", "env: base state + height scan"),
