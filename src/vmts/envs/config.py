@@ -194,9 +194,7 @@ class EnvCfg:
     depth_camera: DepthCameraCfg = field(default_factory=DepthCameraCfg)
     """The student's ray-cast depth camera (off for teacher and blind training)."""
     height_map: HeightMapCfg = field(default_factory=HeightMapCfg)
-    """Privileged height map of the critic and teacher. On flat ground (``terrain.kind = "flat"``) it is one
-    point under the base: every point of a grid would read the same base height over the plane, so the
-    grid would only make the critic's input 120 columns wider (legged_gym turns the scan off there)."""
+    """Privileged height map of the critic and teacher (on flat ground too, where it is constant)."""
     terrain_categories: str = "types"
     """Terrain category t_p of the teacher's gate: "types" (one-hot of the 7 tile types) or "paper"
     (one-hot of the paper's 4 categories plane / slope / rough / stairs, see

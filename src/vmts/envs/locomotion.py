@@ -138,11 +138,7 @@ class LocomotionEnv(VecEnv):
         self._computed_groups = [g for g in self.obs_groups if g in observed or (g == "policy" and camera_groups)]
         self._flat_ground = isinstance(self.terrain, FlatTerrain)
         """The ground is the plane z = 0: the height scan under the robots is constant zeros."""
-        self.height_map_cfg = (
-            dataclasses.replace(cfg.height_map, size_x=1, size_y=1) if self._flat_ground else cfg.height_map
-        )
-        """The height map's layout: ``cfg.height_map``, or its single point under the base on flat ground."""
-        self.height_points_b = grid_points(self.height_map_cfg, dev)
+        self.height_points_b = grid_points(cfg.height_map, dev)
         self.height_map_obs = torch.zeros(n, self.height_points_b.shape[0], device=dev)
         self.ground_heights = torch.zeros(n, self.height_points_b.shape[0], device=dev)
         """[N, P] ground height (m) under each height-map point, refreshed after physics and resets."""
@@ -199,7 +195,7 @@ class LocomotionEnv(VecEnv):
 
     def _observe(self, update_history: bool) -> TensorDict:
         self.height_map_obs = height_map_from_ground(
-            self.height_map_cfg, self.base_pos_w[:, 2], self.ground_heights, self.rng.noise
+            self.cfg.height_map, self.base_pos_w[:, 2], self.ground_heights, self.rng.noise
         )
         groups = {k: obs_lib.compute_group(self, self.obs_groups[k], self.rng.noise) for k in self._computed_groups}
         if self.camera is not None:

@@ -151,7 +151,7 @@ def default_groups(categories: str = "types") -> dict[str, ObsGroup]:
 
     - ``policy``: o_t, noisy: what the robot itself measures (29);
     - ``privileged``: o_p, clean (3 + 8 + 2 = 13);
-    - ``height_map``: m_t, clean (11 x 11 = 121; one point on flat ground, see ``EnvCfg.height_map``);
+    - ``height_map``: m_t, clean (11 x 11 = 121; constant on flat ground);
     - ``terrain_type``: t_p, one-hot (7, or 4 with ``categories="paper"``);
     - ``critic``: o_t + o_p + m_t, clean: the value function's s_t, the same for every method;
     - ``estimator_targets``: base velocity and foot clearances, clean (3 + 2): PIE's regression targets.
