@@ -1,15 +1,17 @@
 """Quick-start training speed of several commits of this repository, one after another, in one run.
 
 Run:  python benchmarks/commit_rate.py COMMIT [COMMIT ...] [--iters 10] [--rounds 1] [--out F.json]
+          [--train-args "--preset cpu_terrain --method vmts_teacher"]
 
 For each commit it checks the tree out into a temporary git worktree and runs that commit's own
-``vmts train`` (the quick start: its default preset, 1024 robots on flat ground) for ``--iters``
-iterations in a scratch log folder, with the commit's ``src`` first on ``PYTHONPATH`` and this
-environment's packages. It parses the progress lines and reports the mean collection time, update
-time and samples/s of the iterations after the first two (warm-up). With ``--rounds R`` every commit
-runs R times, the commits interleaved, so a drift of the machine's speed spreads over all of them;
-the table gives the range over the rounds. This is how a slowdown is bisected: the same command on
-every commit, nothing else running.
+``vmts train`` (the quick start: its default preset, 1024 robots on flat ground; ``--train-args``
+adds options, e.g. another preset and method of 1024 robots x 24 steps an iteration) for
+``--iters`` iterations in a scratch log folder, with the commit's ``src`` first on ``PYTHONPATH``
+and this environment's packages. It parses the progress lines and reports the mean collection
+time, update time and samples/s of the iterations after the first two (warm-up). With
+``--rounds R`` every commit runs R times, the commits interleaved, so a drift of the machine's
+speed spreads over all of them; the table gives the range over the rounds. This is how a slowdown
+is bisected: the same command on every commit, nothing else running.
 """
 
 from __future__ import annotations
@@ -28,13 +30,13 @@ REPO = Path(__file__).resolve().parents[1]
 LINE = re.compile(r"collect ([0-9.]+)s, learn ([0-9.]+)s")
 
 
-def run_commit(commit: str, iters: int, scratch: Path) -> dict:
+def run_commit(commit: str, iters: int, scratch: Path, extra: list[str]) -> dict:
     """Train ``iters`` iterations with ``commit``'s code; mean seconds and samples/s after 2 warm-up iterations."""
     tree = scratch / f"tree_{commit}"
     if not tree.exists():
         subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", "-f", str(tree), commit], check=True)
     code = "import sys; from vmts.cli import main; sys.exit(main(sys.argv[1:]))"
-    args = ["train", "--max-iterations", str(iters), "--log-root", str(scratch / f"logs_{commit}")]
+    args = ["train", *extra, "--max-iterations", str(iters), "--log-root", str(scratch / f"logs_{commit}")]
     env = {**os.environ, "PYTHONPATH": str(tree / "src")}
     out = subprocess.run([sys.executable, "-c", code, *args], cwd=tree, env=env, capture_output=True, text=True)
     rows = [tuple(map(float, m.groups())) for m in map(LINE.search, out.stdout.splitlines()) if m][2:]
@@ -55,6 +57,7 @@ def main() -> None:
     ap.add_argument("commits", nargs="+")
     ap.add_argument("--iters", type=int, default=10)
     ap.add_argument("--rounds", type=int, default=1)
+    ap.add_argument("--train-args", default="", help="more options of vmts train, one string")
     ap.add_argument("--out", default="")
     args = ap.parse_args()
     if args.iters < 3:
@@ -74,7 +77,7 @@ def main() -> None:
         try:
             for _ in range(args.rounds):
                 for c in args.commits:
-                    r = run_commit(c, args.iters, scratch)
+                    r = run_commit(c, args.iters, scratch, args.train_args.split())
                     results[c].append(r)
                     print(f"{subjects[c][:90]:90s} | {r['samples_per_s']:6d} samples/s", flush=True)
         finally:
@@ -90,7 +93,8 @@ def main() -> None:
         upd = [r["update_s"] for r in row["rounds"]]
         print(f"| {row['commit'][:70]} | {lo}-{hi} | {min(col)}-{max(col)} | {min(upd)}-{max(upd)} |")
     if args.out:
-        write_results(args.out, {"iters": args.iters, "rounds": args.rounds}, commits=table)
+        settings = {"iters": args.iters, "rounds": args.rounds, "train_args": args.train_args}
+        write_results(args.out, settings, commits=table)
 
 
 if __name__ == "__main__":

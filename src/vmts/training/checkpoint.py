@@ -115,7 +115,7 @@ def _fmt(layout: list[list]) -> str:
 
 RESUME_OVERRIDES = frozenset(
     {"max_iterations", "max_minutes", "save_interval", "log_root", "experiment", "resume", "device", "torch_threads"}
-    | {"rollout_torch_threads", "env.nthread"}
+    | {"env.nthread"}
 )
 """Settings a resumed run may change: bookkeeping only (a resumed run trains what its checkpoint trained)."""
 

@@ -163,11 +163,6 @@ class TrainCfg:
     """Torch device of env tensors and networks ("cpu" or "cuda")."""
     torch_threads: int = 0
     """torch intra-op threads; 0 = all cores."""
-    rollout_torch_threads: int = 1
-    """torch intra-op threads while collecting a rollout (the update uses ``torch_threads``); 0 = the same as
-    the update. The CPU physics backend's worker threads hold every core during a step, and a second torch
-    thread only competes with them: the env's tensors of N rows are too small to gain from it
-    (``benchmarks/training_loop.py``)."""
     resume: str = ""
     """Checkpoint (model_*.pt) to continue from, in its own run folder (metrics.csv goes on from
     the checkpoint's iteration, wall time included)."""
@@ -267,8 +262,6 @@ def validate_train_cfg(cfg: TrainCfg) -> TrainCfg:
         v = getattr(cfg.pie, name)
         if not (isinstance(v, int | float) and v >= 0):
             raise ValueError(f"pie.{name} must be a number >= 0, got {v!r}")
-    if not isinstance(cfg.rollout_torch_threads, int) or cfg.rollout_torch_threads < 0:
-        raise ValueError(f"rollout_torch_threads must be an integer >= 0, got {cfg.rollout_torch_threads!r}")
     for name in ("max_iterations", "num_steps_per_env", "save_interval"):
         v = getattr(cfg, name)
         if not isinstance(v, int) or v < 1:

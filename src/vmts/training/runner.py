@@ -211,13 +211,10 @@ class Trainer:
         finished_returns: list[float] = []
         finished_lengths: list[float] = []
         previous = self._catch_stop_signals()
-        update_threads = torch.get_num_threads()
-        rollout_threads = cfg.rollout_torch_threads or update_threads
         try:
             while self.iteration < end_it and self.stop_signal is None:
                 t0 = time.time()
                 logs: dict[str, list[float]] = {}
-                torch.set_num_threads(rollout_threads)
                 with torch.inference_mode():
                     for _ in range(cfg.num_steps_per_env):
                         actions = alg.act(obs)
@@ -240,7 +237,6 @@ class Trainer:
                     if self.stop_signal is not None:  # an unfinished rollout is dropped, not learned from
                         alg.storage.clear()
                         break
-                    torch.set_num_threads(update_threads)  # the physics is done: returns and update on all threads
                     alg.compute_returns(obs)
                 t1 = time.time()
                 losses = alg.update()
@@ -259,7 +255,6 @@ class Trainer:
         except KeyboardInterrupt:
             self.stop_signal = self.stop_signal or signal.SIGINT
         finally:
-            torch.set_num_threads(update_threads)
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
             if self.stop_signal is not None:
