@@ -9,8 +9,8 @@ adds options, e.g. another preset and method of 1024 robots x 24 steps an iterat
 ``--iters`` iterations in a scratch log folder, with the commit's ``src`` first on ``PYTHONPATH``
 and this environment's packages. It parses the progress lines and reports the mean collection
 time, update time and samples/s of the iterations after the first two (warm-up). With
-``--rounds R`` every commit runs R times, the commits interleaved, so a drift of the machine's
-speed spreads over all of them; the table gives the range over the rounds. This is how a slowdown
+``--rounds R`` every commit runs R times, interleaved in the order A B, B A, A B, ... so that a drift of
+the machine's speed favours none of them; the table gives the range over the rounds. This is how a slowdown
 is bisected: the same command on every commit, nothing else running.
 """
 
@@ -75,8 +75,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         scratch = Path(tmp)
         try:
-            for _ in range(args.rounds):
-                for c in args.commits:
+            for k in range(args.rounds):
+                for c in args.commits if k % 2 == 0 else args.commits[::-1]:  # ABBA: a drift favours none
                     r = run_commit(c, args.iters, scratch, args.train_args.split())
                     results[c].append(r)
                     print(f"{subjects[c][:90]:90s} | {r['samples_per_s']:6d} samples/s", flush=True)

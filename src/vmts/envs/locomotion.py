@@ -381,7 +381,9 @@ class LocomotionEnv(VecEnv):
         params = self.cfg.rewards.params
         values = torch.stack([fn(inputs, params) for fn in self._reward_fns]) * self._reward_coefs[:, None]  # [T, N]
         self.episode_sums += values
-        total = values.sum(dim=0)
+        total = values[0].clone()
+        for v in values[1:]:  # term by term, in order: the same float sums as adding each term as it comes
+            total += v
         if self.cfg.rewards.only_positive:
             total = torch.clamp(total, min=0.0)
         return total
