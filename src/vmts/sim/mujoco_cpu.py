@@ -85,8 +85,9 @@ class MujocoCpuSim:
         self._set_runs([(0, num_envs, 0)])
         self._worlds: list[mujoco.MjModel] = []  # see set_worlds
         self.world_ids = np.full(num_envs, -1)
-        # One single-threaded rollout per worker thread (rollout releases the GIL); each worker steps
-        # its share of every run, so several runs cost no more thread synchronisation than one.
+        # One single-threaded rollout per thread (rollout releases the GIL): thread 0 is the caller of
+        # step(), threads 1.. are the pool's; all take chunks of every run from one queue, so several
+        # runs cost no more thread synchronisation than one.
         self._rollouts = [rollout.Rollout(nthread=0) for _ in range(self.nthread)]
         self._workers = ThreadPoolExecutor(self.nthread - 1) if self.nthread > 1 else None
         self.nstate = mujoco.mj_stateSize(model, _STATE_SPEC)
