@@ -269,3 +269,35 @@ def test_teacher_export_scripts():
     obs = _obs(8, seed=6)
     flat = torch.cat([obs[g] for g in GROUPS], dim=-1)
     torch.testing.assert_close(scripted(flat), m(obs))
+
+
+def test_routing_mutual_information_hand_values():
+    from vmts.policies.experts import routing_mutual_information
+
+    half = torch.tensor([0.5, 0.5], dtype=torch.float64)
+    own_expert = torch.tensor([[1.0, 0.0], [0.0, 1.0]], dtype=torch.float64)
+    assert float(routing_mutual_information(own_expert, half)) == pytest.approx(math.log(2))
+    same = torch.tensor([[0.7, 0.3], [0.7, 0.3]], dtype=torch.float64)
+    assert float(routing_mutual_information(same, half)) == pytest.approx(0.0, abs=1e-12)
+    # H([0.5, 0.5]) - H([0.8, 0.2]) = 0.693147 - 0.500402
+    leaning = torch.tensor([[0.8, 0.2], [0.2, 0.8]], dtype=torch.float64)
+    assert float(routing_mutual_information(leaning, half)) == pytest.approx(0.192745, abs=1e-6)
+
+
+def test_gate_stats_measure_routing_over_the_papers_categories():
+    from vmts.terrain import TERRAIN_TYPES
+    from vmts.training.gate_stats import GateStats
+
+    stats = GateStats(TERRAIN_TYPES, 4)
+    types = torch.arange(7)  # one robot per type; categories plane, slope, slope, rough, stairs x 3
+    gate = torch.eye(4)[torch.tensor([0, 1, 1, 2, 3, 3, 3])]  # each category its own expert
+    stats.add(gate, types)
+    out = stats.summary()
+    share = torch.tensor([1, 2, 1, 3], dtype=torch.float64) / 7
+    assert out["Gate/mutual_information"] == pytest.approx(float(-(share * share.log()).sum()))  # = H(T)
+    assert [out[f"Gate/load/expert_{k}"] for k in range(4)] == pytest.approx(share.tolist())
+    assert out["Gate/entropy"] == pytest.approx(0.0, abs=1e-9) and out["Gate/stairs_up/expert_3"] == 1.0
+    stats.add(torch.full((7, 4), 0.25), types)  # the same mixture everywhere: no routing
+    assert stats.summary()["Gate/mutual_information"] == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(ValueError, match="one category per type"):
+        GateStats(TERRAIN_TYPES, 4, categories=(0, 1))

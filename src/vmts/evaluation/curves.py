@@ -138,9 +138,20 @@ def gate_table(m: dict[str, list[float]], window: float) -> tuple[list[str], lis
 
 
 def plot_gates(m: dict[str, list[float]], out: Path, window: float, title: str) -> Path:
-    """Mean gate weight per terrain type and expert (late in training), and the gate entropy curve."""
+    """The gate's figure: how it routes by terrain and how it uses its experts.
+
+    Left, late in training: the mean gate weight per terrain type and expert, and each expert's load.
+    Right, over training: the per-sample gate entropy and the mutual information I(T; E) between the
+    terrain category and the gate.
+    """
     plt = _plt()
     types, rows = gate_table(m, window)
+    start = int(len(m["iteration"]) * (1 - window))
+    loads = [m.get(f"Gate/load/expert_{k}") for k in range(len(rows[0]) if rows else 0)]
+    if rows and all(c is not None for c in loads):  # a last row: every expert's marginal load
+        vals = [[v for v in c[start:] if not math.isnan(v)] for c in loads]  # type: ignore[index]
+        if all(vals):
+            types, rows = [*types, "load (all)"], [*rows, [sum(v) / len(v) for v in vals]]
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(10, 3.8), gridspec_kw={"width_ratios": [1.2, 1]})
     if rows:
         im = ax0.imshow(rows, vmin=0.0, vmax=1.0, cmap="viridis", aspect="auto")
@@ -152,11 +163,13 @@ def plot_gates(m: dict[str, list[float]], out: Path, window: float, title: str) 
         fig.colorbar(im, ax=ax0, fraction=0.046)
     ax0.set_title(f"mean gate weight (last {window:.0%} of iterations)")
     k = len(rows[0]) if rows else 4
-    ax1.plot(m["iteration"], m["Gate/entropy"], label="gate entropy")
-    ax1.axhline(math.log(k), color="gray", ls="--", lw=1, label=f"uniform (log {k})")
+    ax1.plot(m["iteration"], m["Gate/entropy"], label="per-sample gate entropy")
+    if "Gate/mutual_information" in m:
+        ax1.plot(m["iteration"], m["Gate/mutual_information"], label="I(terrain category; expert)")
+    ax1.axhline(math.log(k), color="gray", ls="--", lw=1, label=f"log {k}")
     ax1.set_xlabel("iteration")
     ax1.set_ylabel("nats")
-    ax1.set_title("gate entropy")
+    ax1.set_title("gate entropy and routing by terrain")
     ax1.legend(fontsize=8)
     ax1.grid(alpha=0.3)
     fig.suptitle(title, fontsize=10)

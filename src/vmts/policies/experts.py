@@ -144,6 +144,26 @@ def gate_entropy(gate: torch.Tensor) -> torch.Tensor:
     return -(gate * torch.log(torch.clamp(gate, min=1e-12))).sum(dim=-1)
 
 
+def routing_mutual_information(gate_given_category: torch.Tensor, category_share: torch.Tensor) -> torch.Tensor:
+    """I(T; E) = H(E) - H(E | T) (nats) between the terrain category T and the expert E a gate routes to.
+
+    E is read as the gate's mean distribution: p(e | t) is the mean gate weight of expert e over the
+    samples of category t, p(e) = sum_t p(t) p(e | t) the experts' marginal load. 0 when every
+    category gets the same mixture; log K when each of K equally frequent categories has an expert
+    of its own.
+
+    Args:
+        gate_given_category: [C, K] mean gate of each category (rows sum to 1).
+        category_share: [C] p(t), the share of samples of each category (sums to 1).
+    """
+
+    def entropy(p: torch.Tensor) -> torch.Tensor:
+        return -(p * torch.log(torch.clamp(p, min=1e-12))).sum(dim=-1)
+
+    load = category_share @ gate_given_category  # [K]
+    return entropy(load) - (category_share * entropy(gate_given_category)).sum()
+
+
 class AddAuxiliaryLoss(torch.autograd.Function):
     """Identity on ``x`` whose backward also back-propagates the scalar ``aux`` (with gradient 1).
 
