@@ -301,3 +301,52 @@ def test_gate_stats_measure_routing_over_the_papers_categories():
     assert stats.summary()["Gate/mutual_information"] == pytest.approx(0.0, abs=1e-12)
     with pytest.raises(ValueError, match="one category per type"):
         GateStats(TERRAIN_TYPES, 4, categories=(0, 1))
+
+
+def _toy_routing(routing_coef: float, balance_coef: float, seed: int) -> float:
+    """Train a 2-expert mixture where the right linear map depends on a 2-valued category; its I(T; E)."""
+    from vmts.policies.experts import MixtureOfExperts, batch_routing_information
+
+    torch.manual_seed(seed)
+    moe = MixtureOfExperts(2, 2, 1, 2, expert_hidden_dims=(), gate_hidden_dims=(16,), gate_dim=8, num_heads=2)
+    opt = torch.optim.Adam(moe.parameters(), lr=1e-2)
+    maps = torch.tensor([[1.0, 2.0], [-2.0, 1.0]])  # y = maps[t] . x
+    g = torch.Generator().manual_seed(seed)
+
+    def batch(n: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        x, t = torch.randn(n, 2, generator=g), torch.randint(0, 2, (n,), generator=g)
+        return x, torch.nn.functional.one_hot(t, 2).float(), (x * maps[t]).sum(dim=1, keepdim=True)
+
+    for _ in range(400):
+        x, t, y = batch(256)
+        z, gate = moe(x, t)
+        loss = (z - y).square().mean() - routing_coef * batch_routing_information(gate, t)
+        loss = loss + balance_coef * load_balance_loss(gate)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    x, t, _ = batch(2048)
+    with torch.no_grad():
+        return float(batch_routing_information(moe(x, t)[1], t))
+
+
+def test_toy_gate_routes_by_category_with_the_routing_terms_and_may_collapse_without():
+    seeds = (0, 2, 5)
+    plain = [_toy_routing(0.0, 0.0, s) for s in seeds]
+    routed = [_toy_routing(1.0, 1.0, s) for s in seeds]
+    assert min(routed) > 0.65  # near log 2 = 0.693: each category its own expert, every seed
+    assert min(plain) < 0.2  # without the terms some seed's gate gives both categories the same mixture
+
+
+def test_routing_term_reaches_the_teachers_loss():
+    grads = []
+    for coef in (0.0, 1.0):
+        m = _moe()
+        m.routing_coef = coef
+        m.train()
+        (0.0 * m.get_latent(_obs(32))).sum().backward()  # no gradient but the auxiliary term's
+        grads.append(m.encoder.moe.gate_logits.weight.grad)
+    assert m.last_routing_information is not None
+    assert -1e-6 <= float(m.last_routing_information) <= math.log(4)
+    assert grads[0] is None or not grads[0].any()
+    assert grads[1] is not None and grads[1].abs().sum() > 0  # -I(T; E) pushes the gate

@@ -164,6 +164,25 @@ def routing_mutual_information(gate_given_category: torch.Tensor, category_share
     return entropy(load) - (category_share * entropy(gate_given_category)).sum()
 
 
+def batch_routing_information(gate: torch.Tensor, category: torch.Tensor) -> torch.Tensor:
+    """The batch's I(T; E) (nats, differentiable in ``gate``), from its per-category mean gates.
+
+    It is :func:`routing_mutual_information` of the batch's mean gate per category and category shares.
+
+    As a loss term (maximized) it is the mutual-information loss of multi-task mixtures of experts
+    (Mod-Squad, Chen et al. 2023): each category's samples are pushed towards experts of their own
+    (low H(E | T)) while the experts' overall load stays spread (high H(E)).
+
+    Args:
+        gate: [B, K] gate weights (rows sum to 1).
+        category: [B, C] one-hot categories of the samples.
+    """
+    count = category.sum(dim=0)  # [C]
+    seen = count > 0
+    per_category = (category.transpose(0, 1) @ gate)[seen] / count[seen, None]
+    return routing_mutual_information(per_category, count[seen] / count.sum())
+
+
 class AddAuxiliaryLoss(torch.autograd.Function):
     """Identity on ``x`` whose backward also back-propagates the scalar ``aux`` (with gradient 1).
 

@@ -22,7 +22,7 @@ from rsl_rl.modules import MLP
 from tensordict import TensorDict
 from torch import nn
 
-from vmts.policies.experts import AddAuxiliaryLoss, MixtureOfExperts, load_balance_loss
+from vmts.policies.experts import AddAuxiliaryLoss, MixtureOfExperts, batch_routing_information, load_balance_loss
 
 
 class _GroupSelect(nn.Module):
@@ -177,6 +177,9 @@ class MoETeacher(PrivilegedTeacher):
         num_heads: Attention heads.
         load_balance_coef: Weight of :func:`~vmts.policies.experts.load_balance_loss` added to PPO's
             loss while training (0 = off).
+        routing_coef: Weight of the batch's mutual information between the terrain category and the
+            gate (:func:`~vmts.policies.experts.batch_routing_information`), subtracted from PPO's loss
+            while training, so the gate is pushed to route each category to experts of its own (0 = off).
         **kwargs: See :class:`PrivilegedTeacher`.
 
     """
@@ -191,6 +194,7 @@ class MoETeacher(PrivilegedTeacher):
         gate_dim: int = 32,
         num_heads: int = 4,
         load_balance_coef: float = 0.0,
+        routing_coef: float = 0.0,
         **kwargs: object,
     ) -> None:
         self._moe_args = dict(
@@ -203,10 +207,14 @@ class MoETeacher(PrivilegedTeacher):
         )
         super().__init__(*args, **kwargs)  # type: ignore[arg-type]
         self.load_balance_coef = float(load_balance_coef)
+        self.routing_coef = float(routing_coef)
+        self._category: torch.Tensor | None = None  # [B, C] raw one-hot t_p of the forward pass in progress
         self.last_gate: torch.Tensor | None = None
         """[B, K] gate of the last forward pass (detached), for logging."""
         self.last_balance_loss: torch.Tensor | None = None
         """Load-balancing loss of the last training forward pass (detached)."""
+        self.last_routing_information: torch.Tensor | None = None
+        """The batch's I(T; E) of the last training forward pass with ``routing_coef`` > 0 (detached, nats)."""
 
     def _build_encoder(
         self, sizes: dict[str, int], groups: list[str], proprio_group: str, activation: str
@@ -231,13 +239,27 @@ class MoETeacher(PrivilegedTeacher):
         )
         return _MoEEncoder(state, category, moe)
 
+    def get_latent(
+        self, obs: TensorDict, masks: torch.Tensor | None = None, hidden_state: object = None
+    ) -> torch.Tensor:
+        """As the base class; the raw category t_p is kept for the routing term (the gate sees it normalized)."""
+        self._category = obs[self._moe_args["category_group"]]
+        return super().get_latent(obs, masks, hidden_state)
+
     def _encode_normalized(self, x: torch.Tensor) -> torch.Tensor:
         z, gate = self.encoder(x)
         self.last_gate = gate.detach()
-        if self.training and torch.is_grad_enabled() and self.load_balance_coef > 0:
-            aux = self.load_balance_coef * load_balance_loss(gate)
-            self.last_balance_loss = aux.detach()
-            z = AddAuxiliaryLoss.apply(z, aux)
+        if self.training and torch.is_grad_enabled():
+            aux = torch.zeros((), device=z.device)
+            if self.load_balance_coef > 0:
+                balance = self.load_balance_coef * load_balance_loss(gate)
+                self.last_balance_loss, aux = balance.detach(), aux + balance
+            if self.routing_coef > 0 and self._category is not None:
+                info = batch_routing_information(gate, self._category)
+                self.last_routing_information, aux = info.detach(), aux - self.routing_coef * info
+            if self.load_balance_coef > 0 or self.routing_coef > 0:
+                z = AddAuxiliaryLoss.apply(z, aux)
+        self._category = None
         return z
 
     @property

@@ -52,6 +52,9 @@ class TeacherCfg:
     """Heads of the gate's multi-head attention."""
     load_balance_coef: float = 0.0
     """Weight of the load-balancing loss mean_i (u_i - 1/K)^2 on the gate's mean usage u (0 = off)."""
+    routing_coef: float = 0.0
+    """Weight of the mutual information I(T; E) between the terrain category and the gate on each batch,
+    subtracted from PPO's loss (0 = off; ``vmts.policies.experts.batch_routing_information``)."""
 
 
 @dataclass
@@ -256,8 +259,9 @@ def validate_train_cfg(cfg: TrainCfg) -> TrainCfg:
             raise ValueError(f"teacher.{name} must be an integer >= 1, got {v!r}")
     if t.gate_dim % t.num_heads:
         raise ValueError(f"teacher.gate_dim {t.gate_dim} must be a multiple of teacher.num_heads {t.num_heads}")
-    if not t.load_balance_coef >= 0:
-        raise ValueError(f"teacher.load_balance_coef must be >= 0, got {t.load_balance_coef!r}")
+    for name in ("load_balance_coef", "routing_coef"):
+        if not getattr(t, name) >= 0:
+            raise ValueError(f"teacher.{name} must be >= 0, got {getattr(t, name)!r}")
     for name in ("velocity_coef", "clearance_coef", "height_map_coef", "next_frame_coef", "kl_coef"):
         v = getattr(cfg.pie, name)
         if not (isinstance(v, int | float) and v >= 0):

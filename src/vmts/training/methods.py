@@ -94,6 +94,7 @@ class Method:
                 gate_dim=t.gate_dim,
                 num_heads=t.num_heads,
                 load_balance_coef=t.load_balance_coef,
+                routing_coef=t.routing_coef,
             )
         elif self.actor_class is DepthStudent:
             st = cfg.student

@@ -305,9 +305,12 @@ class Trainer:
         row.update({k: sum(v) if k in SUMMED_LOGS else sum(v) / len(v) for k, v in logs.items()})
         if self._gate is not None:
             row.update(self._gate.summary())
-            balance = getattr(self.alg.get_policy(), "last_balance_loss", None)
-            if balance is not None:
-                row["loss/load_balance"] = float(balance)
+            policy = self.alg.get_policy()
+            aux = (("last_balance_loss", "loss/load_balance"), ("last_routing_information", "loss/routing_mi"))
+            for name, key in aux:
+                value = getattr(policy, name, None)
+                if value is not None:
+                    row[key] = float(value)
         if self.writer is None or self._csv is None:  # not rank 0: nothing to write or print
             return
         for k, v in row.items():
