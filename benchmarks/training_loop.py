@@ -101,21 +101,23 @@ def raw_mujoco_steps_per_s(trainer: Trainer, steps: int) -> float:
     sim = trainer.env.sim
     n, spec = trainer.env.num_envs, mujoco.mjtState.mjSTATE_FULLPHYSICS
     models = [sim.model_of(i) for i in range(n)]
-    state = np.stack([_full_state(models[i], sim.data_of(i), spec) for i in range(n)])
-    ctrl = np.repeat(np.stack([sim.data_of(i).ctrl.copy() for i in range(n)])[:, None], sim.decimation, axis=1)
+    datas = [sim.data_of(i) for i in range(n)]
+    state = np.stack([_full_state(m, d, spec) for m, d in zip(models, datas, strict=True)])
+    ctrl = np.repeat(np.stack([d.ctrl.copy() for d in datas])[:, None], sim.decimation, axis=1)
     threads = sim.nthread
     out_s = np.zeros((n, sim.decimation, state.shape[1]))
     out_d = np.zeros((n, sim.decimation, models[0].nsensordata))
-    # one MjData per thread and layout: a rollout call takes models of one layout (curriculum: one per type)
-    runs = _layout_runs(models)
+    # one MjData per thread and layout: a rollout call takes models of one layout (curriculum: one per type);
+    # older commits (profiled too) kept the runs in the private _runs
+    runs = [(a, b) for a, b, _ in getattr(sim, "layout_runs", None) or sim._runs]
     with rollout.Rollout(nthread=threads) as pool:
-        datas = {a: [mujoco.MjData(models[a]) for _ in range(threads)] for a, _ in runs}
+        thread_datas = {a: [mujoco.MjData(models[a]) for _ in range(threads)] for a, _ in runs}
 
         def step() -> None:
             for a, b in runs:
                 pool.rollout(
                     models[a:b],
-                    datas[a],
+                    thread_datas[a],
                     state[a:b],
                     ctrl[a:b],
                     skip_checks=True,
@@ -136,16 +138,6 @@ def _full_state(model: mujoco.MjModel, data: mujoco.MjData, spec: mujoco.mjtStat
     out = np.zeros(mujoco.mj_stateSize(model, spec))
     mujoco.mj_getState(model, data, out, spec)
     return out
-
-
-def _layout_runs(models: list[mujoco.MjModel]) -> list[tuple[int, int]]:
-    """Maximal runs of consecutive models with the same geom count (one memory layout)."""
-    runs, start = [], 0
-    for i in range(1, len(models) + 1):
-        if i == len(models) or models[i].ngeom != models[start].ngeom or models[i].nhfield != models[start].nhfield:
-            runs.append((start, i))
-            start = i
-    return runs
 
 
 def instrument(trainer: Trainer, timers: Timers) -> None:

@@ -156,12 +156,8 @@ def routing_mutual_information(gate_given_category: torch.Tensor, category_share
         gate_given_category: [C, K] mean gate of each category (rows sum to 1).
         category_share: [C] p(t), the share of samples of each category (sums to 1).
     """
-
-    def entropy(p: torch.Tensor) -> torch.Tensor:
-        return -(p * torch.log(torch.clamp(p, min=1e-12))).sum(dim=-1)
-
     load = category_share @ gate_given_category  # [K]
-    return entropy(load) - (category_share * entropy(gate_given_category)).sum()
+    return gate_entropy(load) - (category_share * gate_entropy(gate_given_category)).sum()
 
 
 def batch_routing_information(gate: torch.Tensor, category: torch.Tensor) -> torch.Tensor:

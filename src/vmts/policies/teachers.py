@@ -250,15 +250,16 @@ class MoETeacher(PrivilegedTeacher):
         z, gate = self.encoder(x)
         self.last_gate = gate.detach()
         if self.training and torch.is_grad_enabled():
-            aux = torch.zeros((), device=z.device)
+            terms = []
             if self.load_balance_coef > 0:
-                balance = self.load_balance_coef * load_balance_loss(gate)
-                self.last_balance_loss, aux = balance.detach(), aux + balance
+                terms.append(self.load_balance_coef * load_balance_loss(gate))
+                self.last_balance_loss = terms[-1].detach()
             if self.routing_coef > 0 and self._category is not None:
                 info = batch_routing_information(gate, self._category)
-                self.last_routing_information, aux = info.detach(), aux - self.routing_coef * info
-            if self.load_balance_coef > 0 or self.routing_coef > 0:
-                z = AddAuxiliaryLoss.apply(z, aux)
+                self.last_routing_information = info.detach()
+                terms.append(-self.routing_coef * info)
+            if terms:
+                z = AddAuxiliaryLoss.apply(z, sum(terms))
         self._category = None
         return z
 

@@ -180,6 +180,11 @@ class MujocoCpuSim:
             bounds = np.linspace(start, stop, pieces + 1).astype(int).tolist()
             self._chunks += [(a, b, layout) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
 
+    @property
+    def layout_runs(self) -> list[tuple[int, int, int]]:
+        """The runs of consecutive envs whose models share a layout, as (start, stop, layout)."""
+        return list(self._runs)
+
     def _step_chunks(self, worker: int, queue: Iterator[int]) -> None:
         """Step chunks taken from ``queue`` until none is left, with worker ``worker``'s rollout and data."""
         for k in queue:
