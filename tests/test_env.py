@@ -31,7 +31,7 @@ def test_observation_layout_is_derived(env):
     critic = sum(k for _, k in group_layout(env, env.obs_groups["critic"]))
     assert obs["critic"].shape == (4, critic) and critic == 29 + 3 + 8 + 2 + 121
     assert obs["privileged"].shape == (4, 13) and obs["height_map"].shape == (4, 121)
-    assert obs["terrain_type"].shape == (4, 7)
+    assert obs["terrain_type"].shape == (4, 4)  # the paper's 4 categories (env.terrain_categories)
 
 
 def test_step_shapes_and_timeouts():

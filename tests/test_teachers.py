@@ -350,3 +350,45 @@ def test_routing_term_reaches_the_teachers_loss():
     assert -1e-6 <= float(m.last_routing_information) <= math.log(4)
     assert grads[0] is None or not grads[0].any()
     assert grads[1] is not None and grads[1].abs().sum() > 0  # -I(T; E) pushes the gate
+
+
+def test_category_prior_adds_a_learned_logit_per_category_and_expert():
+    from vmts.policies.experts import MixtureOfExperts
+
+    torch.manual_seed(0)
+    moe = MixtureOfExperts(5, 3, 2, 4, category_prior_std=1.0)
+    s, t = torch.randn(6, 5), torch.eye(3)[torch.tensor([0, 1, 2, 0, 1, 2])]
+    logits = moe.gate_logits(moe.attention(moe.gate_mlp(torch.cat([s, t], dim=-1))))
+    prior = moe.category_prior.weight  # [K, C]
+    assert torch.allclose(moe.gate(s, t), torch.softmax(logits + t @ prior.T, dim=-1), atol=1e-6)
+    # the prior may read another view of t_p than g does (the teacher: g normalized, prior one-hot)
+    assert torch.allclose(
+        moe.gate(s, 3.0 * t, t),
+        torch.softmax(
+            moe.gate_logits(moe.attention(moe.gate_mlp(torch.cat([s, 3.0 * t], dim=-1)))) + t @ prior.T, dim=-1
+        ),
+        atol=1e-6,
+    )
+    assert MixtureOfExperts(5, 3, 2, 4).category_prior is None  # 0 = the paper's attention alone
+
+
+def test_category_prior_makes_the_initial_gate_depend_on_the_category():
+    from vmts.policies.experts import MixtureOfExperts, batch_routing_information
+
+    s, t = torch.randn(4096, 20, generator=torch.Generator().manual_seed(1)), torch.eye(4)[torch.arange(4096) % 4]
+    info = {}
+    for std in (0.0, 1.0):
+        torch.manual_seed(0)
+        with torch.no_grad():
+            info[std] = float(batch_routing_information(MixtureOfExperts(20, 4, category_prior_std=std).gate(s, t), t))
+    assert info[0.0] < 1e-3 < 0.05 < info[1.0]  # without it the routing terms start on a flat I(T; E)
+
+
+def test_checkpoints_from_before_the_papers_categories_keep_their_gate():
+    from vmts.training.checkpoint import train_cfg_of
+
+    old = train_cfg_of({"train_cfg": {"env": {}, "teacher": {}}, "method": "vmts_teacher"})
+    assert old.env.terrain_categories == "types" and old.teacher.category_prior_std == 0.0
+    stored = {"env": {"terrain_categories": "paper"}, "teacher": {"category_prior_std": 1.0}}
+    new = train_cfg_of({"train_cfg": stored, "method": "vmts_teacher"})
+    assert new.env.terrain_categories == "paper" and new.teacher.category_prior_std == 1.0

@@ -195,10 +195,10 @@ class EnvCfg:
     """The student's ray-cast depth camera (off for teacher and blind training)."""
     height_map: HeightMapCfg = field(default_factory=HeightMapCfg)
     """Privileged height map of the critic and teacher (on flat ground too, where it is constant)."""
-    terrain_categories: str = "types"
-    """Terrain category t_p of the teacher's gate: "types" (one-hot of the 7 tile types) or "paper"
-    (one-hot of the paper's 4 categories plane / slope / rough / stairs, see
-    ``vmts.envs.observations.CATEGORY_MAPS``)."""
+    terrain_categories: str = "paper"
+    """Terrain category t_p of the teacher's gate: "paper" (one-hot of the paper's 4 categories plane /
+    slope / rough / stairs, see ``vmts.envs.observations.CATEGORY_MAPS``) or "types" (one-hot of the 7
+    tile types)."""
     commands: CommandsCfg = field(default_factory=CommandsCfg)
     noise: NoiseCfg = field(default_factory=NoiseCfg)
     obs_scales: ObsScalesCfg = field(default_factory=ObsScalesCfg)

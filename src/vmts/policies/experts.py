@@ -6,6 +6,13 @@ experts' encodings weighted by a. It does not say what the attention attends ove
 here, after CMTA (Lan et al. 2023, the paper's "lan2024contrastive", whose gate is a softmax over
 experts of a task embedding): the query is g(s_t, t_p), the keys and values are one learned token
 per expert, and multi-head attention's output is mapped to one logit per expert, then Softmax.
+To these logits the gate adds a *category prior*, a learned linear map of the one-hot t_p to one
+logit per expert: CMTA's own gate (a softmax over experts of a task embedding), kept beside the
+paper's attention of (s_t, t_p). It is initialized at random (N(0, ``category_prior_std``^2)), so
+each category starts with experts of its own preference. Why it is there, measured on the gate
+alone under the routing terms below (``docs/mixture_of_experts.md``): without it the gate's
+output at initialization hardly depends on t_p, the mutual information between category and
+gate is then flat (second order) around its starting point, and no routing term moves it.
 Every expert is an MLP of s_t; z_T = sum_i a_i z_i. The gate and the experts form one
 deterministic encoder, so the policy stays a single Gaussian whose mean reads [o_t, z_T] (as every
 public locomotion MoE does): PPO's log-probability, entropy and KL stay exact.
@@ -84,6 +91,8 @@ class MixtureOfExperts(nn.Module):
         gate_dim: Output size of g, the attention's embedding size.
         num_heads: Heads of the multi-head attention (must divide ``gate_dim``).
         activation: Activation of experts and g.
+        category_prior_std: Standard deviation of the initial category prior (0 = no prior, the gate
+            is the paper's attention alone).
 
     """
 
@@ -98,6 +107,7 @@ class MixtureOfExperts(nn.Module):
         gate_dim: int = 32,
         num_heads: int = 4,
         activation: str = "elu",
+        category_prior_std: float = 0.0,
     ) -> None:
         super().__init__()
         if num_experts < 1:
@@ -115,15 +125,28 @@ class MixtureOfExperts(nn.Module):
         self.gate_mlp = MLP(input_dim + category_dim, gate_dim, list(gate_hidden_dims), activation)
         self.attention = ExpertAttention(gate_dim, num_heads, num_experts)
         self.gate_logits = nn.Linear(gate_dim, num_experts)
+        self.category_prior: nn.Linear | None = None
+        if category_prior_std > 0:
+            self.category_prior = nn.Linear(category_dim, num_experts, bias=False)
+            nn.init.normal_(self.category_prior.weight, std=category_prior_std)
 
-    def gate(self, s: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
-        """[B, K] expert weights a (rows sum to 1) of [B, D] s_t and [B, C] t_p."""
+    def gate(self, s: torch.Tensor, t: torch.Tensor, category: torch.Tensor | None = None) -> torch.Tensor:
+        """[B, K] expert weights a (rows sum to 1) of [B, D] s_t and [B, C] t_p.
+
+        ``category``: the [B, C] one-hot t_p that the category prior reads (default ``t``; the teacher
+        feeds g its normalized t_p and the prior the one-hot itself).
+        """
         query = self.gate_mlp(torch.cat([s, t], dim=-1))  # [B, E]
-        return torch.softmax(self.gate_logits(self.attention(query)), dim=-1)
+        logits = self.gate_logits(self.attention(query))
+        if self.category_prior is not None:
+            logits = logits + self.category_prior(t if category is None else category)
+        return torch.softmax(logits, dim=-1)
 
-    def forward(self, s: torch.Tensor, t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """z_T [B, encoding_dim] and the gate a [B, K] of s_t [B, D] and t_p [B, C]."""
-        a = self.gate(s, t)
+    def forward(
+        self, s: torch.Tensor, t: torch.Tensor, category: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """z_T [B, encoding_dim] and the gate a [B, K] of s_t [B, D] and t_p [B, C] (``category``: see :meth:`gate`)."""
+        a = self.gate(s, t, category)
         z = self.experts(s)  # [K, B, encoding_dim]
         return torch.einsum("bk,kbe->be", a, z), a
 
@@ -131,9 +154,9 @@ class MixtureOfExperts(nn.Module):
 def load_balance_loss(gate: torch.Tensor) -> torch.Tensor:
     """mean_i (u_i - 1/K)^2 of the batch's mean gate usage u = mean_b a_b (0 when usage is uniform).
 
-    The remedy for collapsed gates of the field's MoE policies (``shared/reference/algorithms.md``):
-    it evens the experts' *overall* use, so each sample may still pick its expert (specialization by
-    terrain stays possible). For a gate collapsed on one expert it is (1 - 1/K) / K.
+    The importance term of Switch/GShard-style balancing, as the field's MoE locomotion policies use
+    it against collapsed gates: it evens the experts' *overall* use, so each sample may still pick its
+    expert (specialization by terrain stays possible). For a gate collapsed on one expert it is (1 - 1/K) / K.
     """
     usage = gate.mean(dim=0)
     return torch.mean((usage - 1.0 / gate.shape[-1]) ** 2)

@@ -44,26 +44,26 @@ class _GroupSelect(nn.Module):
 
 
 class _MLPEncoder(nn.Module):
-    """z_T = MLP(selected groups); no gate."""
+    """z_T = MLP(selected groups); no gate. Encoders take the normalized and the raw concatenation."""
 
     def __init__(self, select: _GroupSelect, hidden_dims: tuple[int, ...], encoding_dim: int, activation: str) -> None:
         super().__init__()
         self.select = select
         self.mlp = MLP(select.dim, encoding_dim, list(hidden_dims), activation)
 
-    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+    def forward(self, x: torch.Tensor, raw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
         return self.mlp(self.select(x)), None
 
 
 class _MoEEncoder(nn.Module):
-    """z_T, a = MixtureOfExperts(s_t, t_p)."""
+    """z_T, a = MixtureOfExperts(s_t, t_p): g reads the normalized t_p, the category prior its one-hot."""
 
     def __init__(self, state: _GroupSelect, category: _GroupSelect, moe: MixtureOfExperts) -> None:
         super().__init__()
         self.state, self.category, self.moe = state, category, moe
 
-    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
-        return self.moe(self.state(x), self.category(x))
+    def forward(self, x: torch.Tensor, raw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        return self.moe(self.state(x), self.category(x), self.category(raw))
 
 
 class PrivilegedTeacher(MLPModel):
@@ -114,8 +114,9 @@ class PrivilegedTeacher(MLPModel):
     ) -> nn.Module:
         raise NotImplementedError
 
-    def _encode_normalized(self, x: torch.Tensor) -> torch.Tensor:
-        z, _ = self.encoder(x)
+    def _encode(self, x: torch.Tensor, raw: torch.Tensor) -> torch.Tensor:
+        """[B, encoding_dim] z_T of the normalized [B, D] ``x`` and the raw [B, D] ``raw`` concatenation."""
+        z, _ = self.encoder(x, raw)
         return z
 
     # ------------------------------------------------------------------ MLPModel interface
@@ -126,13 +127,14 @@ class PrivilegedTeacher(MLPModel):
         self, obs: TensorDict, masks: torch.Tensor | None = None, hidden_state: object = None
     ) -> torch.Tensor:
         """[B, |o_t| + encoding_dim]: normalized o_t and z_T."""
-        x = self.obs_normalizer(torch.cat([obs[g] for g in self.obs_groups], dim=-1))
-        return torch.cat([self.proprio(x), self._encode_normalized(x)], dim=-1)
+        raw = torch.cat([obs[g] for g in self.obs_groups], dim=-1)
+        x = self.obs_normalizer(raw)
+        return torch.cat([self.proprio(x), self._encode(x, raw)], dim=-1)
 
     def encode(self, obs: TensorDict) -> torch.Tensor:
         """[B, encoding_dim] the teacher encoding z_T of a batch of observations."""
-        x = self.obs_normalizer(torch.cat([obs[g] for g in self.obs_groups], dim=-1))
-        return self._encode_normalized(x)
+        raw = torch.cat([obs[g] for g in self.obs_groups], dim=-1)
+        return self._encode(self.obs_normalizer(raw), raw)
 
     def as_jit(self) -> nn.Module:
         """TorchScript-friendly deterministic actor on the concatenated groups (normalizer inside)."""
@@ -180,6 +182,8 @@ class MoETeacher(PrivilegedTeacher):
         routing_coef: Weight of the batch's mutual information between the terrain category and the
             gate (:func:`~vmts.policies.experts.batch_routing_information`), subtracted from PPO's loss
             while training, so the gate is pushed to route each category to experts of its own (0 = off).
+        category_prior_std: Initial spread of the gate's category prior (0 = none; see
+            :class:`~vmts.policies.experts.MixtureOfExperts`).
         **kwargs: See :class:`PrivilegedTeacher`.
 
     """
@@ -195,6 +199,7 @@ class MoETeacher(PrivilegedTeacher):
         num_heads: int = 4,
         load_balance_coef: float = 0.0,
         routing_coef: float = 0.0,
+        category_prior_std: float = 0.0,
         **kwargs: object,
     ) -> None:
         self._moe_args = dict(
@@ -204,11 +209,11 @@ class MoETeacher(PrivilegedTeacher):
             gate_hidden_dims=tuple(gate_hidden_dims),
             gate_dim=gate_dim,
             num_heads=num_heads,
+            category_prior_std=category_prior_std,
         )
         super().__init__(*args, **kwargs)  # type: ignore[arg-type]
         self.load_balance_coef = float(load_balance_coef)
         self.routing_coef = float(routing_coef)
-        self._category: torch.Tensor | None = None  # [B, C] raw one-hot t_p of the forward pass in progress
         self.last_gate: torch.Tensor | None = None
         """[B, K] gate of the last forward pass (detached), for logging."""
         self.last_balance_loss: torch.Tensor | None = None
@@ -236,31 +241,24 @@ class MoETeacher(PrivilegedTeacher):
             gate_dim=a["gate_dim"],
             num_heads=a["num_heads"],
             activation=activation,
+            category_prior_std=a["category_prior_std"],
         )
         return _MoEEncoder(state, category, moe)
 
-    def get_latent(
-        self, obs: TensorDict, masks: torch.Tensor | None = None, hidden_state: object = None
-    ) -> torch.Tensor:
-        """As the base class; the raw category t_p is kept for the routing term (the gate sees it normalized)."""
-        self._category = obs[self._moe_args["category_group"]]
-        return super().get_latent(obs, masks, hidden_state)
-
-    def _encode_normalized(self, x: torch.Tensor) -> torch.Tensor:
-        z, gate = self.encoder(x)
+    def _encode(self, x: torch.Tensor, raw: torch.Tensor) -> torch.Tensor:
+        z, gate = self.encoder(x, raw)
         self.last_gate = gate.detach()
         if self.training and torch.is_grad_enabled():
             terms = []
             if self.load_balance_coef > 0:
                 terms.append(self.load_balance_coef * load_balance_loss(gate))
                 self.last_balance_loss = terms[-1].detach()
-            if self.routing_coef > 0 and self._category is not None:
-                info = batch_routing_information(gate, self._category)
+            if self.routing_coef > 0:
+                info = batch_routing_information(gate, self.encoder.category(raw))
                 self.last_routing_information = info.detach()
                 terms.append(-self.routing_coef * info)
             if terms:
                 z = AddAuxiliaryLoss.apply(z, sum(terms))
-        self._category = None
         return z
 
     @property
@@ -270,8 +268,8 @@ class MoETeacher(PrivilegedTeacher):
 
     def gate(self, obs: TensorDict) -> torch.Tensor:
         """[B, K] expert weights of a batch of observations."""
-        x = self.obs_normalizer(torch.cat([obs[g] for g in self.obs_groups], dim=-1))
-        return self.encoder(x)[1]
+        raw = torch.cat([obs[g] for g in self.obs_groups], dim=-1)
+        return self.encoder(self.obs_normalizer(raw), raw)[1]
 
 
 class _ExportTeacher(nn.Module):
@@ -290,9 +288,9 @@ class _ExportTeacher(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """[B, D] concatenated groups -> [B, A] mean actions."""
-        x = self.obs_normalizer(x)
-        z, _ = self.encoder(x)
-        return self.deterministic_output(self.mlp(torch.cat([self.proprio(x), z], dim=-1)))
+        normalized = self.obs_normalizer(x)
+        z, _ = self.encoder(normalized, x)
+        return self.deterministic_output(self.mlp(torch.cat([self.proprio(normalized), z], dim=-1)))
 
     @torch.jit.export
     def reset(self) -> None:

@@ -124,7 +124,8 @@ def load_train_cfg(checkpoint: str | Path) -> tuple[TrainCfg, dict]:
     """The training config stored in a checkpoint (its method included), and the checkpoint itself.
 
     Checkpoints written before the method registry hold no method: they are ``blind``; those written
-    before heading commands trained with uniform yaw-rate commands and keep them.
+    before heading commands trained with uniform yaw-rate commands and keep them; those written before
+    the paper's 4 gate categories and the gate's category prior keep the 7 tile types and no prior.
     """
     data = load_checkpoint(checkpoint)
     data.setdefault("_path", str(checkpoint))
@@ -138,8 +139,13 @@ def train_cfg_of(data: dict) -> TrainCfg:
     from vmts.training.methods import get_method
 
     cfg = from_dict(TrainCfg, data["train_cfg"])
-    if "heading_command" not in data["train_cfg"].get("env", {}).get("commands", {}):
+    stored = data["train_cfg"]
+    if "heading_command" not in stored.get("env", {}).get("commands", {}):
         cfg.env.commands.heading_command = False
+    if "terrain_categories" not in stored.get("env", {}):
+        cfg.env.terrain_categories = "types"
+    if "category_prior_std" not in stored.get("teacher", {}):
+        cfg.teacher.category_prior_std = 0.0
     cfg.method = checkpoint_method(data)
     get_method(cfg.method)
     return cfg

@@ -50,11 +50,14 @@ class TeacherCfg:
     """Output size of g: the embedding size of the gate's multi-head attention."""
     num_heads: int = 4
     """Heads of the gate's multi-head attention."""
-    load_balance_coef: float = 0.0
+    load_balance_coef: float = 0.5
     """Weight of the load-balancing loss mean_i (u_i - 1/K)^2 on the gate's mean usage u (0 = off)."""
-    routing_coef: float = 0.0
+    routing_coef: float = 0.05
     """Weight of the mutual information I(T; E) between the terrain category and the gate on each batch,
     subtracted from PPO's loss (0 = off; ``vmts.policies.experts.batch_routing_information``)."""
+    category_prior_std: float = 1.0
+    """Initial spread of the gate's category prior, a learned logit per (category, expert) (0 = no prior).
+    The three routing settings are chosen by measurement: ``docs/mixture_of_experts.md``."""
 
 
 @dataclass
@@ -259,7 +262,7 @@ def validate_train_cfg(cfg: TrainCfg) -> TrainCfg:
             raise ValueError(f"teacher.{name} must be an integer >= 1, got {v!r}")
     if t.gate_dim % t.num_heads:
         raise ValueError(f"teacher.gate_dim {t.gate_dim} must be a multiple of teacher.num_heads {t.num_heads}")
-    for name in ("load_balance_coef", "routing_coef"):
+    for name in ("load_balance_coef", "routing_coef", "category_prior_std"):
         if not getattr(t, name) >= 0:
             raise ValueError(f"teacher.{name} must be >= 0, got {getattr(t, name)!r}")
     for name in ("velocity_coef", "clearance_coef", "height_map_coef", "next_frame_coef", "kl_coef"):

@@ -95,6 +95,7 @@ class Method:
                 num_heads=t.num_heads,
                 load_balance_coef=t.load_balance_coef,
                 routing_coef=t.routing_coef,
+                category_prior_std=t.category_prior_std,
             )
         elif self.actor_class is DepthStudent:
             st = cfg.student
