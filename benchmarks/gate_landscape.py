@@ -104,7 +104,8 @@ def train_gate(data: dict, category: torch.Tensor, weights: dict[str, float], st
             break
         rows = torch.randint(0, x.shape[0], (6144,), generator=g)
         a = gate(rows)
-        loss = weights["balance"] * load_balance_loss(a) - weights["routing"] * batch_routing_information(a, onehot[rows])
+        loss = weights["balance"] * load_balance_loss(a)
+        loss = loss - weights["routing"] * batch_routing_information(a, onehot[rows])
         if weights["entropy"] > 0:
             loss = loss + weights["entropy"] * gate_entropy(a).mean()
         opt.zero_grad()
