@@ -119,17 +119,44 @@ def test_top_level_reaches_paper_claims():
 
 
 def test_curriculum_promote_demote():
-    levels = torch.tensor([3, 3, 3, 0, 9, 3])
-    walked = torch.tensor([4.5, 1.0, 1.0, 0.0, 5.0, 4.5])  # straight-line distance from the spawn
-    progress = torch.tensor([4.5, 1.0, 6.0, 0.0, 5.0, 3.5])  # credited along the commanded path
-    asked = torch.tensor([10.0, 10.0, 10.0, 10.0, 10.0, 6.0])
-    new = update_levels(
-        levels, walked, progress, asked, tile_size_m=8.0, num_levels=10, generator=torch.Generator().manual_seed(0)
-    )
-    # up, down (1 < 5), stay (an arc: 1 m from the spawn but 6 >= 5 m along the command), clipped at 0
+    levels = torch.tensor([3, 3, 3, 0, 9, 3, 3, 3])
+    walked = torch.tensor([4.5, 1.0, 1.0, 0.0, 5.0, 4.5, 3.0, 3.0])  # straight-line distance from the spawn
+    progress = torch.tensor([8.0, 1.0, 6.0, 0.0, 9.0, 3.5, 8.0, 7.0])  # credited along the commanded path
+    asked = torch.tensor([10.0, 10.0, 10.0, 10.0, 10.0, 6.0, 10.0, 10.0])
+    survived = torch.tensor([True, True, True, True, True, True, False, True])
+    new = update_levels(levels, walked, progress, asked, survived, 10, 2.0, 0.75, torch.Generator().manual_seed(0))
+    # up (8 >= 0.75 x 10), down (1 < 5), stay (an arc: 1 m from the spawn but 6 >= 5 m along it), clipped at 0
     assert new[:4].tolist() == [4, 2, 3, 0]
     assert 0 <= int(new[4]) < 10  # solved the top level -> a random level
-    assert int(new[5]) == 3  # 4.5 m from the spawn but credited only 3.5 m (< 4): not promoted, 3.5 >= 3: stays
+    assert int(new[5]) == 3  # out of the centre but credited 3.5 of 6 m (< 4.5): not promoted, >= 3: stays
+    assert int(new[6]) == 3  # fell: never promoted, credited 8 >= 5: not demoted
+    assert int(new[7]) == 3  # credited 7 of 10 m (< 7.5): stays
+
+
+def test_curriculum_promotes_ideal_trackers_out_of_the_centre_and_no_faller_staller_or_drifter():
+    from vmts.envs.commands import ideal_tracker_episodes
+    from vmts.envs.config import CommandsCfg
+
+    cfg = TerrainCfg()
+    far = cfg.promote_threshold_m
+    assert far == 2.0  # out of the 2 m x 2 m platform
+    distance, progress, asked = ideal_tracker_episodes(CommandsCfg(), 2000, torch.Generator().manual_seed(0))
+    n = len(distance)
+    start = torch.full((n,), 4)
+    lived = torch.ones(n, dtype=torch.bool)
+
+    def rule(d: torch.Tensor, p: torch.Tensor, a: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+        return update_levels(start, d, p, a, s, cfg.num_levels, far, cfg.promote_tracking)
+
+    new = rule(distance, progress, asked, lived)
+    out = distance > far  # the episodes whose commands carry the robot out of the centre
+    assert 0.7 < float(out.float().mean()) < 0.9
+    assert float((new[out] > 4).float().mean()) >= 0.9 and not (new < 4).any()
+    assert not (rule(distance, progress, asked, ~lived) > 4).any()  # the same walks ended by a fall
+    assert not (rule(torch.zeros(n), torch.zeros(n), asked, lived) > 4).any()  # stalled at the spawn
+    assert not (rule(distance, torch.zeros(n), torch.zeros(n), lived) > 4).any()  # drifted with no command
+    slow = rule(0.7 * distance, 0.7 * progress, asked, lived)  # 70% of every command: not competent yet
+    assert not (slow > 4).any() and not (slow < 4).any()
 
 
 def test_height_map_layout_and_yaw_on_a_hand_built_slope():
@@ -245,13 +272,14 @@ def test_level_stats_per_type():
     assert terrain.level_stats() == {"terrain_level": 1.25, "terrain_level/plane": 0.5, "terrain_level/rough": 2.0}
 
 
-@pytest.mark.parametrize(("promote_m", "expected"), [(None, [1, 0]), (3.0, [2, 0])])
+@pytest.mark.parametrize(("promote_m", "expected"), [(None, [2, 0]), (3.0, [1, 0])])
 def test_curriculum_reset_uses_the_configured_promotion_distance(promote_m, expected):
-    # both robots walked 3.5 m out and were credited 3.5 m of a 5 m command: promoted past 3 m only;
-    # the second was credited 1 m of 5 m: demoted either way
+    # both robots walked 2.5 m out and were credited 2.5 m of a 3 m command: promoted past 2 m only;
+    # the second was credited 1 m of 3 m: demoted either way
     cfg = small_cfg(proportions={"plane": 1.0}, promote_distance_m=promote_m)
     terrain = TileTerrain(cfg, 2, "cpu", torch.Generator().manual_seed(0))
     terrain.levels[:] = 1
     ids = torch.tensor([0, 1])
-    terrain.reset(ids, torch.tensor([3.5, 3.5]), torch.tensor([3.5, 1.0]), torch.tensor([5.0, 5.0]))
+    alive = torch.tensor([True, True])
+    terrain.reset(ids, torch.tensor([2.5, 2.5]), torch.tensor([2.5, 1.0]), torch.tensor([3.0, 3.0]), alive)
     assert terrain.levels.tolist() == expected

@@ -410,7 +410,7 @@ class LocomotionEnv(VecEnv):
             walked = torch.linalg.norm(self.base_pos_w[ids, :2] - self.episode_start_xy[ids], dim=1)
             left_s = torch.clamp(self.max_episode_length - self.episode_length_buf[ids], min=0).float() * self.dt
             asked = self.commanded_m[ids] + torch.linalg.norm(self.commands[ids, :2], dim=1) * left_s
-            self.terrain.reset(ids, walked, self.path_progress_m[ids], asked)
+            self.terrain.reset(ids, walked, self.path_progress_m[ids], asked, self.extras["time_outs"][ids])
         self.assign_tiles(ids)
 
         def u(*shape: int) -> torch.Tensor:

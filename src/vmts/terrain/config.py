@@ -82,16 +82,19 @@ class TerrainCfg:
     obstacle_max_m: float = 0.20
     """Obstacle height at d = 1."""
     curriculum: bool = True
-    """Move robots between levels at reset (promote > half a tile, demote < half the command)."""
+    """Move robots between levels at reset (``vmts.terrain.curriculum``: promote a robot that lived its
+    episode, left the tile's centre and tracked its commands; demote one credited < half its command)."""
     promote_distance_m: float | None = None
     """Distance (m) a robot must end from its spawn, and be credited along its commands, to be
-    promoted; None = half a tile (legged_gym). A shorter one promotes more of the episodes a slow
-    command allows (see ``benchmarks/curriculum_rule.py``)."""
+    promoted; None = out of the flat centre, twice ``platform_half_m`` (legged_gym: half a tile,
+    which the paper's commands rarely carry a robot; see ``benchmarks/curriculum_rule.py``)."""
+    promote_tracking: float = 0.75
+    """Share of its commanded distance a robot must be credited along the commands to be promoted."""
 
     @property
     def promote_threshold_m(self) -> float:
-        """The promotion distance: ``promote_distance_m``, or half a tile."""
-        return 0.5 * self.tile_size_m if self.promote_distance_m is None else self.promote_distance_m
+        """The promotion distance: ``promote_distance_m``, or twice the platform's half-width."""
+        return 2.0 * self.platform_half_m if self.promote_distance_m is None else self.promote_distance_m
 
     max_init_level: int | None = None
     """Initial levels are drawn from 0 .. max_init_level; None = min(5, num_levels - 1) (legged_gym
@@ -165,6 +168,16 @@ def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
         raise ValueError(
             f"terrain.promote_distance_m must be None or a distance in (0, half a tile = {0.5 * cfg.tile_size_m}] m "
             f"(a robot spawned at the centre cannot end farther and stay on its tile), got {cfg.promote_distance_m!r}"
+        )
+    if not (isinstance(cfg.promote_tracking, int | float) and 0.0 <= cfg.promote_tracking <= 1.0):
+        raise ValueError(
+            "terrain.promote_tracking must be a share of the commanded distance in [0, 1], "
+            f"got {cfg.promote_tracking!r}"
+        )
+    if cfg.curriculum and cfg.promote_distance_m is None and not 0.0 < cfg.promote_threshold_m <= 0.5 * cfg.tile_size_m:
+        raise ValueError(
+            f"terrain.platform_half_m {cfg.platform_half_m} sets a promotion distance of {cfg.promote_threshold_m} m, "
+            f"beyond half a tile ({0.5 * cfg.tile_size_m} m); set terrain.promote_distance_m"
         )
     if cfg.max_init_level is not None and (
         not isinstance(cfg.max_init_level, int) or not 0 <= cfg.max_init_level < cfg.num_levels

@@ -1,22 +1,28 @@
-"""The terrain curriculum rule of Rudin et al. (2022), measured along the commanded path.
+"""The terrain curriculum rule: promote the robots that walked out of their tile's easy centre as told.
 
-legged_gym promotes a robot that walked more than half a tile from its spawn and demotes one whose
-straight-line distance from the spawn is below half the commanded distance. With a yaw-rate
-command a perfect tracker walks an arc, whose chord can be far below its path length, so that rule
-demotes robots for tracking well; and a robot that overshoots its command (or drifts without one)
-walks off the tile's centre and is promoted for tracking badly. Here both tests use the progress
-*credited along the commanded direction* (:func:`credited_progress`, summed over the episode): each
-policy step credits the displacement projected on the commanded direction, capped at the commanded
-|v_cmd| dt, so walking faster than asked, sideways, or without a command earns nothing.
+legged_gym (Rudin et al. 2022) and Isaac Lab promote a robot that ended more than half a tile from its
+spawn and demote one whose straight-line distance from the spawn is below half the commanded
+distance. With this project's commands (the paper's ranges: at most 0.5 m/s forward, re-aimed every
+10 s, heading commands) a robot that tracks every command perfectly ends past half an 8 m tile in
+only 36% of its episodes (``benchmarks/curriculum_rule.py``), so the curriculum holds competent
+walkers on easy rows; and with a yaw-rate command a perfect tracker walks an arc whose chord is
+far below its path length, so the straight-line test demotes robots for tracking well.
 
-- promotion: legged_gym's test (ended more than half a tile from the spawn, i.e. left the easy
-  centre of its tile) *and* a credited progress above half a tile (``TerrainCfg.promote_distance_m``
-  sets another distance for both tests);
-- demotion: credited progress below half the commanded distance (and not promoted).
+Here the tests read the progress *credited along the commanded direction* (:func:`credited_progress`,
+summed over the episode: each policy step credits the displacement projected on the commanded
+direction, capped at the commanded |v_cmd| dt, so walking faster than asked, sideways, or without a
+command earns nothing), and promotion is scaled by what the commands asked for:
 
-A robot that tracks its command exactly has credited progress = commanded distance >= its distance
-from the spawn (an arc is longer than its chord), so it is never demoted and is promoted exactly
-when legged_gym would promote it; one that falls, stalls or only overshoots is not.
+- promotion: the robot lived its whole episode (no fall), ended out of the tile's easy centre
+  (farther than ``TerrainCfg.promote_threshold_m`` from its spawn: by default twice the flat
+  platform's half-width, 2 m, which on stairs is past the first steps in every direction), was
+  credited at least that far, and was credited at least ``promote_tracking`` (0.75) of the
+  distance its commands asked for;
+- demotion: credited progress below half the commanded distance (and not promoted), as legged_gym.
+
+So a robot that tracks exactly is never demoted (its credit is the commanded distance) and is
+promoted in every episode whose commands carry it out of the centre (79% of the sampler's episodes);
+one that falls, stalls, drifts without a command or walks under 3/4 of its commands is not.
 """
 
 from __future__ import annotations
@@ -69,17 +75,15 @@ def update_levels(
     distance_m: torch.Tensor,
     progress_m: torch.Tensor,
     command_distance_m: torch.Tensor,
-    tile_size_m: float,
+    survived: torch.Tensor,
     num_levels: int,
+    promote_distance_m: float,
+    promote_tracking: float,
     generator: torch.Generator | None = None,
-    promote_distance_m: float | None = None,
 ) -> torch.Tensor:
-    """New levels of robots at reset.
+    """New levels of robots at reset (the rule of this module's docstring).
 
-    Promote a robot that ended more than half a tile (or ``promote_distance_m``) from its spawn
-    *and* was credited more than that along its commands; demote one whose credited progress is
-    below half its commanded distance (and was not promoted). Robots that solve the top level are
-    sent to a random level; levels never go below 0.
+    Robots that solve the top level are sent to a random level; levels never go below 0.
 
     Args:
         levels: [K] current levels.
@@ -89,14 +93,19 @@ def update_levels(
         command_distance_m: [K] the distance the commands asked for over a whole episode
             (|v_cmd_xy| integrated over the time lived, plus the current |v_cmd_xy| over the time
             left, so a robot that falls early is measured against the full episode).
-        tile_size_m: Tile side.
+        survived: [K] the episode ended by its time limit (not by a fall or a bad state).
         num_levels: Number of levels.
+        promote_distance_m: Distance from the spawn, and credit, a promotion needs (m).
+        promote_tracking: Share of the commanded distance a promotion must be credited.
         generator: RNG of the random level of top-level robots.
-        promote_distance_m: Promotion distance (m); None = half a tile (legged_gym).
 
     """
-    far = 0.5 * tile_size_m if promote_distance_m is None else promote_distance_m
-    up = (distance_m > far) & (progress_m > far)
+    up = (
+        survived
+        & (distance_m > promote_distance_m)
+        & (progress_m > promote_distance_m)
+        & (progress_m >= promote_tracking * command_distance_m)
+    )
     down = (progress_m < 0.5 * command_distance_m) & ~up
     new = levels + up.long() - down.long()
     solved = new >= num_levels

@@ -58,6 +58,7 @@ class FlatTerrain:
         distance_m: torch.Tensor,
         progress_m: torch.Tensor,
         command_distance_m: torch.Tensor,
+        survived: torch.Tensor,
     ) -> None:
         """No curriculum on flat ground."""
 

@@ -112,6 +112,7 @@ class TileTerrain:
         distance_m: torch.Tensor,
         progress_m: torch.Tensor,
         command_distance_m: torch.Tensor,
+        survived: torch.Tensor,
     ) -> None:
         """Apply the curriculum to envs being reset (the env then swaps in their new tiles' models).
 
@@ -123,10 +124,11 @@ class TileTerrain:
                 distance_m,
                 progress_m,
                 command_distance_m,
-                self.cfg.tile_size_m,
+                survived,
                 self.cfg.num_levels,
-                self.generator,
                 self.cfg.promote_threshold_m,
+                self.cfg.promote_tracking,
+                self.generator,
             )
 
     def level_stats(self) -> dict[str, float]:

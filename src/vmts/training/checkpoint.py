@@ -125,7 +125,8 @@ def load_train_cfg(checkpoint: str | Path) -> tuple[TrainCfg, dict]:
 
     Checkpoints written before the method registry hold no method: they are ``blind``; those written
     before heading commands trained with uniform yaw-rate commands and keep them; those written before
-    the paper's 4 gate categories and the gate's category prior keep the 7 tile types and no prior.
+    the paper's 4 gate categories and the gate's category prior keep the 7 tile types and no prior, and
+    those written before the tracking test of promotion keep legged_gym's half-tile promotion distance.
     """
     data = load_checkpoint(checkpoint)
     data.setdefault("_path", str(checkpoint))
@@ -146,6 +147,11 @@ def train_cfg_of(data: dict) -> TrainCfg:
         cfg.env.terrain_categories = "types"
     if "category_prior_std" not in stored.get("teacher", {}):
         cfg.teacher.category_prior_std = 0.0
+    terrain = stored.get("env", {}).get("terrain", {})
+    if terrain and "promote_tracking" not in terrain:  # legged_gym's distance, no tracking share
+        cfg.env.terrain.promote_tracking = 0.0
+        if cfg.env.terrain.promote_distance_m is None:
+            cfg.env.terrain.promote_distance_m = 0.5 * cfg.env.terrain.tile_size_m
     cfg.method = checkpoint_method(data)
     get_method(cfg.method)
     return cfg
