@@ -382,8 +382,8 @@ CPU_WEIGHTS: dict[str, float] = {
 }
 """A compact subset, legged_gym-scaled, that learns on flat ground within minutes on a 2-core CPU.
 
-The CPU feasibility probe (shared/reference/engines.md) learned a blind flat gait with exactly
-these terms in 24 minutes; the paper's full table, with its large air-time and balance weights,
+A 2-core CPU probe run before this project learned a blind flat gait with exactly these terms in
+24 minutes; the paper's full table, with its large air-time and balance weights,
 is available as the ``paper`` reward set.
 """
 

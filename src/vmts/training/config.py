@@ -10,7 +10,7 @@ from vmts.envs.config import EnvCfg, validate_env_cfg
 
 @dataclass
 class PPOCfg:
-    """rsl_rl PPO hyper-parameters (the field's defaults, see shared/reference/algorithms.md)."""
+    """rsl_rl PPO hyper-parameters (rsl_rl's and legged_gym's defaults for locomotion)."""
 
     clip_param: float = 0.2
     num_learning_epochs: int = 5
