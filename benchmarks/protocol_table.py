@@ -1,0 +1,69 @@
+"""A markdown table of ``vmts eval --protocol paper`` results, per terrain type, side by side.
+
+Run:  python benchmarks/protocol_table.py --evals NAME=EVAL.json [NAME=EVAL.json ...] [--out TABLE.md]
+
+Each cell is the mean over the eval's seeds +- the 95% half-width over seeds (``policy_ci95``) of the
+survival time (s, of the protocol's 100 s) and of the linear-velocity error (m/s); the first row is all
+terrain types together, then one row per type, and the last row the base-height error (m).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def _cell(mean: dict, ci: dict) -> str:
+    s, v = mean["survival_time_s"], mean["lin_vel_error_m_s"]
+    return f"{s:.1f} +- {ci.get('survival_time_s', 0.0):.1f} s / {v:.3f} +- {ci.get('lin_vel_error_m_s', 0.0):.3f}"
+
+
+def table(evals: dict[str, dict]) -> str:
+    """The markdown table of ``evals`` (name -> a paper-protocol eval JSON)."""
+    names = list(evals)
+    first = evals[names[0]]["policy"]["per_terrain_type"]
+    lines = [
+        "| terrain | " + " | ".join(f"{n}: survival / vel. error" for n in names) + " |",
+        "|---|" + "---|" * len(names),
+    ]
+    lines.append("| all | " + " | ".join(_cell(e["policy"], e.get("policy_ci95", {})) for e in evals.values()) + " |")
+    for t in first:
+        cells = []
+        for e in evals.values():
+            m = e["policy"]["per_terrain_type"].get(t)
+            ci = e.get("policy_ci95", {}).get("per_terrain_type", {}).get(t, {})
+            cells.append(_cell(m, ci) if m else "-")
+        lines.append(f"| {t} ({first[t]['num_robots']} robots) | " + " | ".join(cells) + " |")
+    heights = [
+        f"{e['policy']['base_height_error_m']:.4f} +- {e.get('policy_ci95', {}).get('base_height_error_m', 0.0):.4f} m"
+        for e in evals.values()
+    ]
+    lines.append("| base height error | " + " | ".join(heights) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--evals", nargs="+", required=True, help="NAME=path/to/eval.json")
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args()
+    evals = {}
+    for item in args.evals:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not Path(path).is_file():
+            raise SystemExit(f"--evals entries must be NAME=EXISTING_FILE.json, got {item!r}")
+        data = json.loads(Path(path).read_text())
+        if data.get("protocol") != "paper":
+            raise SystemExit(f"{path} is a {data.get('protocol')!r}-protocol eval; expected --protocol paper")
+        evals[name] = data
+    seeds = {n: e.get("seeds") for n, e in evals.items()}
+    out = table(evals) + f"\nSeeds: {seeds}; mean over seeds +- 95% half-width.\n"
+    print(out)
+    if args.out:
+        args.out.write_text(out)
+        print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
