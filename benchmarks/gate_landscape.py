@@ -26,8 +26,8 @@ import torch
 from machine import write_results
 
 from vmts.envs.locomotion import LocomotionEnv
-from vmts.envs.observations import CATEGORY_MAPS
 from vmts.policies.experts import batch_routing_information, gate_entropy, load_balance_loss
+from vmts.terrain.categories import CATEGORY_MAPS
 from vmts.training.config import preset
 from vmts.training.methods import apply_method
 from vmts.training.runner import build_algorithm_for

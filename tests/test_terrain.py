@@ -283,3 +283,13 @@ def test_curriculum_reset_uses_the_configured_promotion_distance(promote_m, expe
     alive = torch.tensor([True, True])
     terrain.reset(ids, torch.tensor([2.5, 2.5]), torch.tensor([2.5, 1.0]), torch.tensor([3.0, 3.0]), alive)
     assert terrain.levels.tolist() == expected
+
+
+def test_every_category_map_covers_every_tile_type_and_names_its_categories():
+    from vmts.terrain.categories import CATEGORY_MAPS, CATEGORY_NAMES, terrain_category
+
+    for name, table in CATEGORY_MAPS.items():
+        assert len(table) == len(TERRAIN_TYPES), name
+        assert sorted(set(table)) == list(range(len(CATEGORY_NAMES[name]))), name
+    one_hot = terrain_category(torch.arange(len(TERRAIN_TYPES)), "paper")
+    assert one_hot.argmax(dim=1).tolist() == [0, 1, 1, 2, 3, 3, 3] and one_hot.shape == (7, 4)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from vmts.envs.rewards import REWARD_SETS, REWARD_TERMS, RewardParams
 from vmts.sensors.depth_camera import DepthCameraCfg
 from vmts.sensors.height_map import HeightMapCfg
+from vmts.terrain.categories import CATEGORY_MAPS
 from vmts.terrain.config import TerrainCfg, validate_terrain_cfg
 
 
@@ -197,7 +198,7 @@ class EnvCfg:
     """Privileged height map of the critic and teacher (on flat ground too, where it is constant)."""
     terrain_categories: str = "paper"
     """Terrain category t_p of the teacher's gate: "paper" (one-hot of the paper's 4 categories plane /
-    slope / rough / stairs, see ``vmts.envs.observations.CATEGORY_MAPS``) or "types" (one-hot of the 7
+    slope / rough / stairs, see ``vmts.terrain.categories.CATEGORY_MAPS``) or "types" (one-hot of the 7
     tile types)."""
     commands: CommandsCfg = field(default_factory=CommandsCfg)
     noise: NoiseCfg = field(default_factory=NoiseCfg)
@@ -298,8 +299,6 @@ def validate_env_cfg(cfg: EnvCfg) -> EnvCfg:
             f"({cfg.sim_dt_s * cfg.decimation} s)"
         )
     validate_terrain_cfg(cfg.terrain)
-    from vmts.envs.observations import CATEGORY_MAPS
-
     if cfg.terrain_categories not in CATEGORY_MAPS:
         raise ValueError(
             f"unknown env.terrain_categories {cfg.terrain_categories!r}; expected one of {sorted(CATEGORY_MAPS)}"

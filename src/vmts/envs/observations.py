@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING
 
 import torch
 
+from vmts.terrain.categories import terrain_category
+
 if TYPE_CHECKING:
     from vmts.envs.locomotion import LocomotionEnv
 
@@ -79,25 +81,6 @@ FOOT_CLEARANCE_SCALE = 10.0
 
 def _height_map(env: LocomotionEnv) -> torch.Tensor:
     return env.height_map_obs
-
-
-CATEGORY_MAPS: dict[str, tuple[int, ...]] = {
-    "types": (0, 1, 2, 3, 4, 5, 6),
-    "paper": (0, 1, 1, 2, 3, 3, 3),
-}
-"""Terrain category of each tile type (``vmts.terrain.TERRAIN_TYPES`` order), per ``env.terrain_categories``.
-
-"types": one category per type (7). "paper": the paper's 4 categories plane / slope / rough /
-stairs; slopes up and down are "slope", stairs up and down are "stairs", and the discrete obstacles
-are read as "stairs" too: like stairs they are box edges that the feet must clear (rough ground is
-a continuous surface). Flat ground (``terrain.kind = "flat"``) is category 0, "plane".
-"""
-
-
-def terrain_category(type_index: torch.Tensor, categories: str) -> torch.Tensor:
-    """[N, C] one-hot terrain category of [N] tile type indices."""
-    table = torch.tensor(CATEGORY_MAPS[categories], device=type_index.device)
-    return torch.nn.functional.one_hot(table[type_index], max(CATEGORY_MAPS[categories]) + 1).float()
 
 
 def _terrain_type(env: LocomotionEnv) -> torch.Tensor:

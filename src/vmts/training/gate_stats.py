@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import torch
 
-from vmts.envs.observations import CATEGORY_MAPS
 from vmts.policies.experts import gate_entropy, routing_mutual_information
+from vmts.terrain.categories import CATEGORY_MAPS
 
 
 class GateStats:
