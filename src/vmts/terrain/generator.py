@@ -233,3 +233,23 @@ def _side(x: float, y: float) -> int:
     if abs(y) >= abs(x):
         return 0 if y > 0 else 1
     return 2 if x > 0 else 3
+
+
+GROUND_HALF_M = 50.0
+"""The flat ground around a tile reaches this far from the centre."""
+
+
+def frame_boxes(tile_size_m: float) -> np.ndarray:
+    """[4, 6] the flat ground around a tile (top at z = 0) as (centre, half sizes) rows."""
+    half = tile_size_m / 2
+    w = 0.5 * (GROUND_HALF_M - half)
+    c = half + w
+    return np.array(
+        [
+            [0, c, -0.5, GROUND_HALF_M, w, 0.5],
+            [0, -c, -0.5, GROUND_HALF_M, w, 0.5],
+            [c, 0, -0.5, w, half, 0.5],
+            [-c, 0, -0.5, w, half, 0.5],
+        ],
+        dtype=np.float64,
+    )

@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vmts.terrain.generator import Tile
-from vmts.terrain.tiles import frame_boxes
+from vmts.terrain.generator import Tile, frame_boxes
 
 _BOX_FACES = np.array(
     [

@@ -17,11 +17,9 @@ import torch
 
 from vmts.terrain.config import TERRAIN_TYPES, TerrainCfg, validate_terrain_cfg
 from vmts.terrain.curriculum import update_levels
-from vmts.terrain.generator import Tile, column_types, generate_tiles, hfield_data
+from vmts.terrain.generator import Tile, column_types, frame_boxes, generate_tiles, hfield_data
 from vmts.terrain.heights import TileHeights, box_raster
-
-GROUND_HALF_M = 50.0
-"""The flat ground around a tile reaches this far from the centre."""
+from vmts.terrain.mesh import tile_mesh
 
 
 class TileTerrain:
@@ -86,8 +84,6 @@ class TileTerrain:
 
     def meshes(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """Triangle mesh (vertices, faces) of every tile's world, for ray casting."""
-        from vmts.terrain.mesh import tile_mesh
-
         return [tile_mesh(t, self.cfg.tile_size_m) for t in self.tiles]
 
     def terrain_type(self) -> torch.Tensor:
@@ -173,22 +169,6 @@ def add_tile_to_spec(spec: mujoco.MjSpec, tile: Tile, cfg: TerrainCfg) -> None:
         for k in np.flatnonzero(groups == g).tolist():
             box = tile.boxes[k]
             _ground(body, f"terrain_box_{k}", mujoco.mjtGeom.mjGEOM_BOX, box[:3].tolist(), box[3:].tolist())
-
-
-def frame_boxes(tile_size_m: float) -> np.ndarray:
-    """[4, 6] the flat ground around a tile (top at z = 0) as (centre, half sizes) rows."""
-    half = tile_size_m / 2
-    w = 0.5 * (GROUND_HALF_M - half)
-    c = half + w
-    return np.array(
-        [
-            [0, c, -0.5, GROUND_HALF_M, w, 0.5],
-            [0, -c, -0.5, GROUND_HALF_M, w, 0.5],
-            [c, 0, -0.5, w, half, 0.5],
-            [-c, 0, -0.5, w, half, 0.5],
-        ],
-        dtype=np.float64,
-    )
 
 
 def _ground(body: mujoco.MjsBody, name: str, kind: mujoco.mjtGeom, pos: list, size: list, hfield: str = "") -> None:
