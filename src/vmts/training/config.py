@@ -250,11 +250,12 @@ def preset(name: str) -> TrainCfg:
 
 
 def validate_train_cfg(cfg: TrainCfg) -> TrainCfg:
-    """Check the run's values; raise ``ValueError`` naming the bad one."""
-    validate_env_cfg(cfg.env)
-    from vmts.training.methods import get_method
+    """Check the run's values; raise ``ValueError`` naming the bad one.
 
-    get_method(cfg.method)
+    The method's name is checked where it is looked up (``vmts.training.methods.apply_method``, which
+    the trainer calls first), so this module does not import the method registry that imports it.
+    """
+    validate_env_cfg(cfg.env)
     t = cfg.teacher
     for name in ("encoding_dim", "num_experts", "gate_dim", "num_heads"):
         v = getattr(t, name)
