@@ -185,3 +185,24 @@ def test_resume_removes_leftover_temporary_checkpoints(ws, tmp_path):
     t = Trainer(cfg)
     assert t.run_dir == run and not (run / "model_7.pt.tmp").exists()
     t.close()
+
+
+def test_help_goes_to_stdout_and_an_unknown_command_to_stderr(capsys):
+    from vmts.cli import main
+
+    assert main(["--help"]) == 0
+    out = capsys.readouterr()
+    assert out.out.startswith("usage: vmts") and out.err == ""
+    assert main(["bogus"]) == 2
+    assert "unknown command 'bogus'" in capsys.readouterr().err
+
+
+def test_ctrl_c_outside_training_is_one_line_and_exit_130(capsys, monkeypatch):
+    from vmts import cli
+
+    def interrupted(argv: list[str]) -> int:
+        raise KeyboardInterrupt
+
+    monkeypatch.setitem(cli.COMMANDS, "eval", interrupted)
+    assert cli.main(["eval"]) == 130
+    assert capsys.readouterr().err == "vmts eval: interrupted\n"

@@ -129,22 +129,28 @@ COMMANDS = {
 }
 
 
+USAGE = "usage: vmts {train,eval,play,plot,terrain,depth,export,reproduce} [options]   (vmts <command> --help)"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``vmts`` console script."""
     argv = sys.argv[1:] if argv is None else argv
-    if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
-        if argv and argv[0] not in ("-h", "--help"):
+    if argv and argv[0] in ("-h", "--help"):
+        print(USAGE)  # asked for: stdout, success
+        return 0
+    if not argv or argv[0] not in COMMANDS:
+        if argv:
             print(f"vmts: unknown command {argv[0]!r}; expected one of {sorted(COMMANDS)}", file=sys.stderr)
-        print(
-            "usage: vmts {train,eval,play,plot,terrain,depth,export,reproduce} [options]   (vmts <command> --help)",
-            file=sys.stderr,
-        )
-        return 0 if argv and argv[0] in ("-h", "--help") else 2
+        print(USAGE, file=sys.stderr)
+        return 2
     try:
         return COMMANDS[argv[0]](argv[1:])
     except ValueError as exc:  # bad config values, unknown names, bad checkpoints
         print(f"vmts {argv[0]}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C outside training (which saves and stops on its own)
+        print(f"vmts {argv[0]}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
