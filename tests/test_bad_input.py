@@ -206,3 +206,18 @@ def test_ctrl_c_outside_training_is_one_line_and_exit_130(capsys, monkeypatch):
     monkeypatch.setitem(cli.COMMANDS, "eval", interrupted)
     assert cli.main(["eval"]) == 130
     assert capsys.readouterr().err == "vmts eval: interrupted\n"
+
+
+def test_eval_summary_line_quotes_the_headline_figures():
+    from vmts.evaluation.evaluate import summary_line
+
+    result = {
+        "method": "blind",
+        "iteration": 7,
+        "seeds": [1, 2, 3],
+        "policy": {"survival_time_s": 12.34, "lin_vel_error_m_s": 0.2, "base_height_error_m": 0.01},
+        "policy_ci95": {"survival_time_s": 1.0},
+    }
+    assert summary_line(result) == (
+        "summary: survival 12.3 +- 1.0 s, velocity error 0.200 m/s, height error 0.0100 m (blind, iteration 7, 3 seed(s))"
+    )

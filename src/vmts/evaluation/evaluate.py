@@ -26,6 +26,7 @@ import copy
 import json
 import math
 import platform
+import sys
 from dataclasses import asdict, dataclass
 
 import torch
@@ -336,7 +337,23 @@ def run_eval_cli(cfg: EvalCfg) -> int:
     print(text)
     if cfg.output:
         atomic_write_text(cfg.output, text + "\n")
+    print(summary_line(result), file=sys.stderr)  # stdout stays one JSON document
     return 0
+
+
+def summary_line(result: dict) -> str:
+    """One line of an eval's headline figures (the policy's mean over seeds, with 95% half-widths if any)."""
+    p, ci = result["policy"], result.get("policy_ci95", {})
+
+    def fig(key: str, fmt: str) -> str:
+        return format(p[key], fmt) + (f" +- {format(ci[key], fmt)}" if key in ci else "")
+
+    seeds = result.get("seeds", [])
+    return (
+        f"summary: survival {fig('survival_time_s', '.1f')} s, velocity error {fig('lin_vel_error_m_s', '.3f')} m/s, "
+        f"height error {fig('base_height_error_m', '.4f')} m ({result.get('method', '?')}, iteration "
+        f"{result.get('iteration', '?')}, {len(seeds) or 1} seed(s))"
+    )
 
 
 EVAL_JSON_KEYS = ("checkpoint", "iteration", "policy", "settings")
