@@ -219,5 +219,6 @@ def test_eval_summary_line_quotes_the_headline_figures():
         "policy_ci95": {"survival_time_s": 1.0},
     }
     assert summary_line(result) == (
-        "summary: survival 12.3 +- 1.0 s, velocity error 0.200 m/s, height error 0.0100 m (blind, iteration 7, 3 seed(s))"
+        "summary: survival 12.3 +- 1.0 s, velocity error 0.200 m/s, height error 0.0100 m "
+        "(blind, iteration 7, 3 seed(s))"
     )
