@@ -37,7 +37,7 @@ class DepthVideoCfg:
     duration_s: float = 4.0
     command: tuple[float, float, float] = (0.4, 0.0, 0.0)
     """Fixed (v_x, v_y, yaw rate) command."""
-    output: str = "results/depth.mp4"
+    output: str = "logs/depth.mp4"
     """Video path; ``_strip.png`` is written beside it."""
     height: int = 240
     """Frame height in pixels (the depth image is scaled to it)."""

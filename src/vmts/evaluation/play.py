@@ -36,7 +36,7 @@ class PlayCfg:
     """Length of the recording."""
     command: tuple[float, float, float] = (0.4, 0.0, 0.0)
     """Fixed (v_x, v_y, yaw rate) command of the played robot."""
-    output: str = "results/play.mp4"
+    output: str = "logs/play.mp4"
     """Video path (.mp4 or .gif); a ``_strip.png`` and ``_traj.png`` are written beside it."""
     width: int = 480
     height: int = 360

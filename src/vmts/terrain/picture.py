@@ -28,7 +28,7 @@ class TerrainPictureCfg:
     """``vmts terrain``: draw the world of a terrain config."""
 
     terrain: TerrainCfg = field(default_factory=_curriculum_cfg)
-    output: str = "results/terrain.png"
+    output: str = "logs/terrain.png"
     """PNG to write."""
     resolution_m: float = 0.05
     """Sampling of the top-down height image."""
