@@ -220,7 +220,9 @@ def test_plot_draws_gates_and_comparisons(vmts_run, tmp_path):
 
     run, _, _ = vmts_run
     plot_curves(PlotCfg(run=(str(run),), output=str(tmp_path / "lc.png")))
-    assert (tmp_path / "lc.png").is_file() and (run / "gates.png").is_file()
+    assert (tmp_path / "lc.png").is_file() and (tmp_path / "lc_gates.png").is_file()  # nothing in the run
+    plot_curves(PlotCfg(run=(str(run),)))
+    assert (run / "learning_curve.png").is_file() and (run / "gates.png").is_file()
     types, rows = gate_table(read_metrics(run), window=1.0)
     assert types and all(abs(sum(r) - 1.0) < 1e-6 for r in rows)  # mean of distributions is one
     out = plot_curves(PlotCfg(run=(str(run), str(run)), labels=("a", "b"), output=str(tmp_path / "cmp.png")))

@@ -25,7 +25,8 @@ class PlotCfg:
     run: tuple[str, ...]
     """Run folder(s) (each holds metrics.csv) written by ``vmts train``; several = a comparison."""
     output: str = ""
-    """PNG path; default <run>/learning_curve.png, or comparison.png beside the first run."""
+    """PNG path; default <run>/learning_curve.png (and <run>/gates.png for an MoE run; with --output, the
+    gate figure is <output stem>_gates.png beside it), or comparison.png beside the first run."""
     labels: tuple[str, ...] = ()
     """Legend labels of the runs of a comparison (default: folder names)."""
     gate_window: float = 0.1
@@ -89,8 +90,9 @@ def plot_curves(cfg: PlotCfg) -> Path:
         return plot_comparison(runs, cfg.labels or tuple(Path(r).name for r in runs), cfg.output)
     out = plot_run(runs[0], cfg.output)
     m = read_metrics(runs[0])
-    if "Gate/entropy" in m:
-        plot_gates(m, Path(runs[0]) / "gates.png", cfg.gate_window, Path(runs[0]).name)
+    if "Gate/entropy" in m:  # beside the learning curves: the run folder, or --output's folder
+        gates = out.with_name(out.stem + "_gates.png") if cfg.output else Path(runs[0]) / "gates.png"
+        plot_gates(m, gates, cfg.gate_window, Path(runs[0]).name)
     return out
 
 
