@@ -22,31 +22,35 @@ def _ideal_tracker_episodes(num: int, heading: bool, seed: int = 0, speed_factor
     return ideal_tracker_episodes(CommandsCfg(heading_command=heading), num, g, speed_factor=speed_factor)
 
 
+def _rule(levels, distance, progress, asked, survived=None, promote_m=2.0, tracking=0.75):
+    """The curriculum rule with 10 levels (every robot lived its episode unless ``survived`` says)."""
+    lived = torch.ones(len(levels), dtype=torch.bool) if survived is None else survived
+    return update_levels(levels, distance, progress, asked, lived, 10, promote_m, tracking)
+
+
 @pytest.mark.parametrize("heading", [True, False])
-def test_ideal_tracker_is_never_demoted_and_promoted_past_half_a_tile(heading):
+def test_ideal_tracker_is_never_demoted_and_promoted_out_of_the_centre(heading):
     distance, progress, asked = _ideal_tracker_episodes(4000, heading)
     torch.testing.assert_close(progress, asked, rtol=1e-4, atol=1e-4)  # exact tracking = full progress
-    levels = torch.full((4000,), 4)
-    new = update_levels(levels, distance, progress, asked, tile_size_m=8.0, num_levels=10)
+    new = _rule(torch.full((4000,), 4), distance, progress, asked)
     assert (new >= 4).all()  # never demoted
-    assert torch.equal(new == 5, distance > 4.0)  # promoted exactly when the command carried it past 4 m
+    assert torch.equal(new == 5, distance > 2.0)  # promoted exactly when the command carried it past 2 m
     if heading:  # heading commands walk (nearly) straight: most commands carry the robot off the centre
-        assert (new == 5).float().mean() > 0.3
+        assert (new == 5).float().mean() > 0.7
 
 
 def test_promote_distance_option_moves_the_promotion_threshold():
     distance, progress, asked = _ideal_tracker_episodes(4000, heading=True)
     levels = torch.full((4000,), 4)
-    new = update_levels(levels, distance, progress, asked, 8.0, 10, promote_distance_m=3.0)
+    new = _rule(levels, distance, progress, asked, promote_m=3.0)
     assert (new >= 4).all()  # still never demoted
     assert torch.equal(new == 5, distance > 3.0)  # promoted exactly past 3 m
-    half = update_levels(levels, distance, progress, asked, 8.0, 10)
-    assert (new == 5).sum() > (half == 5).sum()
-    # hand case: 3.5 m from the spawn and credited 3.5 m: promoted at 3 m, kept at half an 8 m tile
-    one = [torch.tensor([v]) for v in (4, 3.5, 3.5, 5.0)]
-    assert update_levels(*one, 8.0, 10, promote_distance_m=3.0).item() == 5
-    assert update_levels(*one, 8.0, 10).item() == 4
-    assert TerrainCfg().promote_threshold_m == 4.0
+    assert (new == 5).sum() < (_rule(levels, distance, progress, asked) == 5).sum()
+    # hand case: 2.5 m from the spawn and credited 2.5 m of 3 m: promoted at 2 m, kept at 3 m
+    one = [torch.tensor([v]) for v in (4, 2.5, 2.5, 3.0)]
+    assert _rule(*one).item() == 5
+    assert _rule(*one, promote_m=3.0).item() == 4
+    assert TerrainCfg().promote_threshold_m == 2.0  # twice the platform's half-width
     assert TerrainCfg(promote_distance_m=3.0).promote_threshold_m == 3.0
 
 
@@ -60,16 +64,16 @@ def test_overshooting_or_drifting_robot_is_not_promoted_for_it():
     # twice the commanded speed: twice as far from the spawn, but only the commanded distance is credited
     distance, progress, asked = _ideal_tracker_episodes(4000, heading=True, speed_factor=2.0)
     torch.testing.assert_close(progress, asked, rtol=1e-4, atol=1e-4)
-    new = update_levels(torch.full((4000,), 4), distance, progress, asked, tile_size_m=8.0, num_levels=10)
-    overshot_only = (distance > 4.0) & (asked <= 4.0)
-    assert overshot_only.sum() > 100  # the case exists in the sampler's commands
+    new = _rule(torch.full((4000,), 4), distance, progress, asked)
+    overshot_only = (distance > 2.0) & (asked <= 2.0)
+    assert overshot_only.sum() > 20  # the case exists in the sampler's commands
     assert (new[overshot_only] == 4).all()  # left the centre, but only by walking faster than asked
     # a robot walking 6 m sideways of a forward command (or with no command) is credited nothing
     credit = credited_progress(
         torch.tensor([[0.0, 6.0], [6.0, 0.0]]), torch.zeros(2), torch.tensor([[0.5, 0.0], [0.0, 0.0]]), 20.0
     )
     torch.testing.assert_close(credit, torch.tensor([0.0, 0.0]))
-    new = update_levels(torch.tensor([4, 4]), torch.tensor([6.0, 6.0]), credit, torch.tensor([10.0, 0.0]), 8.0, 10)
+    new = _rule(torch.tensor([4, 4]), torch.tensor([6.0, 6.0]), credit, torch.tensor([10.0, 0.0]))
     assert new.tolist() == [3, 4]  # sideways drift: no progress, demoted; no command: stays
 
 
@@ -83,8 +87,13 @@ def test_credited_progress_hand_values():
 
 def test_stalled_or_fallen_robot_is_demoted():
     # walked 0.5 m of the 8 m the command asked for (an early fall counts the remaining time as asked)
-    new = update_levels(torch.tensor([4]), torch.tensor([0.5]), torch.tensor([0.5]), torch.tensor([8.0]), 8.0, 10)
+    new = _rule(torch.tensor([4]), torch.tensor([0.5]), torch.tensor([0.5]), torch.tensor([8.0]))
     assert new.tolist() == [3]
+    # walked 3 m well (credited 3 of 4 m asked) and then fell: not promoted, not demoted
+    fell = _rule(
+        torch.tensor([4]), torch.tensor([3.0]), torch.tensor([3.0]), torch.tensor([4.0]), torch.tensor([False])
+    )
+    assert fell.tolist() == [4]
 
 
 def test_command_progress_hand_values():
