@@ -13,7 +13,8 @@ def model():
 
 
 def test_total_mass(model):
-    assert abs(model.body_subtreemass[1] - 18.849) < 1e-3
+    # LimX's 18.838 kg with the right foot of its xacro (0.197 kg, not its URDF's 0.176): 18.859
+    assert abs(model.body_subtreemass[1] - 18.859) < 1e-3
     assert abs(model.body_subtreemass[1] - P1.total_mass_kg) < 0.1
 
 
@@ -43,3 +44,14 @@ def test_camera_site(model):
 def test_unknown_robot():
     with pytest.raises(ValueError, match="unknown robot 'atlas'"):
         robot_xml("atlas")
+
+
+def test_legs_are_limx_pf_p441c(model):
+    """The joint origins and thigh geoms of LimX's current PF_P441C (p1.xml's header lists the rest)."""
+    np.testing.assert_allclose(model.body("abad_L").pos, [0.039, 0.1095, -0.08725])
+    np.testing.assert_allclose(model.body("abad_R").pos, [0.039, -0.1005, -0.08725])  # not a mirror image
+    np.testing.assert_allclose(model.geom("thigh_L").pos, [-0.10, -0.02, -0.14])
+    np.testing.assert_allclose(model.geom("thigh_R").pos, [-0.10, 0.02, -0.14])
+    assert abs(model.body("base").mass[0] - 9.577) < 1e-9  # the 0.01 kg IMU link merged in
+    robot = model.geom_bodyid > 0
+    assert not (model.geom_contype[robot][:, None] & model.geom_conaffinity[robot][None, :]).any()  # no self-collision

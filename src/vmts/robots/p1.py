@@ -1,7 +1,8 @@
 """Constants of the LimX P1 point-foot biped and the loader of its MJCF.
 
-The numbers come from LimX's public description (model ``PF_P441C``) as collected in
-``shared/reference/robot-p1.md`` and from the paper's Table "Parameters Setup".
+The numbers come from LimX's public description (model ``PF_P441C``, github
+``limxdynamics/robot-description``) and from the paper's Table "Parameters Setup"; ``p1.xml``'s
+header lists where the MJCF differs from LimX's and why.
 """
 
 from __future__ import annotations

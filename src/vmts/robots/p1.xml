@@ -1,6 +1,7 @@
 <!--
-  LimX Dynamics P1 point-foot biped, written for vmts from the public facts in
-  shared/reference/robot-p1.md (masses, inertias, joint origins, axes, ranges and limits).
+  LimX Dynamics P1 point-foot biped (LimX model PF_P441C), written for vmts from LimX's public
+  robot description (github limxdynamics/robot-description, pointfoot/PF_P441C: urdf/robot.urdf,
+  xml/robot.xml, xacro/) and the paper's Table "Parameters Setup".
   Joint order everywhere: abad_L, hip_L, knee_L, abad_R, hip_R, knee_R.
 
   Robot geoms are in geom group 1, thigh and shank capsules in group 2 (terrain: group 0), so ray
@@ -10,6 +11,20 @@
   Actuators are MuJoCo position servos with kp=40, kv=2 and a force range of +-80 N m: this is
   the paper's PD law tau = Kp (q_target - q) - Kd qdot, evaluated by the engine at every 5 ms
   physics step. Per-env gains are written into actuator_gainprm / actuator_biasprm.
+
+  Where this model differs from LimX's description, and why (LimX's values first):
+  | quantity | LimX | here | why |
+  | abad_R origin y | -0.1005 (since July 2025; +-0.1095 before) | -0.1005 | the current PF_P441C |
+  | thigh collision y, L / R | -0.02 / +0.02 | -0.02 / +0.02 | the same (it was flipped here) |
+  | IMU link mass | 0.01 kg, in the base | 0.01 kg, in the base (9.577 kg) | the same |
+  | right foot mass, com x | 0.176 kg, +0.001363 (urdf, xml) | 0.197 kg, -0.001363 | LimX's own xacro gives 0.197 / -0.001363 on both sides and its URDF's left foot too; the right foot's mass and flipped com sign match no mirror of it |
+  | foot products of inertia | ixz 6.5e-6 | dropped | below 0.1% of the foot's own moments |
+  | thigh / shank geoms | cylinders | capsules of the same radius and half-length | capsule-ground contacts are closed form in MuJoCo, cheaper than cylinders; the caps add 3.5 / 1.5 cm at each end, inside the link |
+  | friction, margin | 0.6, 0.001 | 1.0, 0 | friction is randomized over 0.2-1.6 in training (EnvCfg.randomization); no margin: contacts only at penetration |
+  | self-collision | enabled (26 geom pairs) | none | no pair touches in the gaits trained; each pair costs a collision test every step |
+  | actuators | torque motors (PD in the controller), ctrlrange +-80 | position servos kp 40 kv 2, forcerange +-80 | the same PD law and torque clamp, integrated implicitly: stable at 5 ms |
+  | timestep, integrator | 1 ms, Euler, 100 / 50 iterations | 5 ms, implicitfast, 10 / 20 | the training's cost; a sim-to-sim check runs LimX's settings |
+  | joint velocity limit | 15 rad/s (urdf) | not in the MJCF | kept as P1.velocity_limit_rad_s for the reward |
 -->
 <mujoco model="p1">
   <compiler angle="radian" autolimits="true"/>
@@ -25,7 +40,7 @@
   <worldbody>
     <body name="base" pos="0 0 0.70">
       <freejoint name="root"/>
-      <inertial pos="0.028223 0.004612 0.009378" mass="9.567"
+      <inertial pos="0.0281935 0.00460718 0.00936821" mass="9.577"
                 fullinertia="0.136701 0.111198 0.098252 -0.000114 0.029870 0.000178"/>
       <geom name="base" type="box" size="0.125 0.13 0.09" pos="0.01 0 0.10"/>
       <site name="imu" pos="0 0 0" size="0.01"/>
@@ -42,8 +57,8 @@
           <joint name="hip_L" axis="0 1 0" range="-1.012291 1.396263"/>
           <inertial pos="-0.031048 -0.047035 -0.04462" mass="2.388"
                     fullinertia="0.020018 0.026990 0.010518 0.001831 -0.010976 0.002516"/>
-          <geom name="thigh_L" group="2" type="capsule" size="0.035 0.09" pos="-0.10 0.02 -0.14" euler="0 0.53 0"/>
-          <site name="thigh_L_touch" type="capsule" size="0.045 0.10" pos="-0.10 0.02 -0.14" euler="0 0.53 0"/>
+          <geom name="thigh_L" group="2" type="capsule" size="0.035 0.09" pos="-0.10 -0.02 -0.14" euler="0 0.53 0"/>
+          <site name="thigh_L_touch" type="capsule" size="0.045 0.10" pos="-0.10 -0.02 -0.14" euler="0 0.53 0"/>
           <body name="knee_L" pos="-0.150 -0.0205 -0.25981">
             <joint name="knee_L" axis="0 -1 0" range="-0.872665 1.361357"/>
             <inertial pos="0.05738 0.00164 -0.090403" mass="0.496"
@@ -60,7 +75,7 @@
         </body>
       </body>
 
-      <body name="abad_R" pos="0.039 -0.1095 -0.08725">
+      <body name="abad_R" pos="0.039 -0.1005 -0.08725">
         <joint name="abad_R" axis="1 0 0" range="-1.39626 0.38397"/>
         <inertial pos="-0.067703 -0.044697 0.000863" mass="1.560"
                   fullinertia="0.001629 0.002582 0.002248 -0.000404 -0.0000223 0.000006"/>
@@ -70,8 +85,8 @@
           <joint name="hip_R" axis="0 -1 0" range="-1.396263 1.012291"/>
           <inertial pos="-0.031048 0.047035 -0.04462" mass="2.388"
                     fullinertia="0.020018 0.026990 0.010518 -0.001831 -0.010976 -0.002516"/>
-          <geom name="thigh_R" group="2" type="capsule" size="0.035 0.09" pos="-0.10 -0.02 -0.14" euler="0 0.53 0"/>
-          <site name="thigh_R_touch" type="capsule" size="0.045 0.10" pos="-0.10 -0.02 -0.14" euler="0 0.53 0"/>
+          <geom name="thigh_R" group="2" type="capsule" size="0.035 0.09" pos="-0.10 0.02 -0.14" euler="0 0.53 0"/>
+          <site name="thigh_R_touch" type="capsule" size="0.045 0.10" pos="-0.10 0.02 -0.14" euler="0 0.53 0"/>
           <body name="knee_R" pos="-0.150 0.0205 -0.25981">
             <joint name="knee_R" axis="0 1 0" range="-1.361357 0.872665"/>
             <inertial pos="0.05738 -0.00164 -0.090403" mass="0.496"
