@@ -187,8 +187,8 @@ def test_every_terrain_type_matches_mujoco_c():
         env.close()
     diff = (pos["mujoco_cpu"] - pos["mujoco_warp"]).abs().amax(dim=1)
     # Box and plane contacts agree to the millimetre. On heightfields MuJoCo C and MuJoCo Warp collide by
-    # different algorithms, so 50 steps of random actions drift apart by centimetres (2.1 cm on rough
-    # ground with LimX's PF_P441C legs, 1.5-2 cm before): the bound says they still walk the same ground.
+    # different algorithms, so 50 steps of random actions drift apart by centimetres (at most 2.1 cm, on
+    # rough ground): the bound says they still walk the same ground.
     for name, d in zip(types, diff.tolist(), strict=True):
         assert d <= (0.03 if name in HFIELD_TYPES else 1e-3), (name, d)
 
