@@ -7,9 +7,9 @@ here, after CMTA (Lan et al. 2023, the paper's "lan2024contrastive", whose gate 
 experts of a task embedding): the query is g(s_t, t_p), the keys and values are one learned token
 per expert, and multi-head attention's output is mapped to one logit per expert, then Softmax.
 To these logits the gate adds a *category prior*, a learned linear map of the one-hot t_p to one
-logit per expert: CMTA's own gate (a softmax over experts of a task embedding), kept beside the
-paper's attention of (s_t, t_p). It is initialized at random (N(0, ``category_prior_std``^2)), so
-each category starts with experts of its own preference. Why it is there, measured on the gate
+logit per expert: CMTA's own task-embedding gate, kept beside the paper's attention of (s_t, t_p).
+It is initialized at random (N(0, ``category_prior_std``^2)), so each category starts with experts
+of its own preference. Why it is there, measured on the gate
 alone under the routing terms below (``docs/mixture_of_experts.md``): without it the gate's
 output at initialization hardly depends on t_p, the mutual information between category and
 gate is then flat (second order) around its starting point, and no routing term moves it.
