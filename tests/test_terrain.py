@@ -293,3 +293,11 @@ def test_every_category_map_covers_every_tile_type_and_names_its_categories():
         assert sorted(set(table)) == list(range(len(CATEGORY_NAMES[name]))), name
     one_hot = terrain_category(torch.arange(len(TERRAIN_TYPES)), "paper")
     assert one_hot.argmax(dim=1).tolist() == [0, 1, 1, 2, 3, 3, 3] and one_hot.shape == (7, 4)
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5, "0.5"])
+def test_promote_tracking_out_of_range_is_refused(bad):
+    from vmts.terrain import validate_terrain_cfg
+
+    with pytest.raises(ValueError, match=r"terrain.promote_tracking must be a share of the commanded distance"):
+        validate_terrain_cfg(TerrainCfg(promote_tracking=bad))
