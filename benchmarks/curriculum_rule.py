@@ -56,11 +56,11 @@ def rates(cfg: CommandsCfg, terrain: TerrainCfg, robots: int, seed: int, speed: 
     farther than twice the flat platform's half-width (2 m) from its spawn.
     """
     far = terrain.promote_threshold_m
-    perfect, *_ = ideal_tracker_episodes(cfg, robots, torch.Generator().manual_seed(seed))
     centre = 2.0 * terrain.platform_half_m
     distance, progress, asked = ideal_tracker_episodes(
         cfg, robots, torch.Generator().manual_seed(seed), speed_factor=speed
     )
+    perfect = distance if speed == 1.0 else ideal_tracker_episodes(cfg, robots, torch.Generator().manual_seed(seed))[0]
     levels = torch.full((robots,), START_LEVEL)
     lived = torch.ones(robots, dtype=torch.bool)
     new = update_levels(levels, distance, progress, asked, lived, terrain.num_levels, far, terrain.promote_tracking)

@@ -45,7 +45,7 @@ CATEGORIES = ("plane", "slope", "rough", "stairs")
 
 def collect(num_envs: int, steps: int) -> tuple[dict, torch.Tensor]:
     """Observation batches of ``steps`` steps of ``num_envs`` robots, and [steps * num_envs] paper categories."""
-    cfg = apply_method(preset("cpu_terrain"))
+    cfg = preset("cpu_terrain")
     cfg.method = "vmts_teacher"
     cfg = apply_method(cfg)
     cfg.env.num_envs = num_envs

@@ -65,7 +65,7 @@ def main() -> None:
     if min(args.batch, args.reps, args.rounds) < 1:
         raise SystemExit(f"--batch, --reps and --rounds must be >= 1, got {args.batch}, {args.reps}, {args.rounds}")
     torch.manual_seed(0)
-    cfg = apply_method(preset("cpu_terrain"))
+    cfg = preset("cpu_terrain")
     cfg.method = "vmts_teacher"
     cfg = apply_method(cfg)
     cfg.env.num_envs = 64
