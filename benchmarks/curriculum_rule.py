@@ -13,7 +13,7 @@ teacher), as the range over seeds: the share promoted, the share promoted among 
 commands carry a perfect tracker out of the tile's easy centre (2 m from the spawn, "of out"), and
 the share demoted.
 
-- ``default``: this project's rule (promote past 2 m, credited >= 75% of the commanded distance);
+- ``default``: this project's rule (promote past 2 m, credited >= half the commanded distance);
 - ``legged_gym``: promote past half an 8 m tile, no tracking share (the rule before this one);
 - ``promote_3m``: the default rule with ``--env.terrain.promote-distance-m 3``;
 - ``one_command``: the default rule, one command per episode (``--env.commands.resampling-time-s 20``);

@@ -131,6 +131,8 @@ def test_curriculum_promote_demote():
     assert int(new[5]) == 3  # out of the centre but credited 3.5 of 6 m (< 4.5): not promoted, >= 3: stays
     assert int(new[6]) == 3  # fell: never promoted, credited 8 >= 5: not demoted
     assert int(new[7]) == 3  # credited 7 of 10 m (< 7.5): stays
+    half = update_levels(levels, walked, progress, asked, survived, 10, 2.0, TerrainCfg().promote_tracking)
+    assert TerrainCfg().promote_tracking == 0.5 and half[[5, 6, 7]].tolist() == [4, 3, 4]  # 3.5/6, fell, 7/10
 
 
 def test_curriculum_promotes_ideal_trackers_out_of_the_centre_and_no_faller_staller_or_drifter():
@@ -155,8 +157,10 @@ def test_curriculum_promotes_ideal_trackers_out_of_the_centre_and_no_faller_stal
     assert not (rule(distance, progress, asked, ~lived) > 4).any()  # the same walks ended by a fall
     assert not (rule(torch.zeros(n), torch.zeros(n), asked, lived) > 4).any()  # stalled at the spawn
     assert not (rule(distance, torch.zeros(n), torch.zeros(n), lived) > 4).any()  # drifted with no command
-    slow = rule(0.7 * distance, 0.7 * progress, asked, lived)  # 70% of every command: not competent yet
-    assert not (slow > 4).any() and not (slow < 4).any()
+    slow = rule(0.4 * distance, 0.4 * progress, asked, lived)  # 40% of every command: not competent yet
+    assert not (slow > 4).any() and torch.equal(slow < 4, asked > 0)  # demoted, as legged_gym demotes
+    fair = rule(0.6 * distance, 0.6 * progress, asked, lived)  # 60%: the trained teachers' median share
+    assert torch.equal(fair > 4, 0.6 * distance > far) and not (fair < 4).any()
 
 
 def test_height_map_layout_and_yaw_on_a_hand_built_slope():

@@ -88,8 +88,9 @@ class TerrainCfg:
     """Distance (m) a robot must end from its spawn, and be credited along its commands, to be
     promoted; None = out of the flat centre, twice ``platform_half_m`` (legged_gym: half a tile,
     which the paper's commands rarely carry a robot; see ``benchmarks/curriculum_rule.py``)."""
-    promote_tracking: float = 0.75
-    """Share of its commanded distance a robot must be credited along the commands to be promoted."""
+    promote_tracking: float = 0.5
+    """Share of its commanded distance a robot must be credited along the commands to be promoted
+    (one half, the field's demotion line: ``vmts.terrain.curriculum``)."""
 
     @property
     def promote_threshold_m(self) -> float:

@@ -16,13 +16,21 @@ command earns nothing), and promotion is scaled by what the commands asked for:
 - promotion: the robot lived its whole episode (no fall), ended out of the tile's easy centre
   (farther than ``TerrainCfg.promote_threshold_m`` from its spawn: by default twice the flat
   platform's half-width, 2 m, which on stairs is past the first steps in every direction), was
-  credited at least that far, and was credited at least ``promote_tracking`` (0.75) of the
+  credited at least that far, and was credited at least ``promote_tracking`` (one half) of the
   distance its commands asked for;
 - demotion: credited progress below half the commanded distance (and not promoted), as legged_gym.
 
 So a robot that tracks exactly is never demoted (its credit is the commanded distance) and is
 promoted in every episode whose commands carry it out of the centre (79% of the sampler's episodes);
-one that falls, stalls, drifts without a command or walks under 3/4 of its commands is not.
+one that falls, stalls, drifts without a command or walks under half of its commands is not.
+
+Why one half: it is the field's own line between walking and failing (legged_gym and Isaac Lab
+demote below half the commanded distance), so a robot that lived and left the centre is either
+promoted or demoted, never held. A stricter share holds competent walkers back: on the plane's
+level 0, two committed VMTS teachers (778 and 1600 iterations; paper-protocol velocity errors
+0.19 m/s) are credited a median 0.68-0.69 and 0.73-0.75 of their asked distance, and would be
+promoted in 12-17% and 29-40% of their episodes at 3/4, in 60-63% and 65-67% at 1/2
+(``benchmarks/curriculum_policy.py``, ``results/teachers/curriculum_policy/``).
 """
 
 from __future__ import annotations
