@@ -8,7 +8,7 @@ from vmts.cli import main
 from vmts.evaluation.evaluate import EvalCfg, make_eval_env
 from vmts.evaluation.policy import load_policy, load_train_cfg
 from vmts.policies import MoETeacher, TSTeacher, gate_entropy, load_balance_loss
-from vmts.policies.experts import AddAuxiliaryLoss, ExpertAttention
+from vmts.policies.experts import AddAuxiliaryLoss, ExpertAttention, MixtureOfExperts
 from vmts.training.checkpoint import CheckpointError
 from vmts.training.config import preset
 from vmts.training.methods import METHODS, get_method
@@ -59,6 +59,24 @@ def test_gradient_reaches_every_expert_and_the_gate():
         assert p.grad is not None and p.grad.abs().sum() > 0, f"no gradient reaches {name}"
     w = m.encoder.moe.experts[0].weight.grad  # [K, in, hidden]: every expert's own slice
     assert all(w[k].abs().sum() > 0 for k in range(4))
+
+
+@pytest.mark.parametrize("hidden", [(), (8,), (8, 6)])
+def test_mixture_is_the_gate_weighted_sum_of_each_experts_own_mlp(hidden):
+    torch.manual_seed(0)
+    moe = MixtureOfExperts(5, 3, encoding_dim=4, num_experts=3, expert_hidden_dims=hidden, category_prior_std=1.0)
+    s, t = torch.randn(7, 5), torch.eye(3)[torch.tensor([0, 1, 2, 0, 1, 2, 0])]
+    z, a = moe(s, t)
+    layers = [m for m in moe.experts if hasattr(m, "weight")]
+    expected = torch.zeros(7, 4)
+    for k in range(3):  # expert k alone, layer by layer, as K separate nn.Linear stacks would compute it
+        h = s
+        for i, layer in enumerate(layers):
+            h = h @ layer.weight[k] + layer.bias[k]
+            h = torch.nn.functional.elu(h) if i < len(layers) - 1 else h
+        torch.testing.assert_close(moe.expert_encodings(s)[:, k], h)
+        expected += a[:, k : k + 1] * h
+    torch.testing.assert_close(z, expected)
 
 
 def test_load_balance_loss_hand_values():

@@ -29,7 +29,12 @@ from torch import nn
 
 
 class ExpertLinear(nn.Module):
-    """K independent linear layers at once, experts first: [B, in] (shared) or [K, B, in] -> [K, B, out]."""
+    """K independent linear layers at once, samples first: [B, in] (shared) or [B, K, in] -> [B, K, out].
+
+    The weights are ``[K, in, out]`` and the biases ``[K, out]`` (expert k's layer is
+    ``x @ weight[k] + bias[k]``). A shared input is one [B, in] x [in, K out] product; the last
+    layer of a mixture can also take the gate (:meth:`mixed`) and return the mixed output directly.
+    """
 
     def __init__(self, num_experts: int, in_dim: int, out_dim: int) -> None:
         super().__init__()
@@ -40,20 +45,33 @@ class ExpertLinear(nn.Module):
         nn.init.uniform_(self.bias, -bound, bound)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """[B, in] (one input for all experts: a single matmul) or [K, B, in] -> [K, B, out]."""
+        """[B, in] (one input for all experts: a single matmul) or [B, K, in] -> [B, K, out]."""
         k, i, o = self.weight.shape
         if x.dim() == 2:
-            y = x @ self.weight.permute(1, 0, 2).reshape(i, k * o)  # [B, K * out]
-            return y.view(x.shape[0], k, o).transpose(0, 1) + self.bias[:, None, :]
-        return torch.baddbmm(self.bias[:, None, :], x, self.weight)
+            y = torch.addmm(self.bias.reshape(k * o), x, self.weight.permute(1, 0, 2).reshape(i, k * o))
+            return y.view(x.shape[0], k, o)
+        return torch.baddbmm(self.bias[:, None, :], x.transpose(0, 1), self.weight).transpose(0, 1)
+
+    def mixed(self, x: torch.Tensor, gate: torch.Tensor) -> torch.Tensor:
+        """sum_k gate[:, k] (x[:, k] @ weight[k] + bias[k]): [B, K, in] and [B, K] -> [B, out].
+
+        The same sum as mixing the layer's [B, K, out] outputs, as one [B, K in] x [K in, out] product.
+        """
+        k, i, o = self.weight.shape
+        weighted = (x * gate[:, :, None]).reshape(x.shape[0], k * i)
+        return torch.addmm(gate @ self.bias, weighted, self.weight.reshape(k * i, o))
 
 
 class ExpertAttention(nn.Module):
     """Multi-head attention of one query per sample over K learned expert tokens (keys = values).
 
     The math of ``nn.MultiheadAttention`` (scaled dot-product per head, output projection) for a
-    single query and a key/value sequence that is the same for every sample, written out so the
-    tokens' projections are computed once per batch instead of once per sample (4x faster here).
+    single query and a key/value sequence that is the same for every sample. Because the keys and
+    values do not depend on the sample, every per-sample step is a matrix product with a matrix
+    built once per call from the parameters: the scores of all heads are ``query @ A + a`` with A
+    = W_q^T blockdiag_h(K_h^T) / sqrt(d) ([E, H K]), and the output is ``softmax_h(scores) @ C + c``
+    with C = blockdiag_h(V_h) W_o^T ([H K, E]). Two [B, E] x [E, H K]-sized products per sample
+    instead of four projections and two einsums (``benchmarks/update_cost.py`` measures the gain).
     """
 
     def __init__(self, embed_dim: int, num_heads: int, num_tokens: int) -> None:
@@ -66,16 +84,25 @@ class ExpertAttention(nn.Module):
         self.k_proj = nn.Linear(embed_dim, embed_dim)
         self.v_proj = nn.Linear(embed_dim, embed_dim)
         self.out_proj = nn.Linear(embed_dim, embed_dim)
+        self.register_buffer("head_mask", torch.eye(num_heads), persistent=False)
+
+    def _block_diagonal(self, x: torch.Tensor) -> torch.Tensor:
+        """[K, H, d] per-head blocks -> [H d, H K]: block h holds x[:, h, :]^T, zeros elsewhere."""
+        k, h, d = x.shape
+        blocks = x.permute(1, 2, 0)[:, :, None, :] * self.head_mask[:, None, :, None]  # [H, d, H, K]
+        return blocks.reshape(h * d, h * k)
 
     def forward(self, query: torch.Tensor) -> torch.Tensor:
         """[B, E] queries -> [B, E] attention outputs."""
         h, d = self.num_heads, self.head_dim
-        q = self.q_proj(query).view(-1, h, d)  # [B, H, d]
         k = self.k_proj(self.tokens).view(-1, h, d)  # [K, H, d]
         v = self.v_proj(self.tokens).view(-1, h, d)
-        scores = torch.einsum("bhd,khd->bhk", q, k) / math.sqrt(d)
-        out = torch.einsum("bhk,khd->bhd", torch.softmax(scores, dim=-1), v)
-        return self.out_proj(out.reshape(query.shape[0], h * d))
+        keys = self._block_diagonal(k) / math.sqrt(d)  # [E, H K]
+        a = self.q_proj.weight.T @ keys  # [E, H K]
+        scores = torch.addmm(self.q_proj.bias @ keys, query, a)  # [B, H K]
+        p = torch.softmax(scores.view(query.shape[0], h, -1), dim=-1).view(query.shape[0], -1)
+        c = self._block_diagonal(v).T @ self.out_proj.weight.T  # [H K, E]
+        return torch.addmm(self.out_proj.bias, p, c)
 
 
 class MixtureOfExperts(nn.Module):
@@ -122,6 +149,7 @@ class MixtureOfExperts(nn.Module):
             if k < len(dims) - 2:
                 layers.append(resolve_nn_activation(activation))
         self.experts = nn.Sequential(*layers)
+        self._last_layer = len(layers) - 1
         self.gate_mlp = MLP(input_dim + category_dim, gate_dim, list(gate_hidden_dims), activation)
         self.attention = ExpertAttention(gate_dim, num_heads, num_experts)
         self.gate_logits = nn.Linear(gate_dim, num_experts)
@@ -147,8 +175,17 @@ class MixtureOfExperts(nn.Module):
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """z_T [B, encoding_dim] and the gate a [B, K] of s_t [B, D] and t_p [B, C] (``category``: see :meth:`gate`)."""
         a = self.gate(s, t, category)
-        z = self.experts(s)  # [K, B, encoding_dim]
-        return torch.einsum("bk,kbe->be", a, z), a
+        h = s
+        for i, layer in enumerate(self.experts):  # every layer but the last: [B, K, hidden] after the first
+            if i < self._last_layer:
+                h = layer(h)
+        if h.dim() == 2:  # no hidden layer: every expert reads s_t itself
+            h = h[:, None].expand(-1, a.shape[1], -1)
+        return self.experts[-1].mixed(h, a), a
+
+    def expert_encodings(self, s: torch.Tensor) -> torch.Tensor:
+        """[B, K, encoding_dim] every expert's own encoding z_k of s_t [B, D] (z_T = sum_k a_k z_k)."""
+        return self.experts(s)
 
 
 def load_balance_loss(gate: torch.Tensor) -> torch.Tensor:

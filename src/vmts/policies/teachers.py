@@ -26,7 +26,11 @@ from vmts.policies.experts import AddAuxiliaryLoss, MixtureOfExperts, batch_rout
 
 
 class _GroupSelect(nn.Module):
-    """Picks the columns of some observation groups out of the normalized concatenation of all."""
+    """Picks the columns of some observation groups out of the normalized concatenation of all.
+
+    Groups that lie side by side in the concatenation are a slice (a view: no copy forward, no
+    scatter backward); others are gathered by index.
+    """
 
     def __init__(self, sizes: dict[str, int], groups: list[str]) -> None:
         super().__init__()
@@ -37,9 +41,13 @@ class _GroupSelect(nn.Module):
         idx = [i for g in groups for i in range(starts[g], starts[g] + sizes[g])]
         self.register_buffer("index", torch.tensor(idx, dtype=torch.long), persistent=False)
         self.dim = len(idx)
+        self.start = idx[0] if idx else 0
+        self.contiguous = idx == list(range(self.start, self.start + self.dim))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """[B, D_all] -> [B, D_selected]."""
+        if self.contiguous:
+            return x.narrow(-1, self.start, self.dim)
         return x.index_select(-1, self.index)
 
 
