@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import onnxruntime as ort
@@ -53,7 +54,7 @@ def test_onnx_matches_torch_over_a_100_step_rollout(method, checkpoints, tmp_pat
     env = LocomotionEnv(train_cfg.env)
     policy = load_policy(data, train_cfg, env)
     obs = env.get_observations()
-    h = np.zeros(meta.get("hidden_state_shape", [1]), dtype=np.float32)
+    h = np.zeros(meta["hidden_state"]["shape"] if "hidden_state" in meta else [1], dtype=np.float32)
     worst = 0.0
     for _ in range(100):
         a = policy(obs)
@@ -86,9 +87,13 @@ def test_metadata_matches_the_env_config(checkpoints, tmp_path):
     assert meta["robot"]["default_joint_pos_rad"] == list(P1.default_joint_pos_rad)
     assert meta["robot"]["action_scale"] == P1.action_scale and meta["robot"]["kp_n_m_per_rad"] == P1.kp_n_per_rad
     assert meta["control_dt_s"] == pytest.approx(c.sim_dt_s * c.decimation)
-    assert meta["history_length"] == d.history_length == 4
+    assert meta["schema_version"] == 2 and meta["history"]["length"] == d.history_length == 4
     assert (meta["depth"]["width"], meta["depth"]["height"]) == (24, 16)
     assert meta["depth"]["clip_m"] == [d.near_m, d.far_m]
     assert meta["inputs"][2]["shape"] == [1, 1, 16, 24] and meta["inputs"][1]["shape"] == [1, 4, 29]
     assert sum(e["size"] for e in meta["inputs"][0]["layout"]) == 29
-    assert meta["observation_scales"]["joint_vel"] == c.obs_scales.joint_vel
+    assert meta["observation"]["scales"]["joint_vel"] == c.obs_scales.joint_vel
+    assert [t["name"] for t in meta["observation"]["terms"]] == [e["term"] for e in meta["inputs"][0]["layout"]]
+    assert meta["robot"]["joint_limits_rad"][0] == pytest.approx([-0.38397, 1.39626])  # abad_L in p1.xml
+    fx = 12 / math.tan(math.radians(43.5))  # 24 pixels across 87 deg
+    assert meta["depth"]["vfov_deg"] == pytest.approx(2 * math.degrees(math.atan(8 / fx)))  # 16 pixels down

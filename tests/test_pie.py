@@ -132,7 +132,7 @@ def test_round_trip_and_onnx_export(pie_run, tmp_path):
     assert main(["export", "--checkpoint", str(last), "--output", str(tmp_path)]) == 0
     meta = json.loads((tmp_path / "policy.json").read_text())
     assert [i["name"] for i in meta["inputs"]] == ["obs", "proprio_history", "depth"]
-    assert meta["depth"]["frames"] == 2 and "hidden_state_shape" not in meta
+    assert meta["depth"]["frames"] == 2 and "hidden_state" not in meta
     session = ort.InferenceSession(str(tmp_path / "policy.onnx"))
     train_cfg, data = load_train_cfg(last)
     train_cfg.env.num_envs = 1

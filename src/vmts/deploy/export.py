@@ -5,9 +5,12 @@ observation groups as one input ``obs`` [1, D]; the depth students take ``obs`` 
 ``proprio_history`` [1, L, 29], ``depth`` [1, 1, H, W] and their GRU state ``h_in`` [1, 1, Hd] and
 return ``actions`` and ``h_out`` (feed ``h_out`` back; zeros at start); PIE takes ``obs``,
 ``proprio_history`` and its 2 depth frames ``depth`` [1, 2, H, W]. The observation normalizer
-is inside the graph, so the inputs are the env's scaled observations. ``policy.json`` holds the
-joint order, default pose, action scale, PD gains, control period, the observation layout with
-its scales, the history length, the depth image size, intrinsics, clip range and normalization.
+is inside the graph, so the inputs are the env's scaled observations. ``policy.json`` (its schema
+and reader: ``vmts.deploy.metadata``) holds everything else a robot needs, each with its unit, frame
+and formula: joint order, limits, default pose, action scale and clip, gains and actuator model,
+control period, the observation terms with their sources and scales, the gait clock, the command
+ranges, the history and GRU state, and the depth camera (mount, axes, intrinsics, invalid pixels,
+refresh timing, latency, normalization).
 """
 
 from __future__ import annotations
@@ -83,10 +86,13 @@ def write_onnx(module: torch.nn.Module, path: Path) -> None:
 
 
 def deployment_metadata(env, train_cfg, module: torch.nn.Module, data: dict) -> dict:  # noqa: ANN001
-    """Everything besides the graph that a robot needs to run the policy."""
+    """Everything besides the graph that a robot needs to run the policy (schema: ``vmts.deploy.metadata``).
+
+    Every quantity names its unit, frame, order and formula, so a deployer never reads the source.
+    """
+    from vmts.deploy.metadata import SCHEMA_VERSION
     from vmts.envs.observations import group_layout
     from vmts.robots.p1 import P1
-    from vmts.sensors.depth_camera import focal_from_hfov
     from vmts.training.methods import get_method
 
     method = get_method(train_cfg.method)
@@ -100,51 +106,156 @@ def deployment_metadata(env, train_cfg, module: torch.nn.Module, data: dict) -> 
                 {"group": g, "term": t, "size": k} for g in groups for t, k in group_layout(env, env.obs_groups[g])
             ]
         inputs.append(entry)
+    model = env.sim.model_of(0)
+    limits = [[float(lo), float(hi)] for lo, hi in (model.joint(j).range for j in P1.joint_names)]
     meta = {
+        "schema_version": SCHEMA_VERSION,
         "method": train_cfg.method,
         "iteration": int(data["iter"]),
         "onnx_opset": ONNX_OPSET,
         "inputs": inputs,
         "outputs": [{"name": n} for n in module.output_names],
-        "observation_normalization": "inside the graph (the training's running mean and std)",
-        "observation_scales": asdict(c.obs_scales),
-        "gait_period_s": c.gait_period_s,
         "robot": {
             "name": c.robot,
             "joint_names": list(P1.joint_names),
+            "joint_order": "every per-joint list (observations, actions, gains, limits) is in joint_names order",
             "default_joint_pos_rad": list(P1.default_joint_pos_rad),
+            "joint_limits_rad": limits,
             "action_scale": P1.action_scale,
-            "joint_target": "default_joint_pos_rad + action_scale * clip(action, -action_clip, action_clip)",
             "action_clip": 100.0,
+            "joint_target": "q_target = default_joint_pos_rad + action_scale * clip(action, -action_clip, action_clip)",
             "kp_n_m_per_rad": P1.kp_n_per_rad,
             "kd_n_m_s_per_rad": P1.kd_n_s_per_rad,
             "effort_limit_n_m": P1.effort_limit_nm,
+            "velocity_limit_rad_s": P1.velocity_limit_rad_s,
+            "actuator": (
+                f"trained with MuJoCo position servos: tau = clip(kp (q_target - q) - kd dq, +-effort_limit), "
+                f"implicitfast integration at {c.sim_dt_s} s, the target held for {c.decimation} physics steps; "
+                "kp and kd were randomized by the training's factors, and actions were delayed by up to "
+                f"{c.randomization.step_delay_s[1] * 1000:.0f} ms"
+            ),
         },
         "control_dt_s": env.dt,
         "sim_dt_s": c.sim_dt_s,
         "decimation": c.decimation,
+        "observation": _observation_doc(env, method),
+        "gait": {
+            "period_s": c.gait_period_s,
+            "phase": "phase_k = (k * control_dt_s / period_s) mod 1, k = policy steps since the start (0 first)",
+            "observation": "[sin(2 pi phase_k), cos(2 pi phase_k)]",
+        },
+        "commands": {
+            "lin_vel_x": list(c.commands.lin_vel_x),
+            "lin_vel_y": list(c.commands.lin_vel_y),
+            "ang_vel_yaw": list(c.commands.ang_vel_yaw),
+            "units": "m/s in the base's yaw frame (x forward, y left), rad/s about the world z axis",
+            "scale": list(c.obs_scales.commands),
+            "heading": (
+                "training commanded a world heading and fed the yaw rate clip(0.5 (heading - yaw), ang_vel_yaw); "
+                "on a robot, command the yaw rate directly"
+                if c.commands.heading_command
+                else "training drew the yaw rate directly"
+            ),
+        },
     }
     if method.depth_frames:
-        d = c.depth_camera
-        fx = focal_from_hfov(d.width, d.hfov_deg)
-        meta["history_length"] = d.history_length
-        meta["history_order"] = "oldest first; the last frame is the current o_t"
-        if "h_in" in module.input_names:
-            meta["hidden_state_shape"] = list(module.get_dummy_inputs()[3].shape)
-        meta["depth"] = {
-            "frames": d.frames,
-            "frame_order": "oldest first; a frame is held for update_period_steps policy steps",
-            "width": d.width,
-            "height": d.height,
-            "hfov_deg": d.hfov_deg,
-            "vfov_deg": math.degrees(2 * math.atan(d.height / (2 * fx))),
-            "intrinsics": {"fx": fx, "fy": fx, "cx": (d.width - 1) / 2, "cy": (d.height - 1) / 2},
-            "depth": "z-depth along the optical axis (m)",
-            "clip_m": [d.near_m, d.far_m],
-            "normalization": "clip(z, near, far) -> (z - near) / (far - near) - 0.5",
-            "update_period_steps": d.update_period_steps,
-            "latency_frames": d.latency_frames,
+        meta |= _vision_doc(env, module)
+    return meta
+
+
+def _observation_doc(env, method) -> dict:  # noqa: ANN001
+    """``observation``: o_t's terms with their source, frame, scale and formula."""
+    c = env.cfg
+    sc = c.obs_scales
+    formulas = {
+        "base_ang_vel": ("IMU gyro (rad/s), base frame", sc.ang_vel, "gyro * scale"),
+        "projected_gravity": (
+            "IMU orientation quaternion (w, x, y, z), base to world",
+            1.0,
+            "R(quat)^T (0, 0, -1): the unit gravity direction in the base frame",
+        ),
+        "joint_pos": ("joint encoders (rad)", sc.joint_pos, "(q - default_joint_pos_rad) * scale"),
+        "joint_vel": ("joint encoders (rad/s)", sc.joint_vel, "dq * scale"),
+        "last_action": ("the previous policy output", 1.0, "clip(action_{k-1}, +-action_clip); zeros at k = 0"),
+        "commands": ("the velocity command (vx, vy, yaw rate)", None, "command * commands.scale"),
+        "gait_phase": ("the gait clock", 1.0, "gait.observation"),
+    }
+    from vmts.envs.observations import group_layout
+
+    terms = []
+    for name, size in group_layout(env, env.obs_groups["policy"]):
+        source, scale, formula = formulas[name]
+        terms.append({"name": name, "size": size, "source": source, "scale": scale, "formula": formula})
+    return {
+        "terms": terms,
+        "scales": asdict(sc),
+        "normalization": "inside the graph (the training's running mean and std): feed the scaled terms",
+        "noise": "none at deployment (the training added uniform noise to these terms)",
+        "groups": list(method.actor_groups),
+    }
+
+
+def _vision_doc(env, module: torch.nn.Module) -> dict:  # noqa: ANN001
+    """``history``, ``hidden_state`` and ``depth`` of a vision policy."""
+    from vmts.robots.p1 import P1
+    from vmts.sensors.depth_camera import focal_from_hfov
+
+    d = env.cfg.depth_camera
+    fx = focal_from_hfov(d.width, d.hfov_deg)
+    out: dict = {
+        "history": {
+            "length": d.history_length,
+            "order": "oldest first; the last entry is the current o_t",
+            "start": "zeros, with the current o_t already in the last entry at the first step (k = 0)",
+        }
+    }
+    if "h_in" in module.input_names:
+        out["hidden_state"] = {
+            "shape": list(module.get_dummy_inputs()[3].shape),
+            "initial": "zeros",
+            "feed": "h_in at step k is h_out of step k - 1",
+        }
+    period, latency = d.update_period_steps, d.latency_frames
+    out["depth"] = {
+        "frames": d.frames,
+        "frame_order": f"oldest first; a frame is held for {period} policy steps",
+        "width": d.width,
+        "height": d.height,
+        "hfov_deg": d.hfov_deg,
+        "vfov_deg": math.degrees(2 * math.atan(d.height / (2 * fx))),
+        "intrinsics": {"fx": fx, "fy": fx, "cx": (d.width - 1) / 2, "cy": (d.height - 1) / 2},
+        "depth": "z-depth along the optical axis (m), not the distance along the ray",
+        "clip_m": [d.near_m, d.far_m],
+        "invalid_pixels": "a pixel without a return (a D435i's 0, NaN, or beyond far) reads as far_m",
+        "normalization": "clip(z, near, far) -> (z - near) / (far - near) - 0.5",
+        "noise": f"none at deployment (the training added N(0, {d.noise_std_m} m) per frame)",
+        "update_period_steps": period,
+        "latency_frames": latency,
+        "timing": (
+            "at k = 0 a frame is captured and fills every input frame; then at each k with k % "
+            "update_period_steps == 0 a frame is captured and the input gains "
+            + ("the frame captured update_period_steps earlier" if latency else "that frame")
+            + " (newest last); between those steps the input is held"
+        ),
+        "camera": {
+            "body": "base",
             "mount_pos_m": list(d.mount_pos_m or P1.camera_pos_m),
             "mount_pitch_rad": P1.camera_pitch_rad,
-        }
-    return meta
+            "optical_axis": "the base's +x axis pitched down by mount_pitch_rad about the base's y axis",
+            "image_axes": (
+                "camera frame x = optical axis, y = left, z = up (the base's, pitched); column u grows "
+                "towards -y (right), row v towards -z (down): row 0 is the top, column 0 the left"
+            ),
+            "training_randomization": (
+                f"mount offset +-{list(d.pos_range_mm)} mm (x, y), pitch +-{d.pitch_range_deg} deg, "
+                f"hfov {list(d.hfov_range_deg)} deg"
+                if d.randomize
+                else "none"
+            ),
+        },
+        "from_a_d435i": (
+            "reproject the sensor's depth frame (its own intrinsics) onto this pinhole, nearest pixel, "
+            "pixels outside the sensor's view or invalid read as far_m: vmts.deploy.depth.resample_depth"
+        ),
+    }
+    return out

@@ -187,10 +187,17 @@ class LocomotionEnv(VecEnv):
             probe = torch.Generator(device=dev)  # not rng.noise: the camera must not shift the noise draws
             width = obs_lib.compute_group(self, self.obs_groups["policy"], probe).shape[1]
             self.proprio_history = z(n, cfg.depth_camera.history_length, width)
+            self._history_fresh = torch.ones(n, dtype=torch.bool, device=dev)
+            """[N] robots reset outside a step, whose history still lacks their first o_t."""
 
     # ------------------------------------------------------------------ VecEnv API
     def get_observations(self) -> TensorDict:
-        """Observation groups of the current state."""
+        """Observation groups of the current state.
+
+        A robot reset since the last step (at construction, or placed on a level) gets its current
+        o_t in the last entry of its zeroed proprioceptive history, as a reset inside :meth:`step`
+        does: the history at an episode's first step is always [0, ..., 0, o_0].
+        """
         return self._observe(update_history=False)
 
     def _observe(self, update_history: bool) -> TensorDict:
@@ -201,6 +208,9 @@ class LocomotionEnv(VecEnv):
         if self.camera is not None:
             if update_history:
                 self.proprio_history = torch.cat([self.proprio_history[:, 1:], groups["policy"][:, None]], dim=1)
+            elif self._history_fresh.any():  # reset outside a step: its first o_t, as a reset in a step gets
+                self.proprio_history[self._history_fresh, -1] = groups["policy"][self._history_fresh]
+            self._history_fresh[:] = False
             # top-level groups (rsl_rl's models read top-level groups): [N, F, H, W] and [N, L, D]
             if "depth" in self.observed_groups:
                 groups["depth"] = self.camera.observation()
@@ -440,6 +450,7 @@ class LocomotionEnv(VecEnv):
             self.camera.reset(ids, self.terrain.mesh_index()[ids], qpos[:, :3], quat)
         if self.proprio_history is not None:
             self.proprio_history[ids] = 0.0
+            self._history_fresh[ids] = True
 
         self.episode_length_buf[ids] = 0
         self.episode_start_xy[ids] = xy
