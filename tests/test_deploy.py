@@ -9,52 +9,12 @@ import numpy as np
 import pytest
 import torch
 
-from vmts.cli import main
 from vmts.deploy.depth import DepthInput, Intrinsics, normalized_image, resample_depth
 from vmts.deploy.metadata import DepthSpec, MetadataError, read_policy_metadata
 from vmts.deploy.runner import PolicyRunner, RobotState, projected_gravity
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.envs.math import quat_rotate_inverse
 from vmts.evaluation.policy import load_policy, load_train_cfg
-from vmts.training.config import preset
-from vmts.training.runner import Trainer
-from vmts.training.students import student_train_cfg
-
-
-def _small_camera(cfg) -> None:  # noqa: ANN001
-    cfg.env.depth_camera.width, cfg.env.depth_camera.height, cfg.env.depth_camera.history_length = 24, 16, 4
-
-
-@pytest.fixture(scope="module")
-def exports(tmp_path_factory):
-    """Export folders of a Blind policy, a VMTS student (and its teacher) and PIE, one smoke iteration each."""
-    runs = {}
-    base = preset("smoke")
-    base.env.terrain.kind = "curriculum"
-    base.env.terrain.num_levels, base.env.terrain.num_cols, base.env.nthread = 2, 7, 1
-    for method in ("blind", "vmts_teacher", "pie"):
-        cfg = preset("smoke")
-        cfg.env.terrain = base.env.terrain
-        cfg.env.nthread, cfg.method, cfg.max_iterations = 1, method, 1
-        if method == "pie":
-            cfg.env.num_envs = 4
-            _small_camera(cfg)
-        t = Trainer(cfg, run_dir=tmp_path_factory.mktemp(method))
-        runs[method] = t.learn()
-        t.close()
-    s = student_train_cfg("vmts_student", str(runs["vmts_teacher"]))
-    s.env.num_envs, s.env.nthread = 4, 1
-    _small_camera(s)
-    s.max_iterations, s.num_steps_per_env, s.student.gradient_length, s.max_minutes = 1, 8, 8, 0.0
-    t = Trainer(s, run_dir=tmp_path_factory.mktemp("student"))
-    runs["vmts_student"] = t.learn()
-    t.close()
-    out = {}
-    for method, ckpt in runs.items():
-        folder = tmp_path_factory.mktemp(f"export_{method}")
-        assert main(["export", "--checkpoint", str(ckpt), "--output", str(folder)]) == 0
-        out[method] = (ckpt, folder)
-    return out
 
 
 def test_projected_gravity_hand_values():
@@ -101,8 +61,8 @@ def test_resample_depth_maps_a_wider_sensor_onto_the_policy_pinhole():
         resample_depth(np.ones((3, 3)), sensor, spec)
 
 
-def test_reader_names_the_bad_field(exports, tmp_path):
-    _, folder = exports["vmts_student"]
+def test_reader_names_the_bad_field(policy_exports, tmp_path):
+    _, folder = policy_exports["vmts_student"]
     meta = read_policy_metadata(folder)
     assert meta.method == "vmts_student" and meta.depth.width == 24 and meta.history_length == 4
     raw = json.loads((folder / "policy.json").read_text())
@@ -127,15 +87,15 @@ def test_reader_names_the_bad_field(exports, tmp_path):
         read_policy_metadata(tmp_path / "nowhere")
 
 
-def test_a_teacher_is_refused_by_the_runner(exports):
-    _, folder = exports["vmts_teacher"]
+def test_a_teacher_is_refused_by_the_runner(policy_exports):
+    _, folder = policy_exports["vmts_teacher"]
     with pytest.raises(MetadataError, match="privileged inputs"):
         PolicyRunner(folder)
 
 
 @pytest.mark.parametrize("method", ["blind", "vmts_student", "pie"])
-def test_runner_reproduces_the_training_envs_observations_and_actions(method, exports):
-    ckpt, folder = exports[method]
+def test_runner_reproduces_the_training_envs_observations_and_actions(method, policy_exports):
+    ckpt, folder = policy_exports[method]
     train_cfg, data = load_train_cfg(ckpt)
     c = train_cfg.env
     c.num_envs, c.nthread, c.noise.enabled = 1, 1, False  # a robot's observation: no training noise

@@ -1,4 +1,4 @@
-"""The ``vmts`` command line: train, eval, play, plot, terrain, depth, export and reproduce.
+"""The ``vmts`` command line: train, eval, play, plot, terrain, depth, export, sim2sim and reproduce.
 
 Each subcommand's options are its config dataclass, parsed by tyro (``vmts train --help``
 lists every field with its docstring). ``--preset`` picks the starting config of ``train``.
@@ -104,6 +104,12 @@ def _export(argv: list[str]) -> int:
     return 0
 
 
+def _sim2sim(argv: list[str]) -> int:
+    from vmts.deploy.sim2sim import Sim2SimCfg, run_sim2sim_cli
+
+    return run_sim2sim_cli(tyro.cli(Sim2SimCfg, args=argv, prog="vmts sim2sim"))
+
+
 def _reproduce(argv: list[str]) -> int:
     from vmts.reproduce import ReproduceCfg, run_reproduce_cli
 
@@ -125,11 +131,12 @@ COMMANDS = {
     "terrain": _terrain,
     "depth": _depth,
     "export": _export,
+    "sim2sim": _sim2sim,
     "reproduce": _reproduce,
 }
 
 
-USAGE = "usage: vmts {train,eval,play,plot,terrain,depth,export,reproduce} [options]   (vmts <command> --help)"
+USAGE = "usage: vmts {train,eval,play,plot,terrain,depth,export,sim2sim,reproduce} [options]   (vmts <command> --help)"
 
 
 def main(argv: list[str] | None = None) -> int:

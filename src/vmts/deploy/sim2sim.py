@@ -1,0 +1,327 @@
+"""``vmts sim2sim``: an exported policy walks a course in a plain MuJoCo scene, through the deploy runner.
+
+The scene is built from nothing the training env uses but the robot's MJCF: the P1, the course's
+boxes and ramps (:mod:`vmts.deploy.courses`), and a camera at the mount ``policy.json`` names,
+rendered by MuJoCo's own OpenGL renderer (``--depth renderer``; ``--depth raycast`` casts MuJoCo's
+rays instead, for machines without OpenGL). The policy runs from its export folder alone
+(:class:`vmts.deploy.runner.PolicyRunner`). Two actuator models:
+
+- ``servo``: the training's, MuJoCo position servos (kp, kd from ``policy.json``), implicitfast, 5 ms;
+- ``pd_1khz``: what a motor driver does, and LimX's own simulator: explicit PD torques
+  tau = clip(kp (q* - q) - kd dq, +-effort) computed every 1 ms on torque motors, Euler integration.
+
+The command is the course's (v_x, v_y) with the heading held at 0 (training's heading controller).
+Reported: distance, each obstacle crossed, the fall and its cause (the training's terminations:
+base or abad contact, tilt > 1 rad, base < 0.25 m over the ground), velocity tracking error and
+foot clearance (each swing's highest point over the ground under the foot); a JSON and a video.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from vmts.deploy.courses import SHIPPED, Course, add_course_to_spec, load_course
+from vmts.deploy.metadata import PolicyMetadata
+from vmts.deploy.runner import PolicyRunner, RobotState
+from vmts.outputs import atomic_write_text, check_folder
+
+ACTUATORS = ("servo", "pd_1khz")
+DEPTH_SOURCES = ("renderer", "raycast")
+SPAWN_CLEARANCE_M = 0.02
+"""The robot spawns this far above its zero-pose standing height."""
+CONTACT_N = 1.0
+"""A touch sensor above this force is a contact (the training's termination threshold)."""
+
+
+@dataclass
+class Sim2SimCfg:
+    """``vmts sim2sim``: walk an exported policy over a course in plain MuJoCo."""
+
+    policy: str
+    """Export folder (``policy.onnx`` + ``policy.json``, from ``vmts export``)."""
+    course: str = "flat"
+    """A shipped course (flat, step_10cm, step_15cm, ramp_20deg, ramp_30deg, stairs), ``all`` of them, or a file."""
+    actuator: str = "servo"
+    """``servo`` (training's position servos at 5 ms) or ``pd_1khz`` (explicit PD torques at 1 kHz)."""
+    depth: str = "renderer"
+    """Depth images from MuJoCo's OpenGL ``renderer`` or its ``raycast`` (no OpenGL needed)."""
+    output: str = ""
+    """Folder of the JSON (and video); empty = ``logs/sim2sim/<policy folder>``."""
+    video: bool = True
+    """Write an .mp4 of the run (needs OpenGL; skipped with a note without it)."""
+    duration_s: float = 0.0
+    """Override of the course's duration (0 = the course's)."""
+
+
+def check_sim2sim_cfg(cfg: Sim2SimCfg) -> list[Course]:
+    """The courses of a run, after checking every option (one ``ValueError`` line naming the bad one)."""
+    if cfg.actuator not in ACTUATORS:
+        raise ValueError(f"--actuator {cfg.actuator!r}: expected one of {list(ACTUATORS)}")
+    if cfg.depth not in DEPTH_SOURCES:
+        raise ValueError(f"--depth {cfg.depth!r}: expected one of {list(DEPTH_SOURCES)}")
+    if cfg.duration_s < 0:
+        raise ValueError(f"--duration-s {cfg.duration_s!r} must be >= 0 (0 = the course's)")
+    names = SHIPPED if cfg.course == "all" else (cfg.course,)
+    return [load_course(n) for n in names]
+
+
+def build_model(course: Course, meta: PolicyMetadata, actuator: str, robot: str = "p1") -> mujoco.MjModel:
+    """The P1, the course, the policy's camera (when it has one), a light; the actuator model's options."""
+    from vmts.robots.p1 import load_robot_spec
+
+    spec = load_robot_spec(robot)
+    if actuator == "pd_1khz":
+        spec.option.timestep = 0.001
+        spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    else:
+        spec.option.timestep = meta.raw.get("sim_dt_s", 0.005)
+    add_course_to_spec(spec, course)
+    if meta.depth is not None:
+        d = meta.depth
+        base = spec.body("base")
+        cam = base.add_camera()
+        cam.name = "depth_camera"
+        cam.pos = list(d.mount_pos_m)
+        s, c = math.sin(d.mount_pitch_rad), math.cos(d.mount_pitch_rad)
+        # MuJoCo cameras look along -z with x right, y up: right = -y_base, up = the pitched z
+        cam.alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
+        cam.alt.xyaxes = [0.0, -1.0, 0.0, s, 0.0, c]
+        cam.fovy = math.degrees(2 * math.atan(d.height / (2 * d.fy)))
+    light = spec.worldbody.add_light()
+    light.pos, light.dir, light.castshadow = [0.0, 0.0, 5.0], [0.0, 0.2, -1.0], False
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = 640, 360
+    model = spec.compile()
+    if actuator == "pd_1khz":  # torque motors: ctrl is the joint torque (N m), clipped at the effort limit
+        model.actuator_gaintype[:] = mujoco.mjtGain.mjGAIN_FIXED
+        model.actuator_biastype[:] = mujoco.mjtBias.mjBIAS_NONE
+        model.actuator_gainprm[:] = 0.0
+        model.actuator_gainprm[:, 0] = 1.0
+        model.actuator_biasprm[:] = 0.0
+        model.actuator_ctrllimited[:] = 1
+        model.actuator_ctrlrange[:] = [-meta.effort_limit_n_m, meta.effort_limit_n_m]
+    return model
+
+
+class DepthSource:
+    """z-depth (m, 0 = no return) at the policy's camera: MuJoCo's renderer or its ray casting."""
+
+    def __init__(self, model: mujoco.MjModel, meta: PolicyMetadata, kind: str) -> None:
+        self.model, self.spec, self.kind = model, meta.depth, kind
+        self.cam = model.camera("depth_camera").id
+        self.renderer = None
+        if kind == "renderer":
+            try:
+                self.renderer = mujoco.Renderer(model, height=self.spec.height, width=self.spec.width)
+            except Exception as exc:  # no GL platform on this machine
+                why = f"{type(exc).__name__}: {exc}"
+                raise ValueError(f"--depth renderer needs OpenGL ({why}); use --depth raycast") from exc
+            self.renderer.enable_depth_rendering()
+        d = self.spec
+        v, u = np.meshgrid(np.arange(d.height), np.arange(d.width), indexing="ij")
+        # camera frame (x optical, y left, z up): pixel (u, v) looks along (1, -(u - cx) / fx, -(v - cy) / fy)
+        self.rays_c = np.stack([np.ones_like(u, float), -(u - d.cx) / d.fx, -(v - d.cy) / d.fy], -1).reshape(-1, 3)
+
+    def frame(self, data: mujoco.MjData) -> np.ndarray:
+        """[H, W] z-depth (m) now; no return (beyond the far clip or nothing hit) = 0."""
+        far = self.spec.far_m
+        if self.renderer is not None:
+            self.renderer.update_scene(data, camera=self.cam)
+            return self.renderer.render().astype(np.float32)  # nothing in view: the far plane, read as far
+        # MuJoCo camera frame: x right, y up, -z optical -> ours: x optical = -z, y left = -x, z up = y
+        xmat = data.cam_xmat[self.cam].reshape(3, 3)
+        to_world = np.stack([-xmat[:, 2], -xmat[:, 0], xmat[:, 1]], axis=1)
+        dirs = self.rays_c / np.linalg.norm(self.rays_c, axis=1, keepdims=True)
+        world = dirs @ to_world.T
+        n = len(world)
+        dist = np.zeros(n)
+        geomid = np.zeros(n, dtype=np.int32)
+        mujoco.mj_multiRay(
+            self.model, data, data.cam_xpos[self.cam], world.reshape(-1), None, 1, -1, geomid, dist, None, n, far * 3
+        )
+        z = np.where(geomid >= 0, dist * dirs[:, 0], 0.0)
+        return z.reshape(self.spec.height, self.spec.width).astype(np.float32)
+
+
+def _sensor(model: mujoco.MjModel, data: mujoco.MjData, name: str) -> np.ndarray:
+    s = model.sensor(name)
+    return data.sensordata[s.adr[0] : s.adr[0] + s.dim[0]]
+
+
+def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path) -> dict:
+    """Walk one course; the summary dict (also written as ``<course>_<actuator>.json``)."""
+    from vmts.robots.p1 import FOOT_NAMES, P1
+
+    meta = runner.meta
+    model = build_model(course, meta, cfg.actuator)
+    data = mujoco.MjData(model)
+    joint_adr = [model.joint(j).qposadr[0] for j in meta.joint_names]
+    dof_adr = [model.joint(j).dofadr[0] for j in meta.joint_names]
+    data.qpos[2] = course.ground_height(0.0) + P1.zero_pose_base_height_m + SPAWN_CLEARANCE_M
+    data.qpos[joint_adr] = meta.default_joint_pos_rad
+    mujoco.mj_forward(model, data)
+    depth = DepthSource(model, meta, cfg.depth) if meta.depth is not None else None
+    video_renderer, frames = _video_renderer(model) if cfg.video else (None, [])
+    substeps = round(meta.control_dt_s / model.opt.timestep)
+    duration = cfg.duration_s or course.duration_s
+    steps = round(duration / meta.control_dt_s)
+    yaw_range = meta.command_ranges["ang_vel_yaw"]
+    kp, kd, effort = meta.kp, meta.kd, meta.effort_limit_n_m
+    runner.reset()
+    errors, clear_now, apexes = [], np.zeros(2), []
+    crossed: dict[int, float] = {}
+    fall = None
+    t = 0.0
+    for k in range(steps):
+        quat = _sensor(model, data, "base_quat").copy()
+        yaw = math.atan2(2 * (quat[0] * quat[3] + quat[1] * quat[2]), 1 - 2 * (quat[2] ** 2 + quat[3] ** 2))
+        yaw_rate = float(np.clip(0.5 * math.remainder(0.0 - yaw, 2 * math.pi), *yaw_range))
+        command = np.array([*course.command, yaw_rate])
+        state = RobotState(
+            data.qpos[joint_adr].copy(),
+            data.qvel[dof_adr].copy(),
+            quat,
+            _sensor(model, data, "base_ang_vel").copy(),
+            command,
+        )
+        frame = depth.frame(data) if depth is not None and runner.needs_depth else None
+        target = runner.step(state, frame)
+        for _ in range(substeps):
+            if cfg.actuator == "pd_1khz":
+                q, dq = data.qpos[joint_adr], data.qvel[dof_adr]
+                data.ctrl[:] = np.clip(kp * (target - q) - kd * dq, -effort, effort)
+            else:
+                data.ctrl[:] = target
+            mujoco.mj_step(model, data)
+        t = (k + 1) * meta.control_dt_s
+        # tracking: base velocity in the yaw frame against the command
+        c, s = math.cos(yaw), math.sin(yaw)
+        v = data.qvel[:2]
+        v_yaw = np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1]])
+        errors.append(float(np.linalg.norm(v_yaw - np.asarray(course.command))))
+        # foot clearance: each swing's highest point over the ground under the foot
+        for i, foot in enumerate(FOOT_NAMES):
+            pos = _sensor(model, data, f"{foot}_pos")
+            h = float(pos[2] - course.ground_height(pos[0])) - 0.032  # the sphere's bottom
+            if _sensor(model, data, f"{foot}_force")[0] > CONTACT_N:
+                if clear_now[i] > 0.01:
+                    apexes.append(float(clear_now[i]))
+                clear_now[i] = 0.0
+            else:
+                clear_now[i] = max(clear_now[i], h)
+        x = float(data.qpos[0])
+        for ob in course.obstacles:
+            if ob.index not in crossed and x > ob.end_m + 0.3:
+                crossed[ob.index] = t
+        fall = _fall_cause(model, data, course)
+        if video_renderer is not None and k % 2 == 0:
+            frames.append(_render(video_renderer, data))
+        if fall:
+            break
+    summary = {
+        "course": course.name,
+        "policy": str(meta.path.parent),
+        "method": meta.method,
+        "actuator": cfg.actuator,
+        "depth": cfg.depth if meta.depth is not None else "none",
+        "command_m_s": list(course.command),
+        "duration_s": duration,
+        "time_s": round(t, 3),
+        "distance_m": round(float(data.qpos[0]), 3),
+        "fell": fall is not None,
+        "fall_cause": fall,
+        "obstacles": [
+            {
+                "label": ob.label,
+                "start_m": ob.start_m,
+                "end_m": ob.end_m,
+                "crossed": ob.index in crossed,
+                "time_s": crossed.get(ob.index),
+            }
+            for ob in course.obstacles
+        ],
+        "crossed": sum(ob.index in crossed for ob in course.obstacles),
+        "lin_vel_error_m_s": round(float(np.mean(errors)), 4) if errors else None,
+        "foot_clearance_m": round(float(np.mean(apexes)), 4) if apexes else None,
+        "swings": len(apexes),
+    }
+    stem = f"{course.name}_{cfg.actuator}"
+    atomic_write_text(out / f"{stem}.json", json.dumps(summary, indent=2) + "\n")
+    if frames:
+        from vmts.evaluation.play import write_video
+
+        summary["video"] = str(write_video(out / f"{stem}.mp4", frames, fps=round(0.5 / meta.control_dt_s)))
+    return summary
+
+
+def _fall_cause(model: mujoco.MjModel, data: mujoco.MjData, course: Course) -> str | None:
+    """The training's termination causes of the current state, or None."""
+    from vmts.robots.p1 import TERMINATION_CONTACT_SENSORS
+
+    for name in TERMINATION_CONTACT_SENSORS:
+        if _sensor(model, data, name)[0] > CONTACT_N:
+            return "base_contact" if name == "base_contact" else "abad_contact"
+    w, x, y, _ = _sensor(model, data, "base_quat")
+    up_z = 1 - 2 * (x * x + y * y)  # the base's z axis, world z component
+    if math.acos(float(np.clip(up_z, -1.0, 1.0))) > 1.0:
+        return "tilt"
+    if data.qpos[2] - course.ground_height(data.qpos[0]) < 0.25:
+        return "low_base"
+    return None
+
+
+def _video_renderer(model: mujoco.MjModel) -> tuple[mujoco.Renderer | None, list]:
+    try:
+        return mujoco.Renderer(model, height=360, width=640), []
+    except Exception as exc:  # no GL platform: the JSON still comes
+        print(f"sim2sim: no video ({type(exc).__name__}: {exc})")
+        return None, []
+
+
+def _render(renderer: mujoco.Renderer, data: mujoco.MjData) -> np.ndarray:
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.lookat[:] = data.qpos[:3] - np.array([0.0, 0.0, 0.2])
+    cam.distance, cam.azimuth, cam.elevation = 2.5, 90.0, -12.0
+    renderer.update_scene(data, camera=cam)
+    return renderer.render().copy()
+
+
+def sim2sim(cfg: Sim2SimCfg) -> list[dict]:
+    """Walk the configured course(s); one summary per course (JSONs and videos in the output folder)."""
+    courses = check_sim2sim_cfg(cfg)
+    runner = PolicyRunner(cfg.policy)
+    out = Path(cfg.output) if cfg.output else Path("logs") / "sim2sim" / Path(cfg.policy).resolve().name
+    check_folder(out, "--output")
+    out.mkdir(parents=True, exist_ok=True)
+    results = [run_course(cfg, course, runner, out) for course in courses]
+    if len(results) > 1:
+        atomic_write_text(out / f"summary_{cfg.actuator}.json", json.dumps(results, indent=2) + "\n")
+    return results
+
+
+def summary_line(r: dict) -> str:
+    """One line of a course's outcome."""
+    crossed = f"{r['crossed']}/{len(r['obstacles'])} obstacles" if r["obstacles"] else "no obstacles"
+    fell = f"fell at {r['time_s']:.1f} s ({r['fall_cause']})" if r["fell"] else f"walked {r['time_s']:.0f} s"
+    err = r["lin_vel_error_m_s"]
+    clear = r["foot_clearance_m"]
+    return (
+        f"{r['course']:<11} {r['actuator']:<8} {r['distance_m']:6.2f} m, {crossed}, {fell}, "
+        f"vel. error {err:.3f} m/s, clearance {clear * 100 if clear else 0:.1f} cm"
+    )
+
+
+def run_sim2sim_cli(cfg: Sim2SimCfg) -> int:
+    """``vmts sim2sim``: print a line per course and where the files went."""
+    for r in sim2sim(cfg):
+        print(summary_line(r))
+    out = Path(cfg.output) if cfg.output else Path("logs") / "sim2sim" / Path(cfg.policy).resolve().name
+    print(f"wrote {out}/")
+    return 0
