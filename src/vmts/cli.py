@@ -1,4 +1,4 @@
-"""The ``vmts`` command line: train, eval, play, plot, terrain, depth, export, sim2sim and reproduce.
+"""The ``vmts`` command line: training, evaluation, pictures, export, sim-to-sim and deployment.
 
 Each subcommand's options are its config dataclass, parsed by tyro (``vmts train --help``
 lists every field with its docstring). ``--preset`` picks the starting config of ``train``.
@@ -110,6 +110,18 @@ def _sim2sim(argv: list[str]) -> int:
     return run_sim2sim_cli(tyro.cli(Sim2SimCfg, args=argv, prog="vmts sim2sim"))
 
 
+def _deploy(argv: list[str]) -> int:
+    from vmts.deploy.deploy import DeployCfg, run_deploy_cli
+
+    return run_deploy_cli(tyro.cli(DeployCfg, args=argv, prog="vmts deploy"))
+
+
+def _sim_robot(argv: list[str]) -> int:
+    from vmts.deploy.sim_robot import SimRobotCfg, run_sim_robot_cli
+
+    return run_sim_robot_cli(tyro.cli(SimRobotCfg, args=argv, prog="vmts sim-robot"))
+
+
 def _reproduce(argv: list[str]) -> int:
     from vmts.reproduce import ReproduceCfg, run_reproduce_cli
 
@@ -132,11 +144,16 @@ COMMANDS = {
     "depth": _depth,
     "export": _export,
     "sim2sim": _sim2sim,
+    "deploy": _deploy,
+    "sim-robot": _sim_robot,
     "reproduce": _reproduce,
 }
 
 
-USAGE = "usage: vmts {train,eval,play,plot,terrain,depth,export,sim2sim,reproduce} [options]   (vmts <command> --help)"
+USAGE = (
+    "usage: vmts {train,eval,play,plot,terrain,depth,export,sim2sim,deploy,sim-robot,reproduce} [options]"
+    "   (vmts <command> --help)"
+)
 
 
 def main(argv: list[str] | None = None) -> int:

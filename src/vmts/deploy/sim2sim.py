@@ -27,6 +27,7 @@ import mujoco
 import numpy as np
 
 from vmts.deploy.courses import SHIPPED, Course, add_course_to_spec, load_course
+from vmts.deploy.depth import Intrinsics
 from vmts.deploy.metadata import PolicyMetadata
 from vmts.deploy.runner import PolicyRunner, RobotState
 from vmts.outputs import atomic_write_text, check_folder
@@ -71,8 +72,37 @@ def check_sim2sim_cfg(cfg: Sim2SimCfg) -> list[Course]:
     return [load_course(n) for n in names]
 
 
-def build_model(course: Course, meta: PolicyMetadata, actuator: str, robot: str = "p1") -> mujoco.MjModel:
-    """The P1, the course, the policy's camera (when it has one), a light; the actuator model's options."""
+@dataclass(frozen=True)
+class CameraMount:
+    """A depth camera on the base: its pinhole, position (m, base frame) and pitch (rad, positive = down)."""
+
+    intrinsics: Intrinsics
+    pos_m: tuple[float, float, float]
+    pitch_rad: float
+    far_m: float
+
+    @staticmethod
+    def of_policy(meta: PolicyMetadata) -> CameraMount | None:
+        """The camera ``policy.json`` names (None for a blind policy)."""
+        d = meta.depth
+        if d is None:
+            return None
+        pinhole = Intrinsics(d.width, d.height, d.fx, d.fy, d.cx, d.cy)
+        return CameraMount(pinhole, d.mount_pos_m, d.mount_pitch_rad, d.far_m)
+
+
+def build_model(
+    course: Course,
+    meta: PolicyMetadata,
+    actuator: str,
+    camera: CameraMount | None = None,
+    gantry: bool = False,
+    robot: str = "p1",
+) -> mujoco.MjModel:
+    """The P1, the course, a depth camera (default: the policy's, if any), a light; the actuator model's options.
+
+    ``gantry`` adds an equality weld ``gantry`` of the base to the world (inactive until switched on).
+    """
     from vmts.robots.p1 import load_robot_spec
 
     spec = load_robot_spec(robot)
@@ -82,17 +112,21 @@ def build_model(course: Course, meta: PolicyMetadata, actuator: str, robot: str 
     else:
         spec.option.timestep = meta.raw.get("sim_dt_s", 0.005)
     add_course_to_spec(spec, course)
-    if meta.depth is not None:
-        d = meta.depth
-        base = spec.body("base")
-        cam = base.add_camera()
+    camera = camera or CameraMount.of_policy(meta)
+    if camera is not None:
+        k = camera.intrinsics
+        cam = spec.body("base").add_camera()
         cam.name = "depth_camera"
-        cam.pos = list(d.mount_pos_m)
-        s, c = math.sin(d.mount_pitch_rad), math.cos(d.mount_pitch_rad)
+        cam.pos = list(camera.pos_m)
+        s, c = math.sin(camera.pitch_rad), math.cos(camera.pitch_rad)
         # MuJoCo cameras look along -z with x right, y up: right = -y_base, up = the pitched z
         cam.alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
         cam.alt.xyaxes = [0.0, -1.0, 0.0, s, 0.0, c]
-        cam.fovy = math.degrees(2 * math.atan(d.height / (2 * d.fy)))
+        cam.fovy = math.degrees(2 * math.atan(k.height / (2 * k.fy)))
+    if gantry:
+        eq = spec.add_equality()
+        eq.name, eq.type, eq.objtype = "gantry", mujoco.mjtEq.mjEQ_WELD, mujoco.mjtObj.mjOBJ_BODY
+        eq.name1, eq.active = "base", False
     light = spec.worldbody.add_light()
     light.pos, light.dir, light.castshadow = [0.0, 0.0, 5.0], [0.0, 0.2, -1.0], False
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
@@ -110,10 +144,10 @@ def build_model(course: Course, meta: PolicyMetadata, actuator: str, robot: str 
 
 
 class DepthSource:
-    """z-depth (m, 0 = no return) at the policy's camera: MuJoCo's renderer or its ray casting."""
+    """z-depth (m, 0 = no return) at the scene's depth camera: MuJoCo's renderer or its ray casting."""
 
-    def __init__(self, model: mujoco.MjModel, meta: PolicyMetadata, kind: str) -> None:
-        self.model, self.spec, self.kind = model, meta.depth, kind
+    def __init__(self, model: mujoco.MjModel, camera: CameraMount, kind: str) -> None:
+        self.model, self.spec, self.kind, self.far_m = model, camera.intrinsics, kind, camera.far_m
         self.cam = model.camera("depth_camera").id
         self.renderer = None
         if kind == "renderer":
@@ -130,7 +164,7 @@ class DepthSource:
 
     def frame(self, data: mujoco.MjData) -> np.ndarray:
         """[H, W] z-depth (m) now; no return (beyond the far clip or nothing hit) = 0."""
-        far = self.spec.far_m
+        far = self.far_m
         if self.renderer is not None:
             self.renderer.update_scene(data, camera=self.cam)
             return self.renderer.render().astype(np.float32)  # nothing in view: the far plane, read as far
@@ -166,7 +200,8 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path)
     data.qpos[2] = course.ground_height(0.0) + P1.zero_pose_base_height_m + SPAWN_CLEARANCE_M
     data.qpos[joint_adr] = meta.default_joint_pos_rad
     mujoco.mj_forward(model, data)
-    depth = DepthSource(model, meta, cfg.depth) if meta.depth is not None else None
+    mount = CameraMount.of_policy(meta)
+    depth = DepthSource(model, mount, cfg.depth) if mount is not None else None
     video_renderer, frames = _video_renderer(model) if cfg.video else (None, [])
     substeps = round(meta.control_dt_s / model.opt.timestep)
     duration = cfg.duration_s or course.duration_s
