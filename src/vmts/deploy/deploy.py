@@ -159,7 +159,7 @@ def deploy(cfg: DeployCfg) -> dict:
         signal.signal(s, on_signal)
     controller = Controller(runner, link, cfg.safety, log=log)
     t0 = time.monotonic()
-    ticks, work, policy_work, stopped_at, last_frame_t = 0, [], [], None, None
+    ticks, work, policy_work, ages, stopped_at, last_frame_t = 0, [], [], [], None, None
     try:
         while True:
             now = time.monotonic()
@@ -172,9 +172,12 @@ def deploy(cfg: DeployCfg) -> dict:
                     link.set(depth_m=resample_depth(frame, camera.intrinsics, m.depth), depth_t=last_frame_t)
             steps = controller.policy_steps
             t_in = time.perf_counter()
-            controller.tick()
+            sent = controller.tick()
             dt = time.perf_counter() - t_in
             (policy_work if controller.policy_steps > steps else work).append(dt)
+            state_t = link.inputs().state_t
+            if sent is not None and state_t is not None and controller.mode == "walk":
+                ages.append(time.monotonic() - state_t)  # state received -> command published
             ticks += 1
             if controller.mode == "damp":
                 stopped_at = stopped_at or now
@@ -193,6 +196,8 @@ def deploy(cfg: DeployCfg) -> dict:
         "tick_ms_p99": _ms(work, 99),
         "policy_tick_ms_p50": _ms(policy_work, 50),
         "policy_tick_ms_p99": _ms(policy_work, 99),
+        "state_to_command_ms_p50": _ms(ages, 50),
+        "state_to_command_ms_p99": _ms(ages, 99),
     }
     log(summary)
     return summary

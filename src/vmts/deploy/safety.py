@@ -23,7 +23,7 @@ import numpy as np
 class SafetyCfg:
     """Bounds of the deploy layer (``vmts deploy --safety.*``)."""
 
-    max_state_age_s: float = 0.05
+    max_state_age_s: float = 0.04
     """Joint state or IMU older than this -> damping (LimX's SDK drops packets: gaps of 10-20 ms happen)."""
     max_depth_age_s: float = 0.5
     """Depth frame older than this (a vision policy) -> damping (the policy refreshes at 10 Hz)."""
