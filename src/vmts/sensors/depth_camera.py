@@ -4,7 +4,9 @@ The camera sits at the P1's D435i mount (base frame (0.11567, 0.0267, -0.09531) 
 1.0638 rad). Images are **z-depth** (distance along the optical axis, as a real depth camera
 reports), made by ray casting each env's terrain mesh with Warp (``MeshRaycaster``).
 
-Default resolution 64 x 40 at 87 deg horizontal FOV (vertical FOV 58 deg, the D435i's aspect).
+Default resolution 64 x 40 at 87 deg horizontal FOV, so 61.3 deg vertically: a taller view than the
+D435i's own depth stream (87 x 58 deg at 848 x 480), whose rows miss the top and bottom 1.7 deg of it
+(``vmts.deploy.depth.resample_depth`` reads them as no return; ``docs/deploy.md``).
 The field feeds students small images: extreme-parkour renders 106 x 60 and resizes to 87 x 58;
 64 x 40 keeps about half of its pixels, enough to resolve a 0.3 m stair tread at 1.5 m
 (about 11 pixels), at half the ray cost, which on a 2-core CPU is what keeps a 256-env
