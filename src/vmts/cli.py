@@ -122,6 +122,22 @@ def _sim_robot(argv: list[str]) -> int:
     return run_sim_robot_cli(tyro.cli(SimRobotCfg, args=argv, prog="vmts sim-robot"))
 
 
+def _slim(argv: list[str]) -> int:
+    from vmts.training.checkpoint import slim_checkpoint
+
+    ap = argparse.ArgumentParser(
+        prog="vmts slim",
+        description="Drop the optimizer state of checkpoints, in place: a slim checkpoint evaluates, exports "
+        "and plays as before, but a run cannot resume from it.",
+    )
+    ap.add_argument("checkpoints", nargs="+", help="model_*.pt files")
+    args = ap.parse_args(argv)
+    for path in args.checkpoints:
+        before, after = slim_checkpoint(path)
+        print(f"{path}: {before / 1e6:.2f} MB -> {after / 1e6:.2f} MB")
+    return 0
+
+
 def _reproduce(argv: list[str]) -> int:
     from vmts.reproduce import ReproduceCfg, run_reproduce_cli
 
@@ -146,12 +162,13 @@ COMMANDS = {
     "sim2sim": _sim2sim,
     "deploy": _deploy,
     "sim-robot": _sim_robot,
+    "slim": _slim,
     "reproduce": _reproduce,
 }
 
 
 USAGE = (
-    "usage: vmts {train,eval,play,plot,terrain,depth,export,sim2sim,deploy,sim-robot,reproduce} [options]"
+    "usage: vmts {train,eval,play,plot,terrain,depth,export,sim2sim,deploy,sim-robot,slim,reproduce} [options]"
     "   (vmts <command> --help)"
 )
 

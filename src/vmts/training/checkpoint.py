@@ -31,6 +31,30 @@ def save_checkpoint(path: str | Path, payload: dict) -> None:
     os.replace(tmp, path)
 
 
+SLIM_DROPS = ("optimizer_state_dict",)
+"""What :func:`slim_checkpoint` removes: what only resuming a run needs (Adam's moments are 2/3 of a file)."""
+
+
+def slim_checkpoint(path: str | Path, output: str | Path | None = None) -> tuple[int, int]:
+    """Drop the optimizer state of a checkpoint (in place, or into ``output``); (bytes before, bytes after).
+
+    A slim checkpoint evaluates, exports and plays as before; a run cannot resume from it (it is
+    marked ``"slim": True`` and ``--resume`` refuses it by name).
+
+    Raises:
+        CheckpointError: the file is not a readable vmts checkpoint.
+    """
+    path = Path(path)
+    data = load_checkpoint(path)
+    before = path.stat().st_size
+    for key in SLIM_DROPS:
+        data.pop(key, None)
+    data["slim"] = True
+    out = Path(output) if output else path
+    save_checkpoint(out, data)
+    return before, out.stat().st_size
+
+
 def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict:
     """Load a checkpoint safely (no arbitrary unpickling).
 

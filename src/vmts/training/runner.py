@@ -147,6 +147,11 @@ class Trainer:
                 (each named with both values).
         """
         data = load_checkpoint(path, map_location=self.cfg.device)
+        if data.get("slim"):
+            raise CheckpointError(
+                f"checkpoint {str(path)!r} was slimmed (no optimizer state): it evaluates, exports and plays, "
+                "but a run cannot resume from it"
+            )
         method = checkpoint_method(data)
         if method != self.cfg.method:
             raise CheckpointError(

@@ -1,0 +1,34 @@
+"""``vmts slim``: a checkpoint without its optimizer state still evaluates and exports, and refuses to resume."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from vmts.cli import main
+from vmts.envs.locomotion import LocomotionEnv
+from vmts.evaluation.policy import load_policy, load_train_cfg
+from vmts.training.checkpoint import CheckpointError, load_checkpoint
+from vmts.training.runner import Trainer
+
+
+@pytest.mark.parametrize("method", ["blind", "vmts_student"])
+def test_a_slim_checkpoint_loads_for_evaluation_and_export_but_not_for_resume(method, policy_exports, tmp_path, capsys):
+    ckpt = tmp_path / "model_1.pt"
+    shutil.copy(policy_exports[method][0], ckpt)
+    before = ckpt.stat().st_size
+    assert main(["slim", str(ckpt)]) == 0
+    assert "MB ->" in capsys.readouterr().out
+    data = load_checkpoint(ckpt)
+    assert data["slim"] and "optimizer_state_dict" not in data and ckpt.stat().st_size < 0.75 * before
+    train_cfg, data = load_train_cfg(ckpt)
+    train_cfg.env.num_envs, train_cfg.env.nthread = 1, 1
+    env = LocomotionEnv(train_cfg.env)
+    policy = load_policy(data, train_cfg, env)
+    assert policy(env.get_observations()).shape == (1, 6)
+    env.close()
+    assert main(["export", "--checkpoint", str(ckpt), "--output", str(tmp_path / "export")]) == 0
+    train_cfg.resume = str(ckpt)
+    with pytest.raises(CheckpointError, match="was slimmed"):
+        Trainer(train_cfg)
