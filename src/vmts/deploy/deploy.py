@@ -187,6 +187,8 @@ def deploy(cfg: DeployCfg) -> dict:
     finally:
         if keyboard is not None:
             keyboard.close()
+        if camera is not None:
+            camera.close()
     summary = {
         "event": "exit",
         "reason": controller.reason,

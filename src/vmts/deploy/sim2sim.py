@@ -58,6 +58,10 @@ class Sim2SimCfg:
     """Write an .mp4 of the run (needs OpenGL; skipped with a note without it)."""
     duration_s: float = 0.0
     """Override of the course's duration (0 = the course's)."""
+    trials: int = 1
+    """Runs per course: trial 0 starts at the nominal pose, the others at a perturbed one (``seed``)."""
+    seed: int = 0
+    """Seed of the trials' start perturbations (lateral offset +-0.1 m, yaw +-0.1 rad, joints +-0.05 rad)."""
 
 
 def check_sim2sim_cfg(cfg: Sim2SimCfg) -> list[Course]:
@@ -68,6 +72,8 @@ def check_sim2sim_cfg(cfg: Sim2SimCfg) -> list[Course]:
         raise ValueError(f"--depth {cfg.depth!r}: expected one of {list(DEPTH_SOURCES)}")
     if cfg.duration_s < 0:
         raise ValueError(f"--duration-s {cfg.duration_s!r} must be >= 0 (0 = the course's)")
+    if not 1 <= cfg.trials <= 100:
+        raise ValueError(f"--trials {cfg.trials!r} must be in [1, 100]")
     names = SHIPPED if cfg.course == "all" else (cfg.course,)
     return [load_course(n) for n in names]
 
@@ -188,8 +194,8 @@ def _sensor(model: mujoco.MjModel, data: mujoco.MjData, name: str) -> np.ndarray
     return data.sensordata[s.adr[0] : s.adr[0] + s.dim[0]]
 
 
-def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path) -> dict:
-    """Walk one course; the summary dict (also written as ``<course>_<actuator>.json``)."""
+def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path, trial: int = 0) -> dict:
+    """Walk one course once; the summary dict (also written as ``<course>_<actuator>[_t<trial>].json``)."""
     from vmts.robots.p1 import FOOT_NAMES, P1
 
     meta = runner.meta
@@ -199,6 +205,12 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path)
     dof_adr = [model.joint(j).dofadr[0] for j in meta.joint_names]
     data.qpos[2] = course.ground_height(0.0) + P1.zero_pose_base_height_m + SPAWN_CLEARANCE_M
     data.qpos[joint_adr] = meta.default_joint_pos_rad
+    if trial > 0:  # a perturbed start: beside the line, turned a little, joints off their default
+        rng = np.random.default_rng([cfg.seed, trial])
+        yaw = rng.uniform(-0.1, 0.1)
+        data.qpos[1] = rng.uniform(-0.1, 0.1)
+        data.qpos[3:7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        data.qpos[joint_adr] += rng.uniform(-0.05, 0.05, len(joint_adr))
     mujoco.mj_forward(model, data)
     mount = CameraMount.of_policy(meta)
     depth = DepthSource(model, mount, cfg.depth) if mount is not None else None
@@ -261,6 +273,7 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path)
             break
     summary = {
         "course": course.name,
+        "trial": trial,
         "policy": str(meta.path.parent),
         "method": meta.method,
         "actuator": cfg.actuator,
@@ -286,7 +299,7 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path)
         "foot_clearance_m": round(float(np.mean(apexes)), 4) if apexes else None,
         "swings": len(apexes),
     }
-    stem = f"{course.name}_{cfg.actuator}"
+    stem = f"{course.name}_{cfg.actuator}" + (f"_t{trial}" if cfg.trials > 1 else "")
     atomic_write_text(out / f"{stem}.json", json.dumps(summary, indent=2) + "\n")
     if frames:
         from vmts.evaluation.play import write_video
@@ -335,7 +348,7 @@ def sim2sim(cfg: Sim2SimCfg) -> list[dict]:
     out = Path(cfg.output) if cfg.output else Path("logs") / "sim2sim" / Path(cfg.policy).resolve().name
     check_folder(out, "--output")
     out.mkdir(parents=True, exist_ok=True)
-    results = [run_course(cfg, course, runner, out) for course in courses]
+    results = [run_course(cfg, c, runner, out, t) for c in courses for t in range(cfg.trials)]
     if len(results) > 1:
         atomic_write_text(out / f"summary_{cfg.actuator}.json", json.dumps(results, indent=2) + "\n")
     return results
@@ -348,7 +361,7 @@ def summary_line(r: dict) -> str:
     err = r["lin_vel_error_m_s"]
     clear = r["foot_clearance_m"]
     return (
-        f"{r['course']:<11} {r['actuator']:<8} {r['distance_m']:6.2f} m, {crossed}, {fell}, "
+        f"{r['course']:<11} {r['actuator']:<8} t{r['trial']} {r['distance_m']:6.2f} m, {crossed}, {fell}, "
         f"vel. error {err:.3f} m/s, clearance {clear * 100 if clear else 0:.1f} cm"
     )
 

@@ -130,7 +130,7 @@ def run_sim_robot(cfg: SimRobotCfg) -> dict:
             if step % 2 == 0:
                 quat = _sensor(model, data, "base_quat")
                 gyro = _sensor(model, data, "base_ang_vel")
-                side.publish(data.qpos[jq], data.qvel[jv], data.actuator_force, quat, gyro, data.qacc[:3])
+                side.publish(data.qpos[jq], data.qvel[jv], data.actuator_force, quat, gyro, _specific_force(data, quat))
                 published += 1
                 lag = sim_t - (time.monotonic() - wall0)
                 if lag > 0:
@@ -162,6 +162,14 @@ def run_sim_robot(cfg: SimRobotCfg) -> dict:
     rtf = summary["realtime_factor"]
     print(f"sim-robot: {summary['distance_m']} m in {sim_t:.1f} s (real-time factor {rtf}); wrote {out}")
     return summary
+
+
+def _specific_force(data: mujoco.MjData, quat_wxyz: np.ndarray) -> np.ndarray:
+    """[3] what an accelerometer on the base reads: R^T (a - g), base frame (m/s^2)."""
+    conj = np.array([quat_wxyz[0], -quat_wxyz[1], -quat_wxyz[2], -quat_wxyz[3]])
+    out = np.zeros(3)
+    mujoco.mju_rotVecQuat(out, data.qacc[:3] - np.array([0.0, 0.0, -9.81]), conj)
+    return out
 
 
 def hold_base(model: mujoco.MjModel, data: mujoco.MjData) -> int:
