@@ -166,6 +166,12 @@ def test_deploy_refuses_bad_setups_in_one_line_before_connecting(policy_exports,
     assert "is blind: pass --depth-source none" in capsys.readouterr().err
     assert main(["deploy", "--policy", str(folder), "--depth-source", "none", "--command", "3", "0", "0"]) == 2
     assert "outside the policy's trained range" in capsys.readouterr().err
+    _, student = policy_exports["vmts_student"]
+    assert main(["deploy", "--policy", str(student), "--depth-source", "realsense", "--command-source", "fixed"]) == 2
+    err = capsys.readouterr().err  # this machine has no D435i (or no pyrealsense2)
+    assert "no RealSense camera is connected" in err or "pyrealsense2 is not installed" in err
+    assert main(["deploy", "--policy", str(student), "--depth-source", "sim", "--command-source", "fixed"]) == 2
+    assert "no depth camera at shared memory" in capsys.readouterr().err
     raw = json.loads((folder / "policy.json").read_text())
     raw["robot"]["joint_names"] = ["abad_R", "hip_R", "knee_R", "abad_L", "hip_L", "knee_L"]
     (tmp_path / "policy.json").write_text(json.dumps(raw))

@@ -12,7 +12,7 @@ import pytest
 from vmts.cli import main
 from vmts.deploy.courses import SHIPPED, CourseError, load_course, parse_course
 from vmts.deploy.metadata import read_policy_metadata
-from vmts.deploy.sim2sim import DepthSource, build_model
+from vmts.deploy.sim2sim import CameraMount, DepthSource, build_model
 from vmts.robots.p1 import P1
 
 
@@ -83,7 +83,7 @@ def test_the_scene_camera_sees_flat_ground_at_its_analytic_depth(policy_exports,
     data.qpos[2] = h
     mujoco.mj_forward(model, data)
     try:
-        frame = DepthSource(model, meta, source).frame(data)
+        frame = DepthSource(model, CameraMount.of_policy(meta), source).frame(data)
     except ValueError as exc:  # no OpenGL on this machine: the raycast case still runs
         pytest.skip(str(exc))
     d = meta.depth

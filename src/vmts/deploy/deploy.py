@@ -145,12 +145,12 @@ def deploy(cfg: DeployCfg) -> dict:
     check_folder(log_path.parent, "--log")
     log = _Log(log_path)
     m = runner.meta
+    camera = _camera(cfg, m)  # a missing camera stops here, before the SDK starts
     scale = tuple(max(abs(lo), abs(hi)) for lo, hi in m.command_ranges.values())
     link = LimxLink(cfg.robot_ip, m.joint_names, scale if cfg.command_source == "joystick" else None)
     if cfg.command_source == "fixed":
         link.set(command=np.asarray(cfg.command, dtype=np.float64))
     keyboard = _Keyboard(link, m.command_ranges) if cfg.command_source == "keyboard" else None
-    camera = _camera(cfg, m)
 
     def on_signal(sig: int, _frame: object) -> None:
         link.set(stop=f"signal {signal.Signals(sig).name}")
