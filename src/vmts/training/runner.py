@@ -30,6 +30,7 @@ from vmts.training.checkpoint import (
     save_checkpoint,
     train_cfg_of,
 )
+from vmts.training.code_state import record_code_state
 from vmts.training.config import TrainCfg, validate_train_cfg
 from vmts.training.distributed import DistInfo
 from vmts.training.gate_stats import GateStats
@@ -58,8 +59,9 @@ class Trainer:
     """Trains a method of the registry on a :class:`LocomotionEnv`, writing everything into one run folder.
 
     The loop knows the algorithm only through rsl_rl's interface (act, process_env_step,
-    compute_returns, update). The run folder holds ``config.json``, ``metrics.csv`` (one row per
-    iteration), tensorboard events and ``model_<it>.pt`` checkpoints; a mixture-of-experts actor
+    compute_returns, update). The run folder holds ``config.json``, ``git/vmts.diff`` (the code that
+    ran: commit, status and diff, as rsl_rl records it), ``metrics.csv`` (one row per iteration),
+    tensorboard events and ``model_<it>.pt`` checkpoints; a mixture-of-experts actor
     adds its gate's entropy and mean weights per terrain type to the logs.
 
     Under ``torchrun --nproc_per_node=N`` the run is data-parallel (``vmts.training.distributed``):
@@ -112,6 +114,7 @@ class Trainer:
             for leftover in self.run_dir.glob("*.tmp"):  # half-written files of a killed run
                 leftover.unlink()
             (self.run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+            record_code_state(self.run_dir, self.iteration if cfg.resume else None)
             self.writer = SummaryWriter(str(self.run_dir))
             self._csv = MetricsCsv(self.run_dir / "metrics.csv")
             self.wall_offset_s = self._csv.truncate_after(self.iteration) if cfg.resume else 0.0

@@ -1,4 +1,4 @@
-"""``vmts slim``: a checkpoint without its optimizer state still evaluates and exports, and refuses to resume."""
+"""What a run folder and its checkpoints carry: the code that made the run; slim checkpoints that evaluate but do not resume."""
 
 from __future__ import annotations
 
@@ -32,3 +32,11 @@ def test_a_slim_checkpoint_loads_for_evaluation_and_export_but_not_for_resume(me
     train_cfg.resume = str(ckpt)
     with pytest.raises(CheckpointError, match="was slimmed"):
         Trainer(train_cfg)
+
+
+def test_a_run_records_the_code_that_made_it(policy_exports):
+    run = policy_exports["blind"][0].parent
+    text = (run / "git" / "vmts.diff").read_text()
+    assert text.startswith("--- git commit ---\n") or text.startswith("--- no git checkout ---\n")
+    if text.startswith("--- git commit"):
+        assert len(text.splitlines()[1]) == 40 and "--- git diff ---" in text  # the commit's hash, then the diff
