@@ -1,4 +1,4 @@
-"""What a run folder and its checkpoints carry: the code that made the run; slim checkpoints that evaluate but do not resume."""
+"""What a run folder and its checkpoints carry: the code of the run; slim checkpoints evaluate, not resume."""
 
 from __future__ import annotations
 
