@@ -169,7 +169,7 @@ def test_deploy_refuses_bad_setups_in_one_line_before_connecting(policy_exports,
     _, student = policy_exports["vmts_student"]
     assert main(["deploy", "--policy", str(student), "--depth-source", "realsense", "--command-source", "fixed"]) == 2
     err = capsys.readouterr().err  # this machine has no D435i (or no pyrealsense2)
-    assert "no RealSense camera is connected" in err or "pyrealsense2 is not installed" in err
+    assert "no RealSense camera is connected" in err or "pyrealsense2 cannot be imported" in err
     assert main(["deploy", "--policy", str(student), "--depth-source", "sim", "--command-source", "fixed"]) == 2
     assert "no depth camera at shared memory" in capsys.readouterr().err
     raw = json.loads((folder / "policy.json").read_text())
@@ -179,3 +179,38 @@ def test_deploy_refuses_bad_setups_in_one_line_before_connecting(policy_exports,
     assert main(["deploy", "--policy", str(tmp_path), "--depth-source", "none"]) == 2
     err = capsys.readouterr().err
     assert "robot.joint_names" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_non_finite_target_or_a_malformed_input_damps(policy_exports, monkeypatch):
+    c, link, clock, records = _controller(policy_exports)
+    _fresh(link, clock.t)
+    _run(c, link, clock, 1.2)
+    monkeypatch.setattr(c.runner, "step", lambda *a: np.full(6, np.nan))
+    c.next_policy_t = 0.0
+    clock.t += 0.002
+    _fresh(link, clock.t)
+    cmd = c.tick()
+    assert c.mode == "damp" and records[-1]["reason"].startswith("non-finite joint target") and (cmd.kp == 0).all()
+    c, link, clock, records = _controller(policy_exports)
+    _fresh(link, clock.t)
+    _run(c, link, clock, 1.2)
+    clock.t += 0.002
+    _fresh(link, clock.t)
+    link.x.quat_wxyz = np.zeros(3)  # three numbers where four belong
+    c.tick()
+    assert c.mode == "damp" and records[-1]["reason"].startswith("bad input")
+
+
+def test_the_operator_start_gates_the_stand(policy_exports):
+    clock = Clock()
+    link = FakeLink(clock)
+    pressed = []
+    c = Controller(
+        PolicyRunner(policy_exports["blind"][1]), link, log=lambda r: None, clock=clock, armed=lambda: bool(pressed)
+    )
+    _fresh(link, clock.t)
+    _run(c, link, clock, 0.2)
+    assert c.mode == "wait" and not link.sent
+    pressed.append(True)
+    _run(c, link, clock, 0.01)
+    assert c.mode == "stand"

@@ -83,14 +83,24 @@ def test_reader_names_the_bad_field(policy_exports, tmp_path):
     assert "depth.width" in broken(lambda d: d["depth"].__setitem__("width", "wide"))
     assert "inputs[depth].shape" in broken(lambda d: d["depth"].__setitem__("width", 32))
     assert "robot.name" in broken(lambda d: d["robot"].__setitem__("name", "go2"))
+    assert "depth.width must be an integer" in broken(lambda d: d["depth"].__setitem__("width", 24.5))
+    assert "joint_limits_rad" in broken(lambda d: d["robot"]["joint_limits_rad"][0].__setitem__(0, float("nan")))
+    assert "kp_n_m_per_rad must be > 0" in broken(lambda d: d["robot"].__setitem__("kp_n_m_per_rad", 0))
+    assert "observation.scales.ang_vel" in broken(lambda d: d["observation"]["scales"].pop("ang_vel"))
     with pytest.raises(MetadataError, match="no such file"):
         read_policy_metadata(tmp_path / "nowhere")
 
 
-def test_a_teacher_is_refused_by_the_runner(policy_exports):
+def test_a_teacher_is_refused_by_the_runner_and_so_is_a_graph_of_another_export(policy_exports, tmp_path):
     _, folder = policy_exports["vmts_teacher"]
     with pytest.raises(MetadataError, match="privileged inputs"):
         PolicyRunner(folder)
+    _, student = policy_exports["vmts_student"]
+    _, blind = policy_exports["blind"]
+    (tmp_path / "policy.json").write_text((student / "policy.json").read_text())
+    (tmp_path / "policy.onnx").write_bytes((blind / "policy.onnx").read_bytes())
+    with pytest.raises(MetadataError, match="are not one export"):
+        PolicyRunner(tmp_path)
 
 
 @pytest.mark.parametrize("method", ["blind", "vmts_student", "pie"])

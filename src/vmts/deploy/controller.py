@@ -104,6 +104,8 @@ class Controller:
         safety: Bounds.
         log: Called with each transition's record (a dict); default: one JSON line on stdout.
         clock: Monotonic time (s).
+        armed: Whether the operator has started the controller (e.g. the joystick's L1 + Y); the
+            controller waits in ``wait`` until it is. Default: always.
     """
 
     def __init__(
@@ -113,8 +115,10 @@ class Controller:
         safety: SafetyCfg | None = None,
         log: Callable[[dict], None] | None = None,
         clock: Callable[[], float] = time.monotonic,
+        armed: Callable[[], bool] | None = None,
     ) -> None:
         self.runner, self.link = runner, link
+        self.armed = armed or (lambda: True)
         self.safety = (safety or SafetyCfg()).check()
         self.log = log or (lambda rec: print(json.dumps(rec), flush=True))
         self.clock = clock
@@ -138,6 +142,11 @@ class Controller:
         self.log({"t": round(now - self.mode_t, 4), "from": self.mode, "mode": mode, "reason": reason})
         self.mode, self.mode_t, self.reason = mode, now, reason
 
+    def damp(self, reason: str) -> None:
+        """Go to damping now, for good (the deploy loop calls it on an error outside :meth:`tick`)."""
+        if self.mode != "damp":
+            self._transition("damp", reason)
+
     def _damping(self, n: int) -> JointCommand:
         z = np.zeros(n)
         return JointCommand(z.copy(), z.copy(), z.copy(), z.copy(), np.full(n, self.safety.damping_kd))
@@ -148,6 +157,8 @@ class Controller:
             missing.append("depth")
         if missing:
             return "waiting for " + ", ".join(missing)
+        if self.mode == "wait" and not self.armed():
+            return "waiting for the operator's start"
         values = {"joint position": x.q, "joint velocity": x.dq, "IMU quaternion": x.quat_wxyz, "gyro": x.gyro}
         values["command"] = x.command
         ages = {"state": now - x.state_t, "imu": now - x.imu_t}
@@ -173,7 +184,10 @@ class Controller:
         if x.stop:
             self._transition("damp", x.stop)
             return self.tick()
-        problem = self._check(x, now)
+        try:
+            problem = self._check(x, now)
+        except Exception as exc:  # a malformed input: stop, never drive on it
+            problem = f"bad input: {type(exc).__name__}: {exc}"
         if self.mode == "wait":
             if problem is not None:
                 return None  # nothing moves before every check has passed
@@ -186,6 +200,8 @@ class Controller:
         if self.mode == "stand":
             a = min(1.0, (now - self.mode_t) / s.stand_s)
             target = (1 - a) * self.stand_from + a * self.default_q
+            q, dq = np.asarray(x.q, dtype=np.float64), np.asarray(x.dq, dtype=np.float64)
+            target = clip_targets(target, q, dq, s.stand_kp, s.stand_kd, self.runner.meta.effort_limit_n_m, self.limits)
             cmd = JointCommand(target, np.zeros(n), np.zeros(n), np.full(n, s.stand_kp), np.full(n, s.stand_kd))
             self.link.publish(cmd)
             if a >= 1.0:
@@ -207,6 +223,9 @@ class Controller:
             if self.next_policy_t < now:  # fell behind: keep the period, drop the missed steps
                 self.next_policy_t = now + m.control_dt_s
         target = clip_targets(self.target, q, dq, m.kp, m.kd, m.effort_limit_n_m, self.limits)
+        if not np.isfinite(target).all():  # never send a target that is not a number
+            self._transition("damp", f"non-finite joint target {target.tolist()}")
+            return self.tick()
         cmd = JointCommand(target, np.zeros(n), np.zeros(n), np.full(n, m.kp), np.full(n, m.kd))
         self.link.publish(cmd)
         return cmd

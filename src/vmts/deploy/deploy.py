@@ -52,6 +52,8 @@ class DeployCfg:
     """The fixed command: v_x, v_y (m/s), yaw rate (rad/s), inside the policy's command ranges."""
     depth_source: str = "realsense"
     """``realsense`` (a D435i), ``sim`` (``vmts sim-robot``'s camera) or ``none`` (a blind policy)."""
+    start: str = "auto"
+    """``auto``: stand up once every check passes; ``joystick``: also wait for L1 + Y on LimX's remote."""
     duration_s: float = 0.0
     """Stop (damping, exit) after this long (0 = until Ctrl-C or the joystick's stop)."""
     stop_hold_s: float = 0.5
@@ -65,6 +67,10 @@ def check_deploy_cfg(cfg: DeployCfg, runner: PolicyRunner) -> None:
     """Raise ``ValueError`` naming a bad option, before anything connects to the robot."""
     if cfg.command_source not in COMMAND_SOURCES:
         raise ValueError(f"--command-source {cfg.command_source!r}: expected one of {list(COMMAND_SOURCES)}")
+    if cfg.start not in ("auto", "joystick"):
+        raise ValueError(f"--start {cfg.start!r}: expected auto or joystick")
+    if cfg.start == "joystick" and cfg.command_source != "joystick":
+        raise ValueError("--start joystick needs --command-source joystick (the remote that starts it)")
     if cfg.depth_source not in DEPTH_SOURCES:
         raise ValueError(f"--depth-source {cfg.depth_source!r}: expected one of {list(DEPTH_SOURCES)}")
     m = runner.meta
@@ -146,33 +152,49 @@ def deploy(cfg: DeployCfg) -> dict:
     log = _Log(log_path)
     m = runner.meta
     camera = _camera(cfg, m)  # a missing camera stops here, before the SDK starts
-    scale = tuple(max(abs(lo), abs(hi)) for lo, hi in m.command_ranges.values())
-    link = LimxLink(cfg.robot_ip, m.joint_names, scale if cfg.command_source == "joystick" else None)
+    ranges = tuple(m.command_ranges.values())
+    try:
+        link = LimxLink(cfg.robot_ip, m.joint_names, ranges if cfg.command_source == "joystick" else None, log)
+    except BaseException:
+        if camera is not None:
+            camera.close()
+        raise
     if cfg.command_source == "fixed":
         link.set(command=np.asarray(cfg.command, dtype=np.float64))
     keyboard = _Keyboard(link, m.command_ranges) if cfg.command_source == "keyboard" else None
 
+    stop_signal: list[str] = []  # the handler only records: taking the link's lock there could deadlock
+
     def on_signal(sig: int, _frame: object) -> None:
-        link.set(stop=f"signal {signal.Signals(sig).name}")
+        stop_signal.append(signal.Signals(sig).name)
 
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, on_signal)
-    controller = Controller(runner, link, cfg.safety, log=log)
+    armed = (lambda: link.start_pressed) if cfg.start == "joystick" else None
+    controller = Controller(runner, link, cfg.safety, log=log, armed=armed)
+    failure: BaseException | None = None
     t0 = time.monotonic()
     ticks, work, policy_work, ages, stopped_at, last_frame_t = 0, [], [], [], None, None
     try:
         while True:
             now = time.monotonic()
+            if stop_signal and controller.mode != "damp":
+                link.set(stop=f"signal {stop_signal[0]}")
             if cfg.duration_s and now - t0 >= cfg.duration_s and controller.mode != "damp":
                 link.set(stop=f"duration {cfg.duration_s:.1f} s reached")
-            if camera is not None:
-                got = camera.latest()
-                if got is not None and got[1] != last_frame_t:
-                    frame, last_frame_t = got
-                    link.set(depth_m=resample_depth(frame, camera.intrinsics, m.depth), depth_t=last_frame_t)
             steps = controller.policy_steps
             t_in = time.perf_counter()
-            sent = controller.tick()
+            try:
+                if camera is not None:
+                    got = camera.latest()
+                    if got is not None and got[1] != last_frame_t:
+                        frame, last_frame_t = got
+                        link.set(depth_m=resample_depth(frame, camera.intrinsics, m.depth), depth_t=last_frame_t)
+                sent = controller.tick()
+            except Exception as exc:  # anything unforeseen: damping first, the error after
+                failure = failure or exc
+                controller.damp(f"error: {type(exc).__name__}: {exc}")
+                sent = controller.tick()
             dt = time.perf_counter() - t_in
             (policy_work if controller.policy_steps > steps else work).append(dt)
             state_t = link.inputs().state_t
@@ -189,6 +211,8 @@ def deploy(cfg: DeployCfg) -> dict:
             keyboard.close()
         if camera is not None:
             camera.close()
+    if failure is not None:
+        raise ValueError(f"stopped in damping after an error: {type(failure).__name__}: {failure}") from failure
     summary = {
         "event": "exit",
         "reason": controller.reason,

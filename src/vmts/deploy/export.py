@@ -150,8 +150,10 @@ def deployment_metadata(env, train_cfg, module: torch.nn.Module, data: dict) -> 
             "ang_vel_yaw": list(c.commands.ang_vel_yaw),
             "units": "m/s in the base's yaw frame (x forward, y left), rad/s about the world z axis",
             "scale": list(c.obs_scales.commands),
+            "heading_stiffness": c.commands.heading_stiffness,
             "heading": (
-                "training commanded a world heading and fed the yaw rate clip(0.5 (heading - yaw), ang_vel_yaw); "
+                "training commanded a world heading and fed the yaw rate clip(heading_stiffness (heading - yaw), "
+                "ang_vel_yaw); "
                 "on a robot, command the yaw rate directly"
                 if c.commands.heading_command
                 else "training drew the yaw rate directly"

@@ -13,6 +13,7 @@ import os
 import signal
 import threading
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -28,9 +29,11 @@ def sdk_started() -> bool:
 
 
 JOY_START = (4, 3)
-"""Buttons L1 + Y on LimX's joystick: start (the controller waits for them with ``--start joystick``)."""
+"""Buttons L1 + Y on LimX's joystick: start (``vmts deploy --start joystick`` waits for them)."""
 JOY_STOP = (4, 2)
 """Buttons L1 + X: stop (damping)."""
+JOY_TIMEOUT_S = 0.5
+"""A remote silent this long sets the command to zero."""
 
 
 def import_sdk():  # noqa: ANN201 (the SDK's modules)
@@ -66,14 +69,21 @@ class LimxLink:
     Args:
         robot_ip: The robot's address (127.0.0.1 for ``vmts sim-robot``).
         joint_names: The policy's joint order; a robot that reports another order is refused.
-        joystick_scale: Command per full stick deflection (v_x, v_y m/s, yaw rate rad/s); None = no joystick.
+        joystick_ranges: The policy's command ranges (v_x, v_y m/s, yaw rate rad/s): a full stick
+            deflection maps to the range's end on its side; None = no joystick. A remote silent for
+            ``JOY_TIMEOUT_S`` sets the command to zero.
+        log: Where a warning goes (a dict per record).
 
     Raises:
         ValueError: the SDK cannot start or connect, or the robot's joints are not in the policy's order.
     """
 
     def __init__(
-        self, robot_ip: str, joint_names: tuple[str, ...], joystick_scale: tuple[float, float, float] | None = None
+        self,
+        robot_ip: str,
+        joint_names: tuple[str, ...],
+        joystick_ranges: tuple[tuple[float, float], ...] | None = None,
+        log: Callable[[dict], None] | None = None,
     ) -> None:
         robot_cls, robot_type, self.types = import_sdk()
         self.robot = robot_cls(robot_type.PointFoot)
@@ -82,14 +92,17 @@ class LimxLink:
         names = list(self.robot.getMotorNames() or [])
         if names and [n.removesuffix("_Joint") for n in names] != list(joint_names):  # LimX: "abad_L_Joint"
             raise ValueError(f"the robot's joints are {names}, the policy's {list(joint_names)}: refusing to drive it")
+        if not names and log is not None:
+            log({"warning": "the robot reports no joint names: the joint order is taken as the policy's"})
         self.n = len(joint_names)
         self.lock = threading.Lock()
         self.x = Inputs()
-        self.joystick_scale = joystick_scale
+        self.joystick_ranges = joystick_ranges
+        self.joy_t: float | None = None
         self.start_pressed = False
         self.robot.subscribeRobotState(self._on_state)
         self.robot.subscribeImuData(self._on_imu)
-        if joystick_scale is not None:
+        if joystick_ranges is not None:
             self.robot.subscribeSensorJoy(self._on_joy)
 
     def _on_state(self, s) -> None:  # noqa: ANN001
@@ -100,18 +113,22 @@ class LimxLink:
             self.x.q, self.x.dq, self.x.state_t = q, dq, time.monotonic()
 
     def _on_imu(self, m) -> None:  # noqa: ANN001
+        quat, gyro = np.asarray(m.quat, dtype=np.float64), np.asarray(m.gyro, dtype=np.float64)
+        if quat.shape != (4,) or gyro.shape != (3,):
+            quat, gyro = np.full(4, np.nan), np.full(3, np.nan)  # malformed: reads as non-finite, damping
         with self.lock:
-            self.x.quat_wxyz = np.asarray(m.quat, dtype=np.float64)
-            self.x.gyro = np.asarray(m.gyro, dtype=np.float64)
-            self.x.imu_t = time.monotonic()
+            self.x.quat_wxyz, self.x.gyro, self.x.imu_t = quat, gyro, time.monotonic()
 
     def _on_joy(self, j) -> None:  # noqa: ANN001
         axes, buttons = list(j.axes), list(j.buttons)
-        sx, sy, sw = self.joystick_scale
         with self.lock:
             if len(axes) >= 3:  # LimX's mapping: axes 1 forward, 0 left, 2 yaw; each in [-1, 1]
-                a = np.clip(np.asarray(axes[:3], dtype=np.float64), -1.0, 1.0)
-                self.x.command = np.array([a[1] * sx, a[0] * sy, a[2] * sw])
+                a = np.nan_to_num(np.clip(np.asarray(axes[:3], dtype=np.float64), -1.0, 1.0))
+                stick = (a[1], a[0], a[2])
+                self.x.command = np.array(
+                    [v * (hi if v > 0 else -lo) for v, (lo, hi) in zip(stick, self.joystick_ranges, strict=True)]
+                )
+                self.joy_t = time.monotonic()
             if len(buttons) > max(JOY_STOP) and all(buttons[b] == 1 for b in JOY_STOP):
                 self.x.stop = "joystick stop (L1 + X)"
             if len(buttons) > max(JOY_START) and all(buttons[b] == 1 for b in JOY_START):
@@ -121,6 +138,10 @@ class LimxLink:
         """A copy of the latest inputs."""
         with self.lock:
             x = self.x
+            if self.joystick_ranges is not None and (
+                self.joy_t is None or time.monotonic() - self.joy_t > JOY_TIMEOUT_S
+            ):
+                x.command = np.zeros(3)  # a silent remote: stand still
             depth = (x.depth_m, x.depth_t)
             return Inputs(x.q, x.dq, x.state_t, x.quat_wxyz, x.gyro, x.imu_t, *depth, x.command.copy(), x.stop)
 

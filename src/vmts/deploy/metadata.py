@@ -29,8 +29,9 @@ PROPRIO_TERMS: tuple[tuple[str, int], ...] = (
 )
 """The proprioceptive observation o_t, in order: what a deployable policy reads of the robot."""
 
-DEPLOYABLE_METHODS = ("blind", "vmts_student", "ts_student", "pie")
-"""Methods whose actor reads only what a robot measures (teachers read privileged physics)."""
+MEASURED_GROUPS = frozenset({"policy", "proprio_history", "depth"})
+"""Observation groups a robot measures itself; an actor reading any other (a teacher's privileged
+physics, height map or terrain type) cannot be deployed."""
 
 
 class MetadataError(ValueError):
@@ -85,19 +86,22 @@ class PolicyMetadata:
     history_length: int
     hidden_state_shape: tuple[int, ...] | None
     depth: DepthSpec | None
+    actor_groups: tuple[str, ...]
     raw: dict
 
     @property
     def is_deployable(self) -> bool:
         """True when the actor reads only what the robot measures (no privileged input)."""
-        return self.method in DEPLOYABLE_METHODS
+        return set(self.actor_groups) <= MEASURED_GROUPS
 
 
 def _get(d: dict, key: str, where: str, kind: type | tuple[type, ...]) -> Any:  # noqa: ANN401 (JSON values)
     if not isinstance(d, dict) or key not in d:
         raise MetadataError(f"{where}.{key} is missing")
     value = d[key]
-    if kind in (float, int) or kind == (float, int):
+    if kind is int:
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif kind is float:
         ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
     else:
         ok = isinstance(value, kind)
@@ -165,12 +169,28 @@ def read_policy_metadata(
         raise MetadataError(f"{where}.robot.joint_names is {list(names)}, expected the robot's order {list(expected)}")
     nj = len(names)
     limits = _get(rob, "joint_limits_rad", f"{where}.robot", list)
-    if len(limits) != nj or any(not isinstance(x, list) or len(x) != 2 or x[0] >= x[1] for x in limits):
-        raise MetadataError(f"{where}.robot.joint_limits_rad must be {nj} [low, high] pairs, got {limits!r}")
+    pairs = all(
+        isinstance(x, list) and len(x) == 2 and all(isinstance(v, int | float) and math.isfinite(v) for v in x)
+        for x in limits
+    )
+    if len(limits) != nj or not pairs or any(lo >= hi for lo, hi in limits):
+        raise MetadataError(f"{where}.robot.joint_limits_rad must be {nj} finite [low, high] pairs, got {limits!r}")
+    for key in ("action_scale", "action_clip", "kp_n_m_per_rad", "effort_limit_n_m"):
+        if not _get(rob, key, f"{where}.robot", float) > 0:
+            raise MetadataError(f"{where}.robot.{key} must be > 0, got {rob[key]!r}")
+    if not _get(rob, "kd_n_m_s_per_rad", f"{where}.robot", float) >= 0:
+        raise MetadataError(f"{where}.robot.kd_n_m_s_per_rad must be >= 0, got {rob['kd_n_m_s_per_rad']!r}")
+    if not _get(raw, "control_dt_s", where, float) > 0:
+        raise MetadataError(f"{where}.control_dt_s must be > 0, got {raw['control_dt_s']!r}")
     obs = _get(raw, "observation", where, dict)
+    groups = tuple(_get(obs, "groups", f"{where}.observation", list))
+    measured = set(groups) <= MEASURED_GROUPS
+    scales = _get(obs, "scales", f"{where}.observation", dict)
+    for key in ("ang_vel", "joint_pos", "joint_vel"):
+        _get(scales, key, f"{where}.observation.scales", float)
     terms = _get(obs, "terms", f"{where}.observation", list)
     layout = tuple((_get(t, "name", f"{where}.observation.terms", str), _get(t, "size", "term", int)) for t in terms)
-    if layout != PROPRIO_TERMS and method in DEPLOYABLE_METHODS:
+    if layout != PROPRIO_TERMS and measured:
         raise MetadataError(
             f"{where}.observation.terms is {[list(t) for t in layout]}, expected {[list(t) for t in PROPRIO_TERMS]}"
         )
@@ -178,9 +198,11 @@ def read_policy_metadata(
     input_names = tuple(_get(i, "name", f"{where}.inputs", str) for i in inputs)
     shapes = {i["name"]: list(_get(i, "shape", f"{where}.inputs[{i['name']}]", list)) for i in inputs}
     obs_size = sum(k for _, k in layout)
-    if method in DEPLOYABLE_METHODS and shapes.get("obs") != [1, obs_size]:
+    if measured and shapes.get("obs") != [1, obs_size]:
         raise MetadataError(f"{where}.inputs[obs].shape is {shapes.get('obs')}, expected [1, {obs_size}]")
     gait = _get(raw, "gait", where, dict)
+    if not _get(gait, "period_s", f"{where}.gait", float) > 0:
+        raise MetadataError(f"{where}.gait.period_s must be > 0, got {gait['period_s']!r}")
     cmd = _get(raw, "commands", where, dict)
     ranges = {k: tuple(_numbers(cmd, k, f"{where}.commands", 2)) for k in ("lin_vel_x", "lin_vel_y", "ang_vel_yaw")}
     history = 0
@@ -196,7 +218,7 @@ def read_policy_metadata(
             )
     if "h_in" in input_names:
         hidden = tuple(_get(_get(raw, "hidden_state", where, dict), "shape", f"{where}.hidden_state", list))
-        if list(hidden) != shapes["h_in"]:
+        if list(hidden) != shapes["h_in"] or not all(isinstance(n, int) and n > 0 for n in hidden):
             want = shapes["h_in"]
             raise MetadataError(f"{where}.hidden_state.shape is {list(hidden)}, expected inputs[h_in]'s {want}")
     if "depth" in input_names:
@@ -224,9 +246,12 @@ def read_policy_metadata(
                 f"{where}.inputs[depth].shape is {shapes['depth']}, "
                 f"expected [1, {depth.frames}, {depth.height}, {depth.width}] (depth.frames, height, width)"
             )
-        if depth.update_period_steps < 1 or depth.latency_frames not in (0, 1) or not 0 <= clip[0] < clip[1]:
+        sizes_ok = depth.frames >= 1 and depth.width >= 1 and depth.height >= 1 and depth.fx > 0 and depth.fy > 0
+        timing_ok = depth.update_period_steps >= 1 and depth.latency_frames in (0, 1)
+        if not (sizes_ok and timing_ok and 0 <= clip[0] < clip[1]):
             raise MetadataError(
-                f"{w}: update_period_steps {depth.update_period_steps} must be >= 1, latency_frames "
+                f"{w}: frames, width, height and focal lengths must be > 0, update_period_steps "
+                f"{depth.update_period_steps} >= 1, latency_frames "
                 f"{depth.latency_frames} 0 or 1, clip_m {list(clip)} 0 <= near < far"
             )
     return PolicyMetadata(
@@ -242,7 +267,7 @@ def read_policy_metadata(
         effort_limit_n_m=float(_get(rob, "effort_limit_n_m", f"{where}.robot", float)),
         control_dt_s=float(_get(raw, "control_dt_s", where, float)),
         gait_period_s=float(_get(gait, "period_s", f"{where}.gait", float)),
-        obs_scales=_get(obs, "scales", f"{where}.observation", dict),
+        obs_scales=scales,
         command_scale=_numbers(cmd, "scale", f"{where}.commands", 3),
         command_ranges=ranges,
         input_names=input_names,
@@ -250,5 +275,6 @@ def read_policy_metadata(
         history_length=history,
         hidden_state_shape=hidden,
         depth=depth,
+        actor_groups=groups,
         raw=raw,
     )

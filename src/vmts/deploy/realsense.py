@@ -25,14 +25,16 @@ class RealSenseDepth:
     """The latest D435i depth frame (m) and its arrival time.
 
     Raises:
-        ValueError: pyrealsense2 is not installed, or no RealSense camera is connected (one line).
+        ValueError: pyrealsense2 cannot be imported, or no RealSense camera is connected (one line).
     """
 
     def __init__(self, spec: DepthSpec) -> None:
         try:
             import pyrealsense2 as rs
         except ImportError as exc:
-            raise ValueError(f"pyrealsense2 is not installed ({exc}); pip install -e '.[deploy]'") from exc
+            raise ValueError(
+                f"pyrealsense2 cannot be imported ({exc}); pip install -e '.[deploy]' (it needs libusb-1.0)"
+            ) from exc
         if len(rs.context().query_devices()) == 0:
             raise ValueError("no RealSense camera is connected (the student needs its D435i: check the USB 3 cable)")
         self.rs = rs
@@ -43,7 +45,10 @@ class RealSenseDepth:
         self.scale = profile.get_device().first_depth_sensor().get_depth_scale()
         k = profile.get_stream(rs.stream.depth).as_video_stream_profile().get_intrinsics()
         self.intrinsics = Intrinsics(k.width, k.height, k.fx, k.fy, k.ppx, k.ppy)
-        self.filters = [rs.threshold_filter(0.0, 1.5 * spec.far_m), rs.spatial_filter(), rs.temporal_filter()]
+        spatial, temporal = rs.spatial_filter(), rs.temporal_filter()
+        for f in (spatial, temporal):  # no hole filling (the temporal filter's persistence fills by default)
+            f.set_option(rs.option.holes_fill, 0)
+        self.filters = [rs.threshold_filter(0.0, 1.5 * spec.far_m), spatial, temporal]
         self.lock = threading.Lock()
         self.frame: tuple[np.ndarray, float] | None = None
         self.running = True

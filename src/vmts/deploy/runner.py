@@ -77,6 +77,13 @@ class PolicyRunner:
         options.intra_op_num_threads, options.inter_op_num_threads = 1, 1
         self.session = ort.InferenceSession(str(onnx), options, providers=["CPUExecutionProvider"])
         m = self.meta
+        graph_inputs = tuple(i.name for i in self.session.get_inputs())
+        if graph_inputs != m.input_names:
+            raise MetadataError(
+                f"{onnx} takes inputs {list(graph_inputs)}, but policy.json says {list(m.input_names)}: "
+                "the two files are not one export"
+            )
+        self._outputs = [o.name for o in self.session.get_outputs()]
         sc = m.obs_scales
         self._scales = {
             "ang_vel": float(sc["ang_vel"]),
@@ -129,7 +136,7 @@ class PolicyRunner:
                 :attr:`needs_depth`, ignored otherwise.
 
         Raises:
-            ValueError: a non-finite state, or a due depth frame missing or of another size.
+            ValueError: a non-finite state or action, or a due depth frame missing or of another size.
         """
         for name in ("joint_pos_rad", "joint_vel_rad_s", "imu_quat_wxyz", "gyro_rad_s", "command"):
             value = np.asarray(getattr(state, name), dtype=np.float64)
@@ -145,10 +152,13 @@ class PolicyRunner:
             feed["depth"] = self.depth.update(self.k, depth_m)
         if self.hidden is not None:
             feed["h_in"] = self.hidden
-        outputs = self.session.run(None, feed)
-        action = np.clip(outputs[0][0], -m.action_clip, m.action_clip).astype(np.float32)
+        outputs = dict(zip(self._outputs, self.session.run(None, feed), strict=True))
+        raw = outputs["actions"][0]
+        if not np.isfinite(raw).all():
+            raise ValueError(f"the policy's action is not finite at step {self.k}: {raw.tolist()}")
+        action = np.clip(raw, -m.action_clip, m.action_clip).astype(np.float32)
         if self.hidden is not None:
-            self.hidden = outputs[1]
+            self.hidden = outputs["h_out"]
         self.inputs = feed
         self.last_action = action
         self.k += 1

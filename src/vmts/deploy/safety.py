@@ -45,6 +45,10 @@ class SafetyCfg:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"safety.{name} must be a number > 0, got {v!r}")
+        for name in ("damping_kd", "stand_kd"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"safety.{name} must be a number >= 0, got {v!r}")
         if not 0 <= self.min_base_height_m < 1.0:
             raise ValueError(f"safety.min_base_height_m must be in [0, 1) m, got {self.min_base_height_m!r}")
         if self.max_tilt_rad > math.pi / 2:

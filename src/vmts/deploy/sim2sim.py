@@ -115,8 +115,12 @@ def build_model(
     if actuator == "pd_1khz":
         spec.option.timestep = 0.001
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
-    else:
+    else:  # training's servos, with the policy's gains: force = kp (q* - q) - kd dq
         spec.option.timestep = meta.raw.get("sim_dt_s", 0.005)
+        kp, kd = getattr(meta, "kp", None), getattr(meta, "kd", None)
+        if kp is not None:
+            for act in spec.actuators:
+                act.gainprm[0], act.biasprm[1], act.biasprm[2] = kp, -kp, -kd
     add_course_to_spec(spec, course)
     camera = camera or CameraMount.of_policy(meta)
     if camera is not None:
@@ -167,6 +171,12 @@ class DepthSource:
         v, u = np.meshgrid(np.arange(d.height), np.arange(d.width), indexing="ij")
         # camera frame (x optical, y left, z up): pixel (u, v) looks along (1, -(u - cx) / fx, -(v - cy) / fy)
         self.rays_c = np.stack([np.ones_like(u, float), -(u - d.cx) / d.fx, -(v - d.cy) / d.fy], -1).reshape(-1, 3)
+
+    def close(self) -> None:
+        """Free the renderer's OpenGL context."""
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
 
     def frame(self, data: mujoco.MjData) -> np.ndarray:
         """[H, W] z-depth (m) now; no return (beyond the far clip or nothing hit) = 0."""
@@ -219,6 +229,7 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
     duration = cfg.duration_s or course.duration_s
     steps = round(duration / meta.control_dt_s)
     yaw_range = meta.command_ranges["ang_vel_yaw"]
+    stiffness = float(meta.raw["commands"].get("heading_stiffness", 0.5))
     kp, kd, effort = meta.kp, meta.kd, meta.effort_limit_n_m
     runner.reset()
     errors, clear_now, apexes = [], np.zeros(2), []
@@ -226,18 +237,21 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
     fall = None
     t = 0.0
     for k in range(steps):
-        quat = _sensor(model, data, "base_quat").copy()
+        quat = data.qpos[3:7].copy()  # the state just reached (MuJoCo's sensors lag one physics step behind it)
         yaw = math.atan2(2 * (quat[0] * quat[3] + quat[1] * quat[2]), 1 - 2 * (quat[2] ** 2 + quat[3] ** 2))
-        yaw_rate = float(np.clip(0.5 * math.remainder(0.0 - yaw, 2 * math.pi), *yaw_range))
+        yaw_rate = float(np.clip(stiffness * math.remainder(0.0 - yaw, 2 * math.pi), *yaw_range))
         command = np.array([*course.command, yaw_rate])
         state = RobotState(
             data.qpos[joint_adr].copy(),
             data.qvel[dof_adr].copy(),
             quat,
-            _sensor(model, data, "base_ang_vel").copy(),
+            data.qvel[3:6].copy(),
             command,
         )
-        frame = depth.frame(data) if depth is not None and runner.needs_depth else None
+        frame = None
+        if depth is not None and runner.needs_depth:
+            mujoco.mj_forward(model, data)  # the camera's pose of the state just reached
+            frame = depth.frame(data)
         target = runner.step(state, frame)
         for _ in range(substeps):
             if cfg.actuator == "pd_1khz":
@@ -271,6 +285,10 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
             frames.append(_render(video_renderer, data))
         if fall:
             break
+    if depth is not None:
+        depth.close()
+    if video_renderer is not None:
+        video_renderer.close()
     summary = {
         "course": course.name,
         "trial": trial,

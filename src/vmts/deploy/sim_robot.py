@@ -27,7 +27,7 @@ from vmts.deploy.courses import load_course
 from vmts.deploy.depth import Intrinsics
 from vmts.deploy.depth_link import DepthWriter, block_name
 from vmts.deploy.metadata import read_policy_metadata
-from vmts.deploy.sim2sim import DEPTH_SOURCES, CameraMount, DepthSource, _fall_cause, _sensor, build_model
+from vmts.deploy.sim2sim import DEPTH_SOURCES, CameraMount, DepthSource, _fall_cause, build_model
 from vmts.outputs import atomic_write_text, check_folder
 
 D435I_HFOV_DEG = 87.0
@@ -62,9 +62,11 @@ def check_sim_robot_cfg(cfg: SimRobotCfg) -> None:
     w, h = cfg.camera_size
     if not (16 <= w <= 1280 and 16 <= h <= 720):
         raise ValueError(f"--camera-size {w} {h}: expected 16-1280 x 16-720 pixels")
-    for name in ("camera_hz", "gantry_s", "duration_s"):
-        if getattr(cfg, name) < 0 or (name == "camera_hz" and cfg.camera_hz == 0):
-            raise ValueError(f"--{name.replace('_', '-')} {getattr(cfg, name)!r} must be > 0 (>= 0 for durations)")
+    if not 0 < cfg.camera_hz <= 500:  # also refuses NaN
+        raise ValueError(f"--camera-hz {cfg.camera_hz!r} must be in (0, 500] (the physics runs at 1 kHz)")
+    for name in ("gantry_s", "duration_s"):
+        if not getattr(cfg, name) >= 0:
+            raise ValueError(f"--{name.replace('_', '-')} {getattr(cfg, name)!r} must be >= 0")
 
 
 def sensor_camera(cfg: SimRobotCfg, mount: CameraMount) -> CameraMount:
@@ -94,8 +96,6 @@ def run_sim_robot(cfg: SimRobotCfg) -> dict:
     mujoco.mj_forward(model, data)
     weld = hold_base(model, data)
     depth = DepthSource(model, camera, cfg.depth) if camera is not None else None
-    writer = DepthWriter(block_name(os.environ.get("MROS_DOMAIN_ID", "0")), camera.intrinsics) if camera else None
-    side = LimxSimSide(JOINT_NAMES)
     stop = {"signal": None}
 
     def on_signal(sig: int, _frame: object) -> None:
@@ -110,8 +110,11 @@ def run_sim_robot(cfg: SimRobotCfg) -> dict:
     wall0 = time.monotonic()
     step = 0
     seen = "off" if camera is None else f"{cfg.camera_size[0]} x {cfg.camera_size[1]}"
-    print(f"sim-robot: {course.name}, camera {seen}, waiting for commands", flush=True)
+    writer = None
     try:
+        writer = DepthWriter(block_name(os.environ.get("MROS_DOMAIN_ID", "0")), camera.intrinsics) if camera else None
+        side = LimxSimSide(JOINT_NAMES)
+        print(f"sim-robot: {course.name}, camera {seen}, waiting for commands", flush=True)
         while stop["signal"] is None and (cfg.duration_s <= 0 or sim_t < cfg.duration_s):
             cmd, _ = side.latest_command()
             q, dq = data.qpos[jq], data.qvel[jv]
@@ -127,15 +130,15 @@ def run_sim_robot(cfg: SimRobotCfg) -> dict:
             mujoco.mj_step(model, data)
             step += 1
             sim_t = step * dt
-            if step % 2 == 0:
-                quat = _sensor(model, data, "base_quat")
-                gyro = _sensor(model, data, "base_ang_vel")
+            if step % 2 == 0:  # the IMU of the state just reached (MuJoCo's sensors lag one step behind it)
+                quat, gyro = data.qpos[3:7], data.qvel[3:6]
                 side.publish(data.qpos[jq], data.qvel[jv], data.actuator_force, quat, gyro, _specific_force(data, quat))
                 published += 1
                 lag = sim_t - (time.monotonic() - wall0)
                 if lag > 0:
                     time.sleep(lag)
             if writer is not None and step % camera_period == 0:
+                mujoco.mj_forward(model, data)  # the camera's pose of the state just reached
                 writer.publish(depth.frame(data))
             if released_at is not None and fall is None:
                 fall = _fall_cause(model, data, course)
@@ -144,6 +147,8 @@ def run_sim_robot(cfg: SimRobotCfg) -> dict:
     finally:
         if writer is not None:
             writer.close()
+        if depth is not None:
+            depth.close()
     wall = time.monotonic() - wall0
     summary = {
         "course": course.name,
