@@ -138,8 +138,9 @@ def parse_course(raw: dict, where: str = "course") -> Course:
     if unknown:
         raise CourseError(f"{where}: unknown key(s) {sorted(unknown)}; expected {sorted(COURSE_KEYS)}")
     command = raw.get("command", [0.4, 0.0])
-    if not (isinstance(command, list) and len(command) == 2 and all(isinstance(c, int | float) for c in command)):
-        raise CourseError(f"{where}: command must be [v_x, v_y] in m/s, got {command!r}")
+    numbers = isinstance(command, list) and all(isinstance(c, int | float) and not isinstance(c, bool) for c in command)
+    if not (numbers and len(command) == 2 and all(abs(c) <= 1.5 for c in command)):
+        raise CourseError(f"{where}: command must be [v_x, v_y] in m/s, each within +-1.5, got {command!r}")
     duration = _number(raw, "duration_s", where, 1.0, 600.0) if "duration_s" in raw else 20.0
     width = _number(raw, "width_m", where, 0.5, 20.0) if "width_m" in raw else 3.0
     segments = raw.get("segments")
