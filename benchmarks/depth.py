@@ -80,7 +80,7 @@ def main() -> None:
     ap.add_argument("--envs", type=int, nargs="+", default=[64, 256, 1024])
     ap.add_argument("--student-envs", type=int, default=256)
     ap.add_argument("--reps", type=int, default=10)
-    ap.add_argument("--out", default="results/depth_bench.json")
+    ap.add_argument("--out", default="logs/benchmarks/depth_bench.json")
     args = ap.parse_args()
     machine = {
         "cpu": platform.processor() or platform.machine(),

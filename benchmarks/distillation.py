@@ -81,7 +81,7 @@ def main() -> None:
     ap.add_argument("--method", default="vmts_student")
     ap.add_argument("--envs", type=int, default=256)
     ap.add_argument("--iters", type=int, default=4)
-    ap.add_argument("--out", default="results/distillation_bench/run.json")
+    ap.add_argument("--out", default="logs/benchmarks/distillation/run.json")
     args = ap.parse_args()
     if args.iters < 1 or args.envs < 1:
         raise SystemExit(f"--iters and --envs must be >= 1, got {args.iters}, {args.envs}")

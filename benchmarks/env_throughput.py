@@ -118,7 +118,7 @@ def main() -> None:
     ap.add_argument("--envs", type=int, nargs="+", default=[256, 1024, 4096])
     ap.add_argument("--seconds", type=float, default=4.0, help="target wall time per measurement")
     ap.add_argument("--train-iters", type=int, default=8, help="PPO iterations per network size (>= 3)")
-    ap.add_argument("--out", default="results/env_throughput.json")
+    ap.add_argument("--out", default="logs/benchmarks/env_throughput.json")
     args = ap.parse_args()
     if args.train_iters < 3:
         ap.error(f"--train-iters must be >= 3 (the first 2 iterations are warm-up), got {args.train_iters}")

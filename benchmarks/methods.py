@@ -45,7 +45,7 @@ def main() -> None:
     ap.add_argument("--iters", type=int, default=6)
     # the camera-free RL methods by default; PIE (a depth image per robot) with: --methods pie --envs 256
     ap.add_argument("--methods", nargs="+", default=[n for n, m in METHODS.items() if not m.depth_frames])
-    ap.add_argument("--out", default="results/methods_bench.json")
+    ap.add_argument("--out", default="logs/benchmarks/methods_bench.json")
     args = ap.parse_args()
     unknown = [m for m in args.methods if m not in METHODS and m not in VARIANTS]
     if unknown:

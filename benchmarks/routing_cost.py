@@ -60,7 +60,7 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=6144)
     ap.add_argument("--reps", type=int, default=20)
     ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--out", default="results/teachers/routing/routing_cost.json")
+    ap.add_argument("--out", default="logs/benchmarks/routing_cost.json")
     args = ap.parse_args()
     if min(args.batch, args.reps, args.rounds) < 1:
         raise SystemExit(f"--batch, --reps and --rounds must be >= 1, got {args.batch}, {args.reps}, {args.rounds}")

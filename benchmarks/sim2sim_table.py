@@ -30,7 +30,7 @@ VMTS = [sys.executable, "-m", "vmts.cli"]
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--out", type=Path, default=Path("results/deploy/sim2sim"))
+    ap.add_argument("--out", type=Path, default=Path("logs/benchmarks/sim2sim"))
     ap.add_argument("--depth", default="renderer")
     ap.add_argument("--trials", type=int, default=3)
     ap.add_argument("--video", action="store_true", help="also write the videos (large)")

@@ -113,7 +113,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=5.0, help="timed seconds per regime and world")
     ap.add_argument("--policy", default=newest_checkpoint("results/terrain_blind"), help="checkpoint ('' = none)")
     ap.add_argument("--per-type", action=argparse.BooleanOptionalAction, default=True, help="rows per terrain type")
-    ap.add_argument("--out", default="results/terrain_bench.json")
+    ap.add_argument("--out", default="logs/benchmarks/terrain_bench.json")
     args = ap.parse_args()
     if args.policy and not Path(args.policy).is_file():
         ap.error(f"--policy {args.policy!r} is not a file (pass --policy '' to skip the policy regime)")

@@ -72,7 +72,7 @@ def main() -> None:
     ap.add_argument("--envs", type=int, default=64)
     ap.add_argument("--steps", type=int, default=20, help="timed physics steps per robot")
     ap.add_argument("--policy", default="results/terrain_blind/model_2096.pt")
-    ap.add_argument("--out", default="results/terrain_timers.json")
+    ap.add_argument("--out", default="logs/benchmarks/terrain_timers.json")
     args = ap.parse_args()
     if not Path(args.policy).is_file():
         ap.error(f"--policy {args.policy!r} is not a file")

@@ -104,7 +104,7 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=6144)
     ap.add_argument("--reps", type=int, default=20)
     ap.add_argument("--no-compile", action="store_true")
-    ap.add_argument("--out", default="results/update_cost.json")
+    ap.add_argument("--out", default="logs/benchmarks/update_cost.json")
     args = ap.parse_args()
     unknown = [m for m in args.methods if m not in METHODS or METHODS[m].depth_frames or METHODS[m].is_student]
     if unknown:
