@@ -40,3 +40,21 @@ def test_a_run_records_the_code_that_made_it(policy_exports):
     assert text.startswith("--- git commit ---\n") or text.startswith("--- no git checkout ---\n")
     if text.startswith("--- git commit"):
         assert len(text.splitlines()[1]) == 40 and "--- git diff ---" in text  # the commit's hash, then the diff
+
+
+def test_the_progress_line_after_resume_shows_no_nan(tmp_path, capsys):
+    from vmts.training.config import preset
+
+    cfg = preset("smoke")
+    cfg.max_iterations, cfg.env.nthread = 1, 1
+    t = Trainer(cfg, run_dir=tmp_path)
+    last = t.learn()
+    t.close()
+    capsys.readouterr()
+    cfg = preset("smoke")
+    cfg.max_iterations, cfg.env.nthread, cfg.resume = 2, 1, str(last)
+    t = Trainer(cfg)
+    t.learn()
+    t.close()
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("it "))
+    assert "nan" not in line and "reward       - | ep len     -" in line, line  # no episode ended in it

@@ -338,10 +338,13 @@ class Trainer:
                 extra += f" BT {losses['barlow_twins']:.3f} (on {on:.3f}, off {off:.2f})"
         if "Curriculum/terrain_level" in row:
             extra += f" | level {row['Curriculum/terrain_level']:4.2f}"
+        ended = not math.isnan(row["mean_reward"])  # no episode ended yet (the first iterations, after --resume)
+        reward = f"{row['mean_reward']:7.3f}" if ended else "      -"
+        length = f"{row['mean_episode_length_s']:5.2f}s" if ended else "    - "
         print(
             f"it {it:5d}/{end_it} | {row['samples_per_s']:7.0f} steps/s "
-            f"(collect {collect_s:4.2f}s, learn {learn_s:4.2f}s) | reward {row['mean_reward']:7.3f} | "
-            f"ep len {row['mean_episode_length_s']:5.2f}s{extra} | elapsed {elapsed / 60:5.1f} min | "
+            f"(collect {collect_s:4.2f}s, learn {learn_s:4.2f}s) | reward {reward} | "
+            f"ep len {length}{extra} | elapsed {elapsed / 60:5.1f} min | "
             f"ETA {eta / 60:5.1f} min",
             flush=True,
         )
