@@ -46,6 +46,14 @@ def _snapshot(root: Path) -> dict[str, tuple[int, int]]:
 
 CASES = {
     # name: (argv with {ws} for the scratch folder, words the message must contain)
+    "eval --output where no file can be made": (
+        ["eval", "--checkpoint", "{ws}/run/model_1.pt", "--output", "/proc/vmts/eval.json"],
+        ["/proc", "cannot be created"],
+    ),
+    "export --output where no file can be made": (
+        ["export", "--checkpoint", "{ws}/run/model_1.pt", "--output", "/proc/vmts/export"],
+        ["/proc", "cannot be created"],
+    ),
     "eval --output onto a checkpoint": (
         ["eval", "--checkpoint", "{ws}/run/model_1.pt", "--output", "{ws}/run/model_1.pt"],
         ["model_1.pt", ".json"],

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -35,6 +36,13 @@ def check_folder(path: str | Path, what: str) -> Path:
         raise ValueError(f"{what} {str(p)!r} cannot be created: {str(probe)!r} is a file, not a folder")
     if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
         raise ValueError(f"{what} {str(p)!r} cannot be created: no write permission in {str(probe)!r}")
+    if probe.is_dir():  # permissions can say yes where the filesystem says no (root, /proc, read-only mounts)
+        try:
+            with tempfile.TemporaryFile(dir=probe):
+                pass
+        except OSError as exc:
+            why = f"{str(probe)!r} refuses new files ({exc.strerror})"
+            raise ValueError(f"{what} {str(p)!r} cannot be created: {why}") from exc
     return p
 
 
