@@ -48,7 +48,7 @@ def episodes(checkpoint: str, robots: int, level: int, seed: int) -> dict[str, t
     seen = torch.zeros(robots, dtype=torch.bool)
     reset = env.terrain.reset
 
-    def record(ids: torch.Tensor, distance, progress, asked, survived) -> None:  # noqa: ANN001
+    def record(ids: torch.Tensor, distance, progress, asked, survived) -> None:
         first = ~seen[ids]
         for key, value in zip(rec, (survived.float(), distance, progress, asked), strict=True):
             rec[key][ids[first]] = value[first].float()

@@ -33,7 +33,7 @@ def _sync(device: str) -> None:
         torch.cuda.synchronize()
 
 
-def _timed(step, seconds: float, device: str) -> tuple[int, float]:  # noqa: ANN001
+def _timed(step, seconds: float, device: str) -> tuple[int, float]:
     step()  # warm-up (kernel compilation on the first call)
     _sync(device)
     n, t0 = 0, time.perf_counter()

@@ -42,7 +42,7 @@ SETTINGS: dict[str, dict[str, float]] = {
 """Teacher settings measured (``routed``: the defaults of ``TeacherCfg``)."""
 
 
-def build(method: str, teacher: dict[str, float], env: LocomotionEnv):  # noqa: ANN201
+def build(method: str, teacher: dict[str, float], env: LocomotionEnv):
     """The preset's algorithm for ``method`` with ``teacher`` overrides, on ``env``."""
     cfg = preset("cpu_terrain")
     cfg.method = method

@@ -89,7 +89,7 @@ def variant_models(models: list[mujoco.MjModel], settings: dict[str, object]) ->
     return out
 
 
-def time_variant(models: list[mujoco.MjModel], runs, states: np.ndarray, ctrls: np.ndarray) -> float:  # noqa: ANN001
+def time_variant(models: list[mujoco.MjModel], runs, states: np.ndarray, ctrls: np.ndarray) -> float:
     """Microseconds per robot-physics-step of re-stepping every recorded policy step, one thread."""
     n, dec = states.shape[1], ctrls.shape[2]
     with rollout.Rollout(nthread=0) as pool:

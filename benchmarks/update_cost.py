@@ -43,7 +43,7 @@ def linear_macs(*modules: nn.Module) -> int:
     return total
 
 
-def minibatch_step(alg, obs, actions: torch.Tensor) -> None:  # noqa: ANN001
+def minibatch_step(alg, obs, actions: torch.Tensor) -> None:
     """One PPO-like step: log-probability of ``actions``, value, a loss, backward, Adam."""
     alg.actor(obs, stochastic_output=True)
     log_prob = alg.actor.get_output_log_prob(actions)
@@ -54,7 +54,7 @@ def minibatch_step(alg, obs, actions: torch.Tensor) -> None:  # noqa: ANN001
     alg.optimizer.step()
 
 
-def timed(alg, obs, actions: torch.Tensor, reps: int) -> float:  # noqa: ANN001
+def timed(alg, obs, actions: torch.Tensor, reps: int) -> float:
     """Mean seconds of ``reps`` minibatch steps, after 3 warm-up steps."""
     for _ in range(3):
         minibatch_step(alg, obs, actions)

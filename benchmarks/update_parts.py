@@ -25,7 +25,7 @@ def mlp(inputs: int, outputs: int) -> nn.Sequential:
     return nn.Sequential(nn.Linear(inputs, 128), nn.ELU(), nn.Linear(128, 128), nn.ELU(), nn.Linear(128, outputs))
 
 
-def timed(step, steps: int) -> float:  # noqa: ANN001
+def timed(step, steps: int) -> float:
     for _ in range(5):
         step()
     t0 = time.perf_counter()

@@ -15,7 +15,7 @@ def small_env_cfg():
     return cfg
 
 
-def _small_camera(cfg) -> None:  # noqa: ANN001
+def _small_camera(cfg) -> None:
     cfg.env.depth_camera.width, cfg.env.depth_camera.height, cfg.env.depth_camera.history_length = 24, 16, 4
 
 

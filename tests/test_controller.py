@@ -19,7 +19,7 @@ UPRIGHT = np.array([1.0, 0.0, 0.0, 0.0])
 class FakeLink:
     """Inputs set by the test; published commands recorded with the clock's time."""
 
-    def __init__(self, clock) -> None:  # noqa: ANN001
+    def __init__(self, clock) -> None:
         self.x, self.sent, self.clock = Inputs(), [], clock
 
     def inputs(self) -> Inputs:
@@ -43,7 +43,7 @@ def _fresh(link: FakeLink, t: float, q: np.ndarray | None = None) -> None:
     x.quat_wxyz, x.gyro, x.imu_t = UPRIGHT.copy(), np.zeros(3), t
 
 
-def _controller(policy_exports, method: str = "blind"):  # noqa: ANN202
+def _controller(policy_exports, method: str = "blind"):
     clock = Clock()
     link = FakeLink(clock)
     records = []

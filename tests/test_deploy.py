@@ -67,7 +67,7 @@ def test_reader_names_the_bad_field(policy_exports, tmp_path):
     assert meta.method == "vmts_student" and meta.depth.width == 24 and meta.history_length == 4
     raw = json.loads((folder / "policy.json").read_text())
 
-    def broken(change) -> str:  # noqa: ANN001
+    def broken(change) -> str:
         d = json.loads(json.dumps(raw))
         change(d)
         (tmp_path / "policy.json").write_text(json.dumps(d))

@@ -34,7 +34,7 @@ def _env(domain: int) -> dict:
     return os.environ | {"ROBOT_TYPE": "PF_P441C", "MROS_DOMAIN_ID": str(domain), "OMP_NUM_THREADS": "1"}
 
 
-def _pair(policy: Path, tmp: Path, domain: int, sim_s: float, deploy_s: float):  # noqa: ANN202
+def _pair(policy: Path, tmp: Path, domain: int, sim_s: float, deploy_s: float):
     sim = subprocess.Popen(
         [*VMTS, "sim-robot", "--course", "flat", "--policy", str(policy), "--camera-size", "128", "80"]
         + ["--duration-s", str(sim_s), "--output", str(tmp / "sim.json")],

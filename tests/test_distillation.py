@@ -14,7 +14,7 @@ from vmts.training.runner import Trainer, build_algorithm_for
 from vmts.training.students import load_teacher, student_train_cfg
 
 
-def _small(cfg):  # noqa: ANN001, ANN202
+def _small(cfg):
     cfg.env.terrain.kind = "curriculum"
     cfg.env.terrain.num_levels, cfg.env.terrain.num_cols = 2, 7
     cfg.env.nthread = 1
@@ -34,7 +34,7 @@ def teachers(tmp_path_factory):
     return out
 
 
-def _student_cfg(method: str, teacher: str):  # noqa: ANN202
+def _student_cfg(method: str, teacher: str):
     cfg = student_train_cfg(method, teacher)
     cfg.env.num_envs, cfg.env.nthread = 4, 1
     cfg.env.depth_camera.width, cfg.env.depth_camera.height = 24, 16

@@ -39,7 +39,7 @@ def checkpoints(tmp_path_factory):
     return {"vmts_teacher": teacher, "vmts_student": student}
 
 
-def _export(ckpt, out) -> dict:  # noqa: ANN001
+def _export(ckpt, out) -> dict:
     assert main(["export", "--checkpoint", str(ckpt), "--output", str(out)]) == 0
     return json.loads((out / "policy.json").read_text())
 

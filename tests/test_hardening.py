@@ -43,7 +43,7 @@ def _env(n: int = 4) -> LocomotionEnv:
     return LocomotionEnv(EnvCfg(num_envs=n, nthread=1, seed=3))
 
 
-def _finite(obs) -> bool:  # noqa: ANN001
+def _finite(obs) -> bool:
     return all(torch.isfinite(v).all() for v in obs.values(include_nested=True, leaves_only=True))
 
 
@@ -110,7 +110,7 @@ def test_training_counts_nan_resets(tmp_path, monkeypatch):
     t = Trainer(cfg, run_dir=tmp_path)
     real_step = t.env.step
 
-    def step(actions: torch.Tensor):  # noqa: ANN202
+    def step(actions: torch.Tensor):
         actions = actions.clone()
         actions[:2] = math.nan  # two envs every step
         return real_step(actions)

@@ -126,7 +126,7 @@ class ScriptedEnv:
     def get_observations(self) -> torch.Tensor:
         return torch.zeros(2, 1)
 
-    def step(self, actions: torch.Tensor):  # noqa: ANN201
+    def step(self, actions: torch.Tensor):
         self.t += 1
         self.base_lin_vel_b = torch.tensor([[0.3, 0.4, 0.0], [0.3, 0.4, 0.0]])
         self.base_ang_vel_b = torch.tensor([[0.0, 0.0, 0.1], [0.0, 0.0, 0.1]])
@@ -165,7 +165,7 @@ def test_metrics_of_a_scripted_robot_that_falls_at_a_known_time():
 class _AllFallAtStep3(ScriptedEnv):
     """ScriptedEnv in which robot 0 is done at step 3 too."""
 
-    def step(self, actions: torch.Tensor):  # noqa: ANN201
+    def step(self, actions: torch.Tensor):
         obs, rew, dones, extras = super().step(actions)
         return obs, rew, dones | (self.t == 3), extras
 

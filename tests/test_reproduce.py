@@ -34,7 +34,7 @@ def test_interrupted_stage_goes_on_and_finished_stages_are_skipped(tmp_path, mon
     argv = ["reproduce", "--preset", "smoke", "--iterations", "2", "--results", str(results)]
     original = Trainer._log
 
-    def stop_the_last_student(self, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+    def stop_the_last_student(self, *args, **kwargs):
         original(self, *args, **kwargs)
         if self.run_dir.name == "ts_student":
             self.stop_signal = signal.SIGINT  # as Ctrl-C after the first iteration
@@ -94,7 +94,7 @@ def test_a_run_of_other_inputs_starts_over_and_one_of_the_same_inputs_goes_on(tm
     seen: list[str] = []
 
     class FakeTrainer:  # records where it starts from, "trains" by writing the final checkpoint
-        def __init__(self, cfg, run_dir) -> None:  # noqa: ANN001
+        def __init__(self, cfg, run_dir) -> None:
             seen.append(cfg.resume)
             self.run_dir, self.stop_signal = Path(run_dir), None
 

@@ -104,7 +104,7 @@ def test_graph_replay_and_a_failed_capture_step_the_same_physics(monkeypatch):
     scene = build_scene(FlatTerrain())
     graph, plain, failed = (MujocoWarpSim(scene, N, 4, graph_capture=g) for g in (True, False, True))
 
-    def no_capture(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202 (as a device that cannot capture)
+    def no_capture(*args, **kwargs):  # as a device that cannot capture
         raise RuntimeError("capture not supported here")
 
     _start([graph, plain, failed])

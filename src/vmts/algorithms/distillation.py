@@ -37,7 +37,7 @@ class BarlowTwinsDistillation(Distillation):
         *args, **kwargs: rsl_rl's ``Distillation`` arguments.
     """
 
-    def __init__(self, *args, bt_coef: float = 0.0, bt_lambda: float = DEFAULT_LAMBDA, **kwargs) -> None:  # noqa: ANN002, ANN003
+    def __init__(self, *args, bt_coef: float = 0.0, bt_lambda: float = DEFAULT_LAMBDA, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         if not bt_coef >= 0:
             raise ValueError(f"bt_coef must be >= 0, got {bt_coef!r}")

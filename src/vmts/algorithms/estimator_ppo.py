@@ -34,7 +34,7 @@ class EstimatorPPO(MaskedPPO):
         *args, **kwargs: rsl_rl's ``PPO`` arguments.
     """
 
-    def __init__(self, *args, next_group: str = "policy", frame_group: str | None = None, **kwargs) -> None:  # noqa: ANN002, ANN003
+    def __init__(self, *args, next_group: str = "policy", frame_group: str | None = None, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self.next_group = next_group
         self.frame_group = frame_group

@@ -23,7 +23,7 @@ class MaskedPPO(PPO):
     rsl_rl's PPO.
     """
 
-    def __init__(self, *args, **kwargs) -> None:  # noqa: ANN002, ANN003 (rsl_rl's signature)
+    def __init__(self, *args, **kwargs) -> None:  # rsl_rl's signature
         super().__init__(*args, **kwargs)
         st = self.storage
         self.invalid = torch.zeros(st.num_transitions_per_env, st.num_envs, 1, dtype=torch.bool, device=self.device)

@@ -91,7 +91,7 @@ def check_deploy_cfg(cfg: DeployCfg, runner: PolicyRunner) -> None:
 class _Keyboard:
     """w/s, a/d, q/e change the command by a tenth of its range; space zeroes it; x stops."""
 
-    def __init__(self, link, ranges: dict) -> None:  # noqa: ANN001
+    def __init__(self, link, ranges: dict) -> None:
         import termios
         import tty
 
@@ -233,7 +233,7 @@ def _ms(values: list[float], pct: float) -> float | None:
     return round(float(np.percentile(values, pct)) * 1000, 3) if values else None
 
 
-def _camera(cfg: DeployCfg, meta):  # noqa: ANN001, ANN202 (a DepthReader or a RealSense source)
+def _camera(cfg: DeployCfg, meta):  # a DepthReader or a RealSense source
     if cfg.depth_source == "none":
         return None
     if cfg.depth_source == "sim":

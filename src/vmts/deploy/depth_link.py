@@ -73,7 +73,7 @@ class DepthReader:
         except FileNotFoundError as exc:
             raise ValueError(f"no depth camera at shared memory {name!r}: start the camera side first") from exc
         with contextlib.suppress(Exception):  # the reader does not own the block: the tracker must not remove it
-            resource_tracker.unregister(self.shm._name, "shared_memory")  # noqa: SLF001
+            resource_tracker.unregister(self.shm._name, "shared_memory")
         self.header = np.ndarray((HEADER,), dtype=np.float64, buffer=self.shm.buf)
         _, _, w, h, fx, fy, cx, cy = self.header.tolist()
         self.intrinsics = Intrinsics(int(w), int(h), fx, fy, cx, cy)

@@ -85,7 +85,7 @@ def write_onnx(module: torch.nn.Module, path: Path) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def deployment_metadata(env, train_cfg, module: torch.nn.Module, data: dict) -> dict:  # noqa: ANN001
+def deployment_metadata(env, train_cfg, module: torch.nn.Module, data: dict) -> dict:
     """Everything besides the graph that a robot needs to run the policy (schema: ``vmts.deploy.metadata``).
 
     Every quantity names its unit, frame, order and formula, so a deployer never reads the source.
@@ -165,7 +165,7 @@ def deployment_metadata(env, train_cfg, module: torch.nn.Module, data: dict) -> 
     return meta
 
 
-def _observation_doc(env, method) -> dict:  # noqa: ANN001
+def _observation_doc(env, method) -> dict:
     """``observation``: o_t's terms with their source, frame, scale and formula."""
     c = env.cfg
     sc = c.obs_scales
@@ -197,7 +197,7 @@ def _observation_doc(env, method) -> dict:  # noqa: ANN001
     }
 
 
-def _vision_doc(env, module: torch.nn.Module) -> dict:  # noqa: ANN001
+def _vision_doc(env, module: torch.nn.Module) -> dict:
     """``history``, ``hidden_state`` and ``depth`` of a vision policy."""
     from vmts.robots.p1 import P1
     from vmts.sensors.depth_camera import focal_from_hfov

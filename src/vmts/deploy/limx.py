@@ -36,7 +36,7 @@ JOY_TIMEOUT_S = 0.5
 """A remote silent this long sets the command to zero."""
 
 
-def import_sdk():  # noqa: ANN201 (the SDK's modules)
+def import_sdk():  # the SDK's modules
     """``(Robot, RobotType, datatypes)`` of limxsdk, after checking that it can run here.
 
     Raises:
@@ -53,7 +53,7 @@ def import_sdk():  # noqa: ANN201 (the SDK's modules)
     return Robot, RobotType, datatypes
 
 
-def _init_keeping_handlers(robot, ip: str) -> bool:  # noqa: ANN001
+def _init_keeping_handlers(robot, ip: str) -> bool:
     handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     _STARTED.set()
     ok = robot.init(ip)
@@ -105,21 +105,21 @@ class LimxLink:
         if joystick_ranges is not None:
             self.robot.subscribeSensorJoy(self._on_joy)
 
-    def _on_state(self, s) -> None:  # noqa: ANN001
+    def _on_state(self, s) -> None:
         q, dq = np.asarray(s.q, dtype=np.float64), np.asarray(s.dq, dtype=np.float64)
         if q.shape != (self.n,) or dq.shape != (self.n,):
             q = dq = np.full(self.n, np.nan)  # a malformed state reads as non-finite: damping
         with self.lock:
             self.x.q, self.x.dq, self.x.state_t = q, dq, time.monotonic()
 
-    def _on_imu(self, m) -> None:  # noqa: ANN001
+    def _on_imu(self, m) -> None:
         quat, gyro = np.asarray(m.quat, dtype=np.float64), np.asarray(m.gyro, dtype=np.float64)
         if quat.shape != (4,) or gyro.shape != (3,):
             quat, gyro = np.full(4, np.nan), np.full(3, np.nan)  # malformed: reads as non-finite, damping
         with self.lock:
             self.x.quat_wxyz, self.x.gyro, self.x.imu_t = quat, gyro, time.monotonic()
 
-    def _on_joy(self, j) -> None:  # noqa: ANN001
+    def _on_joy(self, j) -> None:
         axes, buttons = list(j.axes), list(j.buttons)
         with self.lock:
             if len(axes) >= 3:  # LimX's mapping: axes 1 forward, 0 left, 2 yaw; each in [-1, 1]
@@ -178,7 +178,7 @@ class LimxSimSide:
         self.cmd_t: float | None = None
         self.robot.subscribeRobotCmdForSim(self._on_cmd)
 
-    def _on_cmd(self, c) -> None:  # noqa: ANN001
+    def _on_cmd(self, c) -> None:
         cmd = tuple(np.asarray(v, dtype=np.float64) for v in (c.q, c.dq, c.tau, c.Kp, c.Kd))
         if all(v.shape == (len(self.names),) for v in cmd):
             with self.lock:
@@ -189,7 +189,7 @@ class LimxSimSide:
         with self.lock:
             return self.cmd, self.cmd_t
 
-    def publish(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, quat_wxyz, gyro, acc) -> None:  # noqa: ANN001
+    def publish(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, quat_wxyz, gyro, acc) -> None:
         """One joint state and one IMU message."""
         s = self.types.RobotState()
         s.q, s.dq, s.tau, s.motor_names = q.tolist(), dq.tolist(), tau.tolist(), self.names

@@ -95,7 +95,7 @@ class PolicyMetadata:
         return set(self.actor_groups) <= MEASURED_GROUPS
 
 
-def _get(d: dict, key: str, where: str, kind: type | tuple[type, ...]) -> Any:  # noqa: ANN401 (JSON values)
+def _get(d: dict, key: str, where: str, kind: type | tuple[type, ...]) -> Any:  # JSON values
     if not isinstance(d, dict) or key not in d:
         raise MetadataError(f"{where}.{key} is missing")
     value = d[key]

@@ -58,7 +58,7 @@ def read_metrics(run: str | Path) -> dict[str, list[float]]:
     return out
 
 
-def _plt():  # noqa: ANN202
+def _plt():
     import matplotlib
 
     matplotlib.use("Agg")
@@ -67,7 +67,7 @@ def _plt():  # noqa: ANN202
     return plt
 
 
-def save_figure(fig, out: Path) -> Path:  # noqa: ANN001 (a matplotlib Figure)
+def save_figure(fig, out: Path) -> Path:  # a matplotlib Figure
     """Lay ``fig`` out, write it to ``out`` as a 90 dpi PNG (atomically) and close it."""
     fig.tight_layout()
     atomic_write(out, lambda p: fig.savefig(p, dpi=90))

@@ -318,7 +318,7 @@ class _FarDepth:
     def __init__(self, policy: Policy) -> None:
         self.policy = policy
 
-    def __call__(self, obs):  # noqa: ANN001, ANN204
+    def __call__(self, obs):
         obs = obs.clone()
         obs["depth"] = torch.full_like(obs["depth"], 0.5)
         return self.policy(obs)

@@ -41,7 +41,7 @@ BATCHED_FIELDS = ("body_mass", "body_ipos", "geom_friction", "actuator_gainprm",
 """Model fields with one value per world: what domain randomization draws per robot."""
 
 
-def _import_warp():  # noqa: ANN202 (the modules)
+def _import_warp():  # the modules
     """``warp`` and ``mujoco_warp``, initialized quietly; a clear error where they are missing."""
     try:
         import mujoco_warp as mjw
@@ -114,7 +114,7 @@ class MujocoWarpSim:
         self._terrain: dict[str, torch.Tensor] = {}  # per-tile values of the terrain fields (set_worlds)
         self._build(model, BATCHED_FIELDS)
 
-    def _scope(self):  # noqa: ANN202 (a Warp context manager)
+    def _scope(self):  # a Warp context manager
         """Where Warp runs: the CPU device, or torch's current CUDA stream.
 
         On one stream, torch's writes into the shared arrays (controls, resets) and the engine's
@@ -185,7 +185,7 @@ class MujocoWarpSim:
             else:
                 self._mjw.step(self._m, self._d)
 
-    def _capture(self):  # noqa: ANN202 (a Warp graph)
+    def _capture(self):  # a Warp graph
         """Capture one ``mjw.step`` of the current model/data in a graph (None, warned, where it fails).
 
         The capture records the kernels and runs nothing. On CUDA it is made on Warp's own stream of
@@ -202,7 +202,7 @@ class MujocoWarpSim:
         try:
             with wp.ScopedDevice(self._wp_device), wp.ScopedCapture() as capture:
                 self._mjw.step(self._m, self._d)
-        except Exception as exc:  # noqa: BLE001 (any failure of the capture falls back to plain launches)
+        except Exception as exc:  # any failure of the capture falls back to plain launches
             warnings.warn(
                 f"capturing mjw.step in a graph failed on {self._wp_device} ({type(exc).__name__}: {exc}); "
                 "stepping without a graph (slower, same physics)",

@@ -31,7 +31,7 @@ def record_code_state(run_dir: Path, resumed_at: int | None = None) -> Path:
             f"--- git status ---\n{repo.git.status()}\n\n\n"
             f"--- git diff ---\n{repo.git.diff(head.tree)}\n"
         )
-    except Exception as exc:  # noqa: BLE001 (no checkout, no git binary, a detached worktree...)
+    except Exception as exc:  # no checkout, no git binary, a detached worktree...
         version = getattr(vmts, "__version__", "unknown")
         text = f"--- no git checkout ---\nvmts {version} ({type(exc).__name__}: {exc})\n"
     return atomic_write_text(path, text)

@@ -45,7 +45,7 @@ SUMMED_LOGS = frozenset({"Episode/nan_resets"})
 """Env log entries summed over an iteration's steps (the others are averaged)."""
 
 
-def build_algorithm_for(env: LocomotionEnv, cfg: TrainCfg, dist: DistInfo | None = None):  # noqa: ANN201
+def build_algorithm_for(env: LocomotionEnv, cfg: TrainCfg, dist: DistInfo | None = None):
     """The config's method's algorithm (an rsl_rl algorithm), models and storage for ``env``.
 
     ``dist``: this process's rank in a data-parallel run (rsl_rl then averages gradients over ranks).
