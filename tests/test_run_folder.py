@@ -5,6 +5,7 @@ from __future__ import annotations
 import shutil
 
 import pytest
+import torch
 
 from vmts.cli import main
 from vmts.envs.locomotion import LocomotionEnv
@@ -58,3 +59,14 @@ def test_the_progress_line_after_resume_shows_no_nan(tmp_path, capsys):
     t.close()
     line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("it "))
     assert "nan" not in line and "reward       - | ep len     -" in line, line  # no episode ended in it
+
+
+def test_training_flushes_subnormal_floats(tmp_path):
+    from vmts.training.config import preset
+
+    torch.set_flush_denormal(False)
+    assert (torch.tensor([1e-39]) * 1.0).item() != 0.0  # a subnormal float survives by default
+    cfg = preset("smoke")
+    cfg.max_iterations, cfg.env.nthread = 1, 1
+    Trainer(cfg, run_dir=tmp_path).close()
+    assert (torch.tensor([1e-39]) * 1.0).item() == 0.0  # the trainer flushes them: x86 computes them slowly

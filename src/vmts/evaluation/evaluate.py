@@ -237,6 +237,7 @@ def evaluate(cfg: EvalCfg) -> dict:
     ``policy_per_seed`` / ``zero_action_per_seed`` every run.
     """
     cfg = resolved(cfg)
+    torch.set_flush_denormal(True)  # as training: subnormal floats are slow on x86 CPUs
     if cfg.depth not in DEPTH_MODES:
         raise ValueError(f"--depth must be one of {list(DEPTH_MODES)}, got {cfg.depth!r}")
     train_cfg, data = load_train_cfg(cfg.checkpoint)

@@ -77,6 +77,9 @@ class Trainer:
         rank = 0 if self.dist is None else self.dist.rank
         if cfg.torch_threads > 0:
             torch.set_num_threads(cfg.torch_threads)
+        # Subnormal floats cost x86 CPUs tens of cycles an operation; late in training the update's
+        # activations and gradients hold enough of them to double its time (benchmarks/denormals.py).
+        torch.set_flush_denormal(True)
         torch.manual_seed(cfg.env.seed + rank)
         stamp = datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
         if run_dir:
