@@ -9,6 +9,8 @@ starts ``vmts sim-robot`` on flat ground and ``vmts deploy`` with a fixed 0.4 m/
 a tick without a policy step and of a tick with one (the runner itself: observation, history, depth
 input, ONNX, clipping), and the age of the newest joint state when its command was published
 (state received -> command published, which includes waiting for the next tick). p50 and p99.
+First, the runner alone: ``PolicyRunner.step`` timed in this process over 3000 steps of synthetic
+states (and depth frames when due), without the SDK or a simulator beside it.
 """
 
 from __future__ import annotations
@@ -29,6 +31,41 @@ POLICIES = {
     "blind": ("results/teachers/blind/model_1400.pt", "none"),
 }
 VMTS = [sys.executable, "-m", "vmts.cli"]
+
+
+def runner_alone(name: str, checkpoint: str, steps: int = 3000) -> dict:
+    """p50/p99 (ms) of ``PolicyRunner.step`` alone, in this process: the runner's own cost, no SDK, no simulator."""
+    import numpy as np
+
+    from vmts.deploy.runner import PolicyRunner, RobotState
+
+    tmp = Path(tempfile.mkdtemp(prefix=f"runner_{name}_"))
+    subprocess.run([*VMTS, "export", "--checkpoint", checkpoint, "--output", str(tmp)], check=True, capture_output=True)
+    runner = PolicyRunner(tmp)
+    rng = np.random.default_rng(0)
+    d = runner.meta.depth
+    times = []
+    for _ in range(steps):
+        state = RobotState(
+            rng.normal(0, 0.2, 6),
+            rng.normal(0, 1, 6),
+            np.array([1.0, 0, 0, 0]),
+            rng.normal(0, 0.3, 3),
+            np.array([0.4, 0, 0]),
+        )
+        frame = (
+            rng.uniform(0.3, 2.0, (d.height, d.width)).astype(np.float32)
+            if d is not None and runner.needs_depth
+            else None
+        )
+        t0 = time.perf_counter()
+        runner.step(state, frame)
+        times.append(time.perf_counter() - t0)
+    ms = np.array(times[100:]) * 1000
+    return {
+        "runner_step_ms_p50": round(float(np.percentile(ms, 50)), 3),
+        "runner_step_ms_p99": round(float(np.percentile(ms, 99)), 3),
+    }
 
 
 def measure(name: str, checkpoint: str, depth: str, seconds: float, domain: int) -> dict:
@@ -78,8 +115,16 @@ def main() -> None:
     ap.add_argument("--out", default="")
     args = ap.parse_args()
     results = {}
+    for name, (ckpt, _) in POLICIES.items():
+        alone = runner_alone(name, ckpt)
+        print(
+            f"{name:<13} the runner alone: {alone['runner_step_ms_p50']:.3f}/"
+            f"{alone['runner_step_ms_p99']:.3f} ms (p50/p99)"
+        )
+        results[name] = alone
     for i, (name, (ckpt, depth)) in enumerate(POLICIES.items()):
-        results[name] = r = measure(name, ckpt, depth, args.seconds, 60 + i)
+        r = measure(name, ckpt, depth, args.seconds, 60 + i)
+        results[name] |= r
         print(
             f"{name:<13} depth {depth:<4} tick {r['tick_ms_p50']:.3f}/{r['tick_ms_p99']:.3f} ms, "
             f"policy tick {r['policy_tick_ms_p50']:.3f}/{r['policy_tick_ms_p99']:.3f} ms, "
