@@ -20,6 +20,7 @@ import signal
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -174,7 +175,9 @@ def deploy(cfg: DeployCfg) -> dict:
     controller = Controller(runner, link, cfg.safety, log=log, armed=armed)
     failure: BaseException | None = None
     t0 = time.monotonic()
-    ticks, work, policy_work, ages, stopped_at, last_frame_t = 0, [], [], [], None, None
+    # latency samples of the last ~3 min of ticks (bounded: a deployment may run for hours)
+    work, policy_work, ages = (deque(maxlen=100_000) for _ in range(3))
+    ticks, stopped_at, last_frame_t = 0, None, None
     try:
         while True:
             now = time.monotonic()
@@ -229,7 +232,7 @@ def deploy(cfg: DeployCfg) -> dict:
     return summary
 
 
-def _ms(values: list[float], pct: float) -> float | None:
+def _ms(values: deque, pct: float) -> float | None:
     return round(float(np.percentile(values, pct)) * 1000, 3) if values else None
 
 
