@@ -8,8 +8,8 @@ draws a mini-batch of 6144 of their observations (one of the 20 mini-batches of 
 24-step iteration). It then times the actor's and critic's forward and backward passes on it, one
 thread, alternating ``torch.set_flush_denormal(False)`` and ``(True)`` ``--repeats`` times, and
 counts the subnormal values (0 < |x| < 1.18e-38) in the parameters' gradients. Late in a run the
-networks' small weights and gradients make many subnormal products, which x86 CPUs compute in
-microcode, tens of times slower than normal ones.
+networks' activations can hold many subnormal values, which x86 CPUs compute in microcode, tens of
+times slower than normal ones (measured here: the gradients hold none).
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ def measure(checkpoint: str, repeats: int) -> dict:
     cfg = train_cfg_of(data)
     cfg.env.num_envs, cfg.env.nthread, cfg.max_iterations, cfg.torch_threads = 64, 1, 1, 1
     trainer = Trainer(cfg, run_dir=tempfile.mkdtemp(prefix="denormals_"))
-    trainer.alg.load(data, None, strict=False)
+    trainer.alg.load(data, {"actor": True, "critic": True}, strict=False)  # slim checkpoints: no optimizer
     actor, critic = trainer.alg.actor, trainer.alg.critic
     obs = trainer.env.get_observations()
     with torch.no_grad():
