@@ -24,7 +24,8 @@ VIDEO_SUFFIXES = (".mp4", ".gif")
 def check_folder(path: str | Path, what: str) -> Path:
     """``path`` as a folder that exists or can be created; raise ``ValueError`` naming it otherwise.
 
-    Nothing is created here (a command that fails later leaves nothing behind).
+    Nothing is left here (a command that fails later leaves nothing behind); an anonymous probe file,
+    removed at once, asks the nearest existing folder whether it takes new files.
     """
     p = Path(path)
     probe = p
