@@ -12,23 +12,9 @@ latency timing of ``policy.json``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from vmts.deploy.metadata import DepthSpec
-
-
-@dataclass(frozen=True)
-class Intrinsics:
-    """A pinhole camera: image size (pixels) and focal lengths and principal point (pixels)."""
-
-    width: int
-    height: int
-    fx: float
-    fy: float
-    cx: float
-    cy: float
+from vmts.deploy.metadata import DepthSpec, Intrinsics
 
 
 def resample_depth(frame_m: np.ndarray, sensor: Intrinsics, spec: DepthSpec) -> np.ndarray:

@@ -39,6 +39,18 @@ class MetadataError(ValueError):
 
 
 @dataclass(frozen=True)
+class Intrinsics:
+    """A pinhole camera: image size (pixels) and focal lengths and principal point (pixels)."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+
+@dataclass(frozen=True)
 class DepthSpec:
     """The depth input of a vision policy (``policy.json`` ``depth``)."""
 
@@ -60,6 +72,11 @@ class DepthSpec:
     """0: the frame captured at that step; 1: the one captured a period earlier."""
     mount_pos_m: tuple[float, float, float]
     mount_pitch_rad: float
+
+    @property
+    def intrinsics(self) -> Intrinsics:
+        """The policy's pinhole."""
+        return Intrinsics(self.width, self.height, self.fx, self.fy, self.cx, self.cy)
 
 
 @dataclass(frozen=True)
