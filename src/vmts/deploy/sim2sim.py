@@ -30,6 +30,7 @@ from vmts.deploy.courses import SHIPPED, Course, add_course_to_spec, load_course
 from vmts.deploy.depth import Intrinsics
 from vmts.deploy.metadata import PolicyMetadata
 from vmts.deploy.runner import PolicyRunner, RobotState
+from vmts.evaluation.video import make_renderer, render_following, write_video
 from vmts.outputs import atomic_write_text, check_folder
 
 ACTUATORS = ("servo", "pd_1khz")
@@ -93,8 +94,7 @@ class CameraMount:
         d = meta.depth
         if d is None:
             return None
-        pinhole = Intrinsics(d.width, d.height, d.fx, d.fy, d.cx, d.cy)
-        return CameraMount(pinhole, d.mount_pos_m, d.mount_pitch_rad, d.far_m)
+        return CameraMount(d.intrinsics, d.mount_pos_m, d.mount_pitch_rad, d.far_m)
 
 
 def build_model(
@@ -224,7 +224,8 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
     mujoco.mj_forward(model, data)
     mount = CameraMount.of_policy(meta)
     depth = DepthSource(model, mount, cfg.depth) if mount is not None else None
-    video_renderer, frames = _video_renderer(model) if cfg.video else (None, [])
+    video_renderer = make_renderer(model, 640, 360) if cfg.video else None  # None without OpenGL: JSON only
+    frames: list[np.ndarray] = []
     substeps = round(meta.control_dt_s / model.opt.timestep)
     duration = cfg.duration_s or course.duration_s
     steps = round(duration / meta.control_dt_s)
@@ -282,7 +283,7 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
                 crossed[ob.index] = t
         fall = _fall_cause(model, data, course)
         if video_renderer is not None and k % 2 == 0:
-            frames.append(_render(video_renderer, data))
+            frames.append(render_following(video_renderer, data, 2.5, 90.0, -12.0, 0.2))
         if fall:
             break
     if depth is not None:
@@ -320,8 +321,6 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
     stem = f"{course.name}_{cfg.actuator}" + (f"_t{trial}" if cfg.trials > 1 else "")
     atomic_write_text(out / f"{stem}.json", json.dumps(summary, indent=2) + "\n")
     if frames:
-        from vmts.evaluation.play import write_video
-
         summary["video"] = str(write_video(out / f"{stem}.mp4", frames, fps=round(0.5 / meta.control_dt_s)))
     return summary
 
@@ -342,28 +341,16 @@ def _fall_cause(model: mujoco.MjModel, data: mujoco.MjData, course: Course) -> s
     return None
 
 
-def _video_renderer(model: mujoco.MjModel) -> tuple[mujoco.Renderer | None, list]:
-    try:
-        return mujoco.Renderer(model, height=360, width=640), []
-    except Exception as exc:  # no GL platform: the JSON still comes
-        print(f"sim2sim: no video ({type(exc).__name__}: {exc})")
-        return None, []
-
-
-def _render(renderer: mujoco.Renderer, data: mujoco.MjData) -> np.ndarray:
-    cam = mujoco.MjvCamera()
-    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    cam.lookat[:] = data.qpos[:3] - np.array([0.0, 0.0, 0.2])
-    cam.distance, cam.azimuth, cam.elevation = 2.5, 90.0, -12.0
-    renderer.update_scene(data, camera=cam)
-    return renderer.render().copy()
+def output_folder(cfg: Sim2SimCfg) -> Path:
+    """Where a run's files go: ``--output``, or ``logs/sim2sim/<policy folder>``."""
+    return Path(cfg.output) if cfg.output else Path("logs") / "sim2sim" / Path(cfg.policy).resolve().name
 
 
 def sim2sim(cfg: Sim2SimCfg) -> list[dict]:
     """Walk the configured course(s); one summary per course (JSONs and videos in the output folder)."""
     courses = check_sim2sim_cfg(cfg)
     runner = PolicyRunner(cfg.policy)
-    out = Path(cfg.output) if cfg.output else Path("logs") / "sim2sim" / Path(cfg.policy).resolve().name
+    out = output_folder(cfg)
     check_folder(out, "--output")
     out.mkdir(parents=True, exist_ok=True)
     results = [run_course(cfg, c, runner, out, t) for c in courses for t in range(cfg.trials)]
@@ -388,6 +375,5 @@ def run_sim2sim_cli(cfg: Sim2SimCfg) -> int:
     """``vmts sim2sim``: print a line per course and where the files went."""
     for r in sim2sim(cfg):
         print(summary_line(r))
-    out = Path(cfg.output) if cfg.output else Path("logs") / "sim2sim" / Path(cfg.policy).resolve().name
-    print(f"wrote {out}/")
+    print(f"wrote {output_folder(cfg)}/")
     return 0

@@ -17,8 +17,9 @@ import torch
 
 from vmts.envs.config import EnvCfg
 from vmts.envs.locomotion import LocomotionEnv
-from vmts.evaluation.play import _make_renderer, _render, check_recording, write_image, write_video
+from vmts.evaluation.play import _render, check_recording
 from vmts.evaluation.policy import make_policy, single_robot_setup
+from vmts.evaluation.video import make_renderer, write_image, write_video
 from vmts.outputs import VIDEO_SUFFIXES, check_output
 from vmts.sim.scene import OFFSCREEN_MAX
 from vmts.terrain import TERRAIN_TYPES
@@ -136,7 +137,7 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
 
     cam = env.camera
     width = int(cfg.height * 4 / 3)
-    renderer = _make_renderer(env.sim.model_of(0), width, cfg.height)
+    renderer = make_renderer(env.sim.model_of(0), width, cfg.height)
     frames, frame_steps, actions, feet = [], [], [], []
     obs = env.get_observations()
     for step in range(int(round(cfg.duration_s / env.dt))):

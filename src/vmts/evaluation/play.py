@@ -19,6 +19,7 @@ import torch
 
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.evaluation.policy import make_policy, single_robot_setup
+from vmts.evaluation.video import make_renderer, render_following, write_image, write_video
 from vmts.outputs import VIDEO_SUFFIXES, atomic_write, check_output
 from vmts.sim.scene import OFFSCREEN_MAX
 
@@ -89,7 +90,7 @@ def play(cfg: PlayCfg) -> list[Path]:
     policy = make_policy(data, train_cfg, env)
     env.commands[:] = torch.tensor(cfg.command)
 
-    renderer = _make_renderer(env.sim.model_of(0), cfg.width, cfg.height)
+    renderer = make_renderer(env.sim.model_of(0), cfg.width, cfg.height)
     frames: list[np.ndarray] = []
     traj: dict[str, list] = {k: [] for k in ("t", "height", "vx", "vy", "cmd", "foot_h")}
     render_every = max(1, int(round(1.0 / (cfg.fps * env.dt))))
@@ -119,48 +120,8 @@ def play(cfg: PlayCfg) -> list[Path]:
     return written
 
 
-def _make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer | None:
-    try:
-        return mujoco.Renderer(model, height=height, width=width)
-    except Exception as exc:  # no GL platform: fall back to plots
-        print(f"offscreen rendering unavailable ({type(exc).__name__}: {exc})")
-        return None
-
-
-def write_video(path: Path, frames: list[np.ndarray], fps: int) -> Path:
-    """Write [H, W, 3] uint8 frames as an .mp4 (ffmpeg, sides padded to multiples of 8) or .gif, atomically."""
-    import imageio.v2 as imageio
-
-    def write(tmp: Path) -> None:
-        if tmp.suffix.lower() == ".gif":
-            imageio.mimsave(tmp, frames, fps=fps)
-        else:
-            imageio.mimsave(tmp, [_pad8(f) for f in frames], fps=fps, macro_block_size=1)
-
-    return atomic_write(path, write)
-
-
-def write_image(path: Path, image: np.ndarray) -> Path:
-    """Write an [H, W, 3] uint8 image (format from the suffix), atomically."""
-    import imageio.v2 as imageio
-
-    return atomic_write(path, lambda tmp: imageio.imwrite(tmp, image))
-
-
-def _pad8(frame: np.ndarray) -> np.ndarray:
-    """Pad a frame with black to sides that are multiples of 8 (what video codecs want)."""
-    h, w = frame.shape[:2]
-    return np.pad(frame, ((0, -h % 8), (0, -w % 8), (0, 0)))
-
-
 def _render(renderer: mujoco.Renderer, env: LocomotionEnv) -> np.ndarray:
-    data = env.sim.data_of(0)
-    cam = mujoco.MjvCamera()
-    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    cam.lookat[:] = data.qpos[:3] - np.array([0.0, 0.0, 0.25])
-    cam.distance, cam.azimuth, cam.elevation = 2.2, 120.0, -15.0
-    renderer.update_scene(data, camera=cam)
-    return renderer.render().copy()
+    return render_following(renderer, env.sim.data_of(0))
 
 
 def _plot_trajectory(traj: dict[str, list], path: Path) -> Path:
