@@ -87,5 +87,6 @@ def test_the_simulator_stopping_sends_the_controller_to_damping(student_export, 
     dep_out = dep.communicate(timeout=60)[0]
     _skip_without_transport(tmp_path, None)
     damp = [r for r in _records(tmp_path) if r.get("mode") == "damp"]
-    assert damp and damp[0]["reason"].startswith("stale state"), dep_out[-2000:]
+    # State and IMU both stop with the simulator; the watchdog names whichever it finds stale first.
+    assert damp and damp[0]["reason"].startswith(("stale state", "stale imu")), dep_out[-2000:]
     assert dep.returncode == 0
