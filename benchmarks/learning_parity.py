@@ -20,13 +20,15 @@ from pathlib import Path
 import numpy as np
 from machine import write_results
 
+from vmts.training.metrics_csv import open_metrics
+
 
 def read_metrics(run: Path) -> dict[str, np.ndarray]:
-    """Columns of a run folder's ``metrics.csv`` (the newest run inside ``run`` if it holds several)."""
-    files = sorted(run.glob("**/metrics.csv"))
+    """Columns of a run folder's ``metrics.csv`` or ``.csv.gz`` (the newest run inside ``run`` if it holds several)."""
+    files = sorted(run.glob("**/metrics.csv*"), key=lambda p: p.parent)
     if not files:
         raise SystemExit(f"no metrics.csv under {run}")
-    with open(files[-1]) as f:
+    with open_metrics(files[-1]) as f:
         rows = list(csv.DictReader(f))
     keys = ("iteration", "mean_episode_length_s", "collect_s", "learn_s", "samples_per_s")
     return {k: np.array([float(r[k]) for r in rows]) for k in keys}

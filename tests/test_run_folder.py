@@ -61,6 +61,40 @@ def test_the_progress_line_after_resume_shows_no_nan(tmp_path, capsys):
     assert "nan" not in line and "reward       - | ep len     -" in line, line  # no episode ended in it
 
 
+def test_metrics_cells_and_a_gzipped_run_that_plots_and_resumes(tmp_path, capsys):
+    from vmts.evaluation.curves import read_metrics
+    from vmts.training.config import preset
+    from vmts.training.metrics_csv import cell
+
+    assert [cell(v) for v in (3.0, 0.1 + 0.2, 2.470076338887274e-19, -5.250182019546628, None)] == [
+        "3",
+        "0.3",
+        "2.470076e-19",
+        "-5.250182",
+        "",
+    ]
+    cfg = preset("smoke")
+    cfg.max_iterations, cfg.env.nthread = 2, 1
+    t = Trainer(cfg, run_dir=tmp_path)
+    last = t.learn()
+    t.close()
+    plain = read_metrics(tmp_path)
+    assert main(["slim", str(tmp_path / "metrics.csv")]) == 0
+    assert not (tmp_path / "metrics.csv").exists() and (tmp_path / "metrics.csv.gz").is_file()
+    assert read_metrics(tmp_path).keys() == plain.keys()
+    assert read_metrics(tmp_path)["iteration"] == [1.0, 2.0]
+    with pytest.raises(ValueError, match="already holds a run's metrics.csv"):
+        Trainer(cfg, run_dir=tmp_path)  # a fresh run refuses the folder of a compressed run too
+    cfg = preset("smoke")
+    cfg.max_iterations, cfg.env.nthread, cfg.resume = 3, 1, str(last)
+    t = Trainer(cfg)
+    t.learn()
+    t.close()
+    assert not (tmp_path / "metrics.csv.gz").exists()  # unzipped, then appended to
+    assert read_metrics(tmp_path)["iteration"] == [1.0, 2.0, 3.0]
+    assert main(["slim", str(tmp_path / "config.json")]) != 0  # neither a checkpoint nor a metrics.csv
+
+
 def test_training_flushes_subnormal_floats(tmp_path):
     from vmts.training.config import preset
 

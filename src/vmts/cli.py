@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import tyro
 
@@ -124,16 +125,21 @@ def _sim_robot(argv: list[str]) -> int:
 
 def _slim(argv: list[str]) -> int:
     from vmts.training.checkpoint import slim_checkpoint
+    from vmts.training.metrics_csv import compress_metrics
 
     ap = argparse.ArgumentParser(
         prog="vmts slim",
-        description="Drop the optimizer state of checkpoints, in place: a slim checkpoint evaluates, exports "
-        "and plays as before, but a run cannot resume from it.",
+        description="Make a finished run's files small, in place: a checkpoint loses its optimizer state (it "
+        "evaluates, exports and plays as before, but a run cannot resume from it); a metrics.csv is gzipped "
+        "to metrics.csv.gz (vmts plot reads it, a run resumed in its folder unzips it).",
     )
-    ap.add_argument("checkpoints", nargs="+", help="model_*.pt files")
+    ap.add_argument("files", nargs="+", help="model_*.pt and metrics.csv files")
     args = ap.parse_args(argv)
-    for path in args.checkpoints:
-        before, after = slim_checkpoint(path)
+    for path in args.files:
+        if Path(path).name == "metrics.csv":
+            before, after = compress_metrics(path)
+        else:
+            before, after = slim_checkpoint(path)
         print(f"{path}: {before / 1e6:.2f} MB -> {after / 1e6:.2f} MB")
     return 0
 

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from vmts.outputs import atomic_write, check_output
 from vmts.terrain.config import TERRAIN_TYPES
+from vmts.training.metrics_csv import metrics_file, open_metrics
 
 
 @dataclass
@@ -34,15 +35,15 @@ class PlotCfg:
 
 
 def read_metrics(run: str | Path) -> dict[str, list[float]]:
-    """Columns of a run's metrics.csv as float lists (missing values are NaN).
+    """Columns of a run's metrics.csv (or metrics.csv.gz) as float lists (missing values are NaN).
 
     Raises:
         ValueError: no metrics.csv, no rows, or a cell that is not a number (file, row and column named).
     """
-    path = Path(run) / "metrics.csv"
-    if not path.is_file():
-        raise ValueError(f"no metrics.csv in run folder {str(run)!r}")
-    with open(path) as f:
+    path = metrics_file(run)
+    if path is None:
+        raise ValueError(f"no metrics.csv (nor metrics.csv.gz) in run folder {str(run)!r}")
+    with open_metrics(path) as f:
         rows = list(csv.DictReader(f))
     if not rows:
         raise ValueError(f"{str(path)!r} has no rows yet")

@@ -35,7 +35,7 @@ from vmts.training.config import TrainCfg, validate_train_cfg
 from vmts.training.distributed import DistInfo
 from vmts.training.gate_stats import GateStats
 from vmts.training.methods import apply_method, get_method, rsl_rl_cfg
-from vmts.training.metrics_csv import MetricsCsv
+from vmts.training.metrics_csv import MetricsCsv, metrics_file
 from vmts.training.students import load_teacher
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -89,8 +89,8 @@ class Trainer:
         else:
             self.run_dir = Path(cfg.log_root) / cfg.experiment_name / stamp
         self.method = get_method(cfg.method)
-        metrics = self.run_dir / "metrics.csv"
-        if not cfg.resume and metrics.is_file() and metrics.stat().st_size > 0:
+        metrics = metrics_file(self.run_dir)
+        if not cfg.resume and metrics is not None and metrics.stat().st_size > 0:
             raise ValueError(
                 f"run folder {str(self.run_dir)!r} already holds a run's metrics.csv; resume from one of its "
                 "checkpoints (--resume) or train into another folder"
