@@ -6,7 +6,7 @@
 REPO=$(cd "$(dirname "$0")/.." && pwd); SRC=${1:-$REPO/src}; OUT=${2:-$REPO/results/hardening/bad_input_after.txt}
 PY=$REPO/.venv/bin/python
 W=$(mktemp -d); cd $W
-cp $REPO/results/teachers/blind/model_700.pt ck.pt; cp $REPO/results/flat_blind/model_2609.pt flat.pt; touch afile; mkdir -p badrun; printf "iteration,wall_s\n1,abc\n" > badrun/metrics.csv
+cp $REPO/results/teachers/blind/model_1400.pt ck.pt; cp $REPO/results/flat_blind/model_2609.pt flat.pt; touch afile; mkdir -p badrun; printf "iteration,wall_s\n1,abc\n" > badrun/metrics.csv
 mkdir -p run; cp $REPO/results/teachers/blind/config.json run/config.json; cp ck.pt run/model_700.pt
 vm() { timeout 300 $PY -c "import sys; sys.path.insert(0, '$SRC'); from vmts.cli import main; sys.exit(main())" "$@"; }
 run() { name=$1; shift; out=$(vm "$@" 2>&1 >/dev/null); rc=$?; n=$(printf "%s" "$out" | grep -c .); last=$(printf "%s" "$out" | grep . | tail -1 | cut -c1-160); echo "$name | rc=$rc | lines=$n | $last"; }
