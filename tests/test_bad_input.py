@@ -216,6 +216,24 @@ def test_ctrl_c_outside_training_is_one_line_and_exit_130(capsys, monkeypatch):
     assert capsys.readouterr().err == "vmts eval: interrupted\n"
 
 
+def test_bad_input_exits_2_in_one_line_and_a_bug_keeps_its_traceback(capsys, monkeypatch):
+    from vmts import cli
+    from vmts.errors import ConfigError
+
+    def bad_input(argv: list[str]) -> int:
+        raise ConfigError("--x is 3, expected at most 2")
+
+    def bug(argv: list[str]) -> int:
+        return int("not a number")  # a ValueError from deep inside, not a user's mistake
+
+    monkeypatch.setitem(cli.COMMANDS, "eval", bad_input)
+    assert cli.main(["eval"]) == 2
+    assert capsys.readouterr().err == "vmts eval: error: --x is 3, expected at most 2\n"
+    monkeypatch.setitem(cli.COMMANDS, "eval", bug)
+    with pytest.raises(ValueError, match="invalid literal"):
+        cli.main(["eval"])
+
+
 def test_eval_summary_line_quotes_the_headline_figures():
     from vmts.evaluation.evaluate import summary_line
 

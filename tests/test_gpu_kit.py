@@ -68,6 +68,9 @@ def test_the_bundle_travels_in_parts_and_unpacks_to_a_site(tmp_path):
     assert not (site / "tool").exists()
     with pytest.raises(SystemExit, match="expected a size > 0"):
         bundle.pack(wheels, tmp_path / "out", part_mib=0)
+    _wheel(wheels / "other-1.0-py3-none-any.whl", {"pkg/__init__.py": b"y = 3\n"})
+    with pytest.raises(SystemExit, match="pkg/__init__.py differs between"):
+        bundle.pack(wheels, tmp_path / "out", part_mib=0.1)
 
 
 def test_the_kits_pins_are_the_projects():

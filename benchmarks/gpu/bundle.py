@@ -39,7 +39,7 @@ def build_site_tar(wheels: list[Path]) -> tuple[bytes, list[str]]:
     """An uncompressed tar of the wheels' files (``DROP`` left out), and the wheels' names.
 
     Raises:
-        SystemExit: a file is not a wheel, or two wheels hold the same path.
+        SystemExit: a file is not a wheel, or two wheels hold different files at the same path.
     """
     buf, seen = io.BytesIO(), {}
     with tarfile.open(fileobj=buf, mode="w", format=tarfile.PAX_FORMAT) as tar:
@@ -57,10 +57,12 @@ def build_site_tar(wheels: list[Path]) -> tuple[bytes, list[str]]:
                         name = inner
                     if info.is_dir() or any(name == d or name.startswith(d) for d in DROP):
                         continue
-                    if name in seen:
-                        raise SystemExit(f"{name} is in both {seen[name]} and {wheel.name}: keep one version")
-                    seen[name] = wheel.name
                     data = z.read(info)
+                    if name in seen:  # a meta-package may ship its core's files, byte for byte (mujoco)
+                        if seen[name][1] == _sha256(data):
+                            continue
+                        raise SystemExit(f"{name} differs between {seen[name][0]} and {wheel.name}: keep one version")
+                    seen[name] = (wheel.name, _sha256(data))
                     ti = tarfile.TarInfo(name)
                     ti.size, ti.mtime = len(data), 0
                     ti.mode = 0o755 if (info.external_attr >> 16) & 0o111 or name.endswith(".so") else 0o644

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import tyro
 
+from vmts.errors import ConfigError
+
 
 def _train(argv: list[str]) -> int:
     from vmts.training.checkpoint import load_train_cfg
@@ -25,10 +27,10 @@ def _train(argv: list[str]) -> int:
     pre.add_argument("--teacher", default="")
     known, rest = pre.parse_known_args(argv)
     if known.preset not in PRESETS:
-        raise ValueError(f"unknown preset {known.preset!r}; expected one of {sorted(PRESETS)}")
+        raise ConfigError(f"unknown preset {known.preset!r}; expected one of {sorted(PRESETS)}")
     if known.resume:  # a resumed run starts from its checkpoint's config; only bookkeeping may change
         if known.teacher:
-            raise ValueError("--resume goes on with the checkpoint's own teacher; drop --teacher")
+            raise ConfigError("--resume goes on with the checkpoint's own teacher; drop --teacher")
         base, _ = load_train_cfg(known.resume)
         base.resume = known.resume
         prog = f"vmts train --resume {known.resume}"
@@ -192,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return COMMANDS[argv[0]](argv[1:])
-    except ValueError as exc:  # bad config values, unknown names, bad checkpoints
+    except ConfigError as exc:  # bad config values, unknown names, bad checkpoints: one line; a bug keeps its traceback
         print(f"vmts {argv[0]}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # Ctrl-C outside training (which saves and stops on its own)

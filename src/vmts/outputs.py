@@ -17,6 +17,8 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from vmts.errors import ConfigError
+
 VIDEO_SUFFIXES = (".mp4", ".gif")
 """What ``play`` and ``depth`` write (imageio's ffmpeg and pillow writers)."""
 
@@ -34,16 +36,16 @@ def check_folder(path: str | Path, what: str) -> Path:
             break
         probe = probe.parent
     if probe.exists() and not probe.is_dir():
-        raise ValueError(f"{what} {str(p)!r} cannot be created: {str(probe)!r} is a file, not a folder")
+        raise ConfigError(f"{what} {str(p)!r} cannot be created: {str(probe)!r} is a file, not a folder")
     if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
-        raise ValueError(f"{what} {str(p)!r} cannot be created: no write permission in {str(probe)!r}")
+        raise ConfigError(f"{what} {str(p)!r} cannot be created: no write permission in {str(probe)!r}")
     if probe.is_dir():  # permissions can say yes where the filesystem says no (root, /proc, read-only mounts)
         try:
             with tempfile.TemporaryFile(dir=probe):
                 pass
         except OSError as exc:
             why = f"{str(probe)!r} refuses new files ({exc.strerror})"
-            raise ValueError(f"{what} {str(p)!r} cannot be created: {why}") from exc
+            raise ConfigError(f"{what} {str(p)!r} cannot be created: {why}") from exc
     return p
 
 
@@ -58,13 +60,13 @@ def check_output(path: str | Path, suffixes: tuple[str, ...], what: str, json_ke
             existing file without them is another command's and is refused.
 
     Raises:
-        ValueError: naming the path and what was expected.
+        ConfigError: naming the path and what was expected.
     """
     p = Path(path)
     if p.suffix.lower() not in suffixes:
-        raise ValueError(f"{what} {str(p)!r} must end in {' or '.join(suffixes)}, got suffix {p.suffix or '(none)'!r}")
+        raise ConfigError(f"{what} {str(p)!r} must end in {' or '.join(suffixes)}, got suffix {p.suffix or '(none)'!r}")
     if p.is_dir():
-        raise ValueError(f"{what} {str(p)!r} is a folder; expected a {' or '.join(suffixes)} file")
+        raise ConfigError(f"{what} {str(p)!r} is a folder; expected a {' or '.join(suffixes)} file")
     check_folder(p.parent, f"the folder of {what}")
     if p.exists() and json_keys:
         try:
@@ -73,7 +75,7 @@ def check_output(path: str | Path, suffixes: tuple[str, ...], what: str, json_ke
         except (OSError, UnicodeDecodeError, ValueError, TypeError):
             ours = False
         if not ours:
-            raise ValueError(f"{what} {str(p)!r} exists and is not an output of this command; not overwriting it")
+            raise ConfigError(f"{what} {str(p)!r} exists and is not an output of this command; not overwriting it")
     return p
 
 

@@ -18,6 +18,7 @@ from rsl_rl.env import VecEnv
 from vmts.algorithms.distillation import BarlowTwinsDistillation
 from vmts.algorithms.estimator_ppo import EstimatorPPO
 from vmts.algorithms.ppo import MaskedPPO
+from vmts.errors import ConfigError
 
 ALGORITHMS: dict[str, type] = {
     "PPO": MaskedPPO,
@@ -31,11 +32,11 @@ def build_algorithm(env: VecEnv, rsl_rl_cfg: dict, device: str) -> PPO | BarlowT
     """Construct the algorithm, its models and storage for ``env`` from an rsl_rl config dict.
 
     Raises:
-        ValueError: the algorithm is unknown.
+        ConfigError: the algorithm is unknown.
     """
     name = rsl_rl_cfg["algorithm"]["class_name"]
     if name not in ALGORITHMS:
-        raise ValueError(f"unknown algorithm {name!r}; expected one of {sorted(ALGORITHMS)}")
+        raise ConfigError(f"unknown algorithm {name!r}; expected one of {sorted(ALGORITHMS)}")
     cfg = {**rsl_rl_cfg, "algorithm": {**rsl_rl_cfg["algorithm"], "class_name": ALGORITHMS[name]}}
     with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints whole model reprs while constructing
         return ALGORITHMS[name].construct_algorithm(env.get_observations(), env, cfg, device)

@@ -20,6 +20,8 @@ from typing import NamedTuple
 
 import torch
 
+from vmts.errors import ConfigError
+
 DEFAULT_LAMBDA = 5e-3
 """Weight of the redundancy-reduction term (Zbontar et al. use 0.0051)."""
 
@@ -53,15 +55,15 @@ def barlow_twins_loss(
     """Barlow Twins loss between two [B, D] batches of encodings of the same B states.
 
     Raises:
-        ValueError: the batches differ in shape, are not 2-D, or hold fewer than 2 samples (the
+        ConfigError: the batches differ in shape, are not 2-D, or hold fewer than 2 samples (the
             batch statistics need two).
     """
     if z_a.dim() != 2 or z_a.shape != z_b.shape:
-        raise ValueError(
+        raise ConfigError(
             f"Barlow Twins needs two [B, D] encodings of one shape, got {tuple(z_a.shape)} and {tuple(z_b.shape)}"
         )
     if z_a.shape[0] < 2:
-        raise ValueError(f"Barlow Twins needs a batch of >= 2 samples, got {z_a.shape[0]}")
+        raise ConfigError(f"Barlow Twins needs a batch of >= 2 samples, got {z_a.shape[0]}")
     c = cross_correlation(z_a, z_b, eps)
     diag = torch.diagonal(c)
     on = torch.sum((1.0 - diag) ** 2)

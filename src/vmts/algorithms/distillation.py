@@ -25,6 +25,7 @@ from rsl_rl.algorithms import Distillation
 from torch import nn
 
 from vmts.algorithms.barlow_twins import DEFAULT_LAMBDA, barlow_twins_loss
+from vmts.errors import ConfigError
 from vmts.policies.held_frames import encode_held_frames
 
 
@@ -40,7 +41,7 @@ class BarlowTwinsDistillation(Distillation):
     def __init__(self, *args, bt_coef: float = 0.0, bt_lambda: float = DEFAULT_LAMBDA, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         if not bt_coef >= 0:
-            raise ValueError(f"bt_coef must be >= 0, got {bt_coef!r}")
+            raise ConfigError(f"bt_coef must be >= 0, got {bt_coef!r}")
         self.bt_coef = float(bt_coef)
         self.bt_lambda = float(bt_lambda)
         for p in self.teacher.parameters():

@@ -21,6 +21,7 @@ from tensordict import TensorDict
 
 from vmts.algorithms.frame_blocks import frame_block_mini_batches
 from vmts.algorithms.ppo import MaskedPPO
+from vmts.errors import ConfigError
 from vmts.policies.pie import NEXT_KEY, NEXT_VALID_KEY
 
 
@@ -40,12 +41,12 @@ class EstimatorPPO(MaskedPPO):
         self.frame_group = frame_group
         if frame_group is not None:  # rsl_rl's update asks the storage for its mini-batches: hand it ours
             if self.actor.is_recurrent or self.critic.is_recurrent:
-                raise ValueError(
+                raise ConfigError(
                     f"frame_group {frame_group!r} shuffles feed-forward mini-batches; a recurrent actor or critic "
                     "trains on whole trajectories (rsl_rl's recurrent generator): set frame_group=None"
                 )
             if frame_group not in self.storage.observations:
-                raise ValueError(
+                raise ConfigError(
                     f"frame_group {frame_group!r} is not a stored observation group; expected one of "
                     f"{sorted(self.storage.observations.keys())}"
                 )

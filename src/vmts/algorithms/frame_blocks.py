@@ -23,6 +23,7 @@ import torch
 from rsl_rl.storage import RolloutStorage
 
 from vmts.algorithms.mini_batches import ordered_mini_batches
+from vmts.errors import ConfigError
 from vmts.policies.held_frames import frame_starts
 
 __all__ = ["block_order", "fixed_block_starts", "frame_block_mini_batches", "frame_starts"]
@@ -51,7 +52,7 @@ def block_order(block_starts: torch.Tensor) -> torch.Tensor:
 def fixed_block_starts(num_steps: int, num_envs: int, block_steps: int) -> torch.Tensor:
     """[T, N] starts of blocks of ``block_steps`` steps (the last one shorter when it does not divide T)."""
     if isinstance(block_steps, bool) or not isinstance(block_steps, int) or block_steps < 1:
-        raise ValueError(f"block_steps must be an integer >= 1, got {block_steps!r}")
+        raise ConfigError(f"block_steps must be an integer >= 1, got {block_steps!r}")
     return (torch.arange(num_steps) % block_steps == 0)[:, None].expand(num_steps, num_envs)
 
 
@@ -60,6 +61,6 @@ def frame_block_mini_batches(
 ) -> Generator[RolloutStorage.Batch, None, None]:
     """rsl_rl's ``mini_batch_generator`` with transitions shuffled in blocks of one frame of ``frame_group``."""
     if storage.training_type != "rl":
-        raise ValueError("frame-block mini-batches are only for reinforcement learning storage")
+        raise ConfigError("frame-block mini-batches are only for reinforcement learning storage")
     order = block_order(frame_starts(storage.observations[frame_group]))
     return ordered_mini_batches(storage, num_mini_batches, num_epochs, order=order)

@@ -17,6 +17,8 @@ from collections.abc import Generator
 import torch
 from rsl_rl.storage import RolloutStorage
 
+from vmts.errors import ConfigError
+
 
 def ordered_mini_batches(
     storage: RolloutStorage, num_mini_batches: int, num_epochs: int = 8, *, order: torch.Tensor | None = None
@@ -32,17 +34,17 @@ def ordered_mini_batches(
             rsl_rl's ``torch.randperm`` of the transitions that fill the mini-batches.
 
     Raises:
-        ValueError: the storage is not a reinforcement-learning storage, or ``order`` is shorter
+        ConfigError: the storage is not a reinforcement-learning storage, or ``order`` is shorter
             than the mini-batches need.
     """
     if storage.training_type != "rl":
-        raise ValueError("PPO mini-batches are only for reinforcement learning storage")
+        raise ConfigError("PPO mini-batches are only for reinforcement learning storage")
     mini_batch_size = (storage.num_transitions_per_env * storage.num_envs) // num_mini_batches
     used = num_mini_batches * mini_batch_size
     if order is None:
         order = torch.randperm(used, requires_grad=False, device=storage.device)
     elif order.numel() < used:
-        raise ValueError(f"order has {order.numel()} transitions, the mini-batches need {used}")
+        raise ConfigError(f"order has {order.numel()} transitions, the mini-batches need {used}")
     order = order[:used]
 
     def gather(x: torch.Tensor) -> torch.Tensor:

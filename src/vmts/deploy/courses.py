@@ -34,6 +34,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from vmts.errors import ConfigError
+
 COURSE_DIR = Path(__file__).with_name("courses")
 """The shipped course files."""
 
@@ -54,7 +56,7 @@ BEHIND_M = 1.0
 """Level ground behind the start (the robot spawns 1 m from the course's back edge)."""
 
 
-class CourseError(ValueError):
+class CourseError(ConfigError):
     """A course file that cannot be built; the message names the key and what was expected."""
 
 

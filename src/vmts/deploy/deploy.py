@@ -31,6 +31,7 @@ from vmts.deploy.controller import Controller
 from vmts.deploy.depth import resample_depth
 from vmts.deploy.runner import PolicyRunner
 from vmts.deploy.safety import SafetyCfg
+from vmts.errors import ConfigError
 from vmts.outputs import check_folder
 
 COMMAND_SOURCES = ("joystick", "keyboard", "fixed")
@@ -67,25 +68,25 @@ class DeployCfg:
 def check_deploy_cfg(cfg: DeployCfg, runner: PolicyRunner) -> None:
     """Raise ``ValueError`` naming a bad option, before anything connects to the robot."""
     if cfg.command_source not in COMMAND_SOURCES:
-        raise ValueError(f"--command-source {cfg.command_source!r}: expected one of {list(COMMAND_SOURCES)}")
+        raise ConfigError(f"--command-source {cfg.command_source!r}: expected one of {list(COMMAND_SOURCES)}")
     if cfg.start not in ("auto", "joystick"):
-        raise ValueError(f"--start {cfg.start!r}: expected auto or joystick")
+        raise ConfigError(f"--start {cfg.start!r}: expected auto or joystick")
     if cfg.start == "joystick" and cfg.command_source != "joystick":
-        raise ValueError("--start joystick needs --command-source joystick (the remote that starts it)")
+        raise ConfigError("--start joystick needs --command-source joystick (the remote that starts it)")
     if cfg.depth_source not in DEPTH_SOURCES:
-        raise ValueError(f"--depth-source {cfg.depth_source!r}: expected one of {list(DEPTH_SOURCES)}")
+        raise ConfigError(f"--depth-source {cfg.depth_source!r}: expected one of {list(DEPTH_SOURCES)}")
     m = runner.meta
     if m.depth is not None and cfg.depth_source == "none":
-        raise ValueError(f"{m.method} reads a depth camera: --depth-source must be realsense or sim, not none")
+        raise ConfigError(f"{m.method} reads a depth camera: --depth-source must be realsense or sim, not none")
     if m.depth is None and cfg.depth_source != "none":
-        raise ValueError(f"{m.method} is blind: pass --depth-source none")
+        raise ConfigError(f"{m.method} is blind: pass --depth-source none")
     for k, (lo, hi), v in zip(("v_x", "v_y", "yaw rate"), m.command_ranges.values(), cfg.command, strict=True):
         if not lo <= v <= hi:
-            raise ValueError(f"--command {k} {v} is outside the policy's trained range [{lo}, {hi}]")
+            raise ConfigError(f"--command {k} {v} is outside the policy's trained range [{lo}, {hi}]")
     if cfg.duration_s < 0 or cfg.stop_hold_s < 0:
-        raise ValueError(f"--duration-s {cfg.duration_s} and --stop-hold-s {cfg.stop_hold_s} must be >= 0")
+        raise ConfigError(f"--duration-s {cfg.duration_s} and --stop-hold-s {cfg.stop_hold_s} must be >= 0")
     if cfg.command_source == "keyboard" and not sys.stdin.isatty():
-        raise ValueError("--command-source keyboard needs a terminal on stdin")
+        raise ConfigError("--command-source keyboard needs a terminal on stdin")
     cfg.safety.check()
 
 
@@ -215,7 +216,7 @@ def deploy(cfg: DeployCfg) -> dict:
         if camera is not None:
             camera.close()
     if failure is not None:
-        raise ValueError(f"stopped in damping after an error: {type(failure).__name__}: {failure}") from failure
+        raise ConfigError(f"stopped in damping after an error: {type(failure).__name__}: {failure}") from failure
     summary = {
         "event": "exit",
         "reason": controller.reason,
@@ -254,7 +255,7 @@ def run_deploy_cli(cfg: DeployCfg) -> int:
 
     try:
         deploy(cfg)
-    except ValueError as exc:
+    except ConfigError as exc:
         if not sdk_started():
             raise  # the command line prints it as one line, exit 2
         print(f"vmts deploy: error: {exc}", file=sys.stderr, flush=True)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from vmts.deploy.metadata import DepthSpec, Intrinsics
+from vmts.errors import ConfigError
 
 
 def resample_depth(frame_m: np.ndarray, sensor: Intrinsics, spec: DepthSpec) -> np.ndarray:
@@ -24,10 +25,12 @@ def resample_depth(frame_m: np.ndarray, sensor: Intrinsics, spec: DepthSpec) -> 
     sensor's view are 0 (no return). The output is in metres with 0 = invalid, as the sensor's.
 
     Raises:
-        ValueError: the frame's shape is not the sensor's.
+        ConfigError: the frame's shape is not the sensor's.
     """
     if frame_m.shape != (sensor.height, sensor.width):
-        raise ValueError(f"depth frame of shape {frame_m.shape}, expected the sensor's {(sensor.height, sensor.width)}")
+        raise ConfigError(
+            f"depth frame of shape {frame_m.shape}, expected the sensor's {(sensor.height, sensor.width)}"
+        )
     v, u = np.meshgrid(np.arange(spec.height), np.arange(spec.width), indexing="ij")
     # the policy pixel's ray (x_n, y_n) = ((u - cx) / fx, (v - cy) / fy) lands on the sensor pixel
     su = np.rint((u - spec.cx) / spec.fx * sensor.fx + sensor.cx).astype(int)
@@ -77,9 +80,9 @@ class DepthInput:
         if not self.due(k):
             return self.image
         if frame_m is None:
-            raise ValueError(f"policy step {k} needs a depth frame (every {s.update_period_steps} steps), got none")
+            raise ConfigError(f"policy step {k} needs a depth frame (every {s.update_period_steps} steps), got none")
         if frame_m.shape != (s.height, s.width):
-            raise ValueError(f"depth frame of shape {frame_m.shape}, expected {(s.height, s.width)} (policy.json)")
+            raise ConfigError(f"depth frame of shape {frame_m.shape}, expected {(s.height, s.width)} (policy.json)")
         frame_m = np.array(frame_m, dtype=np.float32)  # a copy: drivers reuse their frame buffers
         if k == 0:
             self.latest = frame_m

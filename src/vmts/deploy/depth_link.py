@@ -16,6 +16,7 @@ from multiprocessing import resource_tracker, shared_memory
 import numpy as np
 
 from vmts.deploy.depth import Intrinsics
+from vmts.errors import ConfigError
 
 HEADER = 8
 """float64 fields before the frame: seq, time, width, height, fx, fy, cx, cy."""
@@ -64,14 +65,14 @@ class DepthReader:
     """The policy side: reads the latest frame and its capture time.
 
     Raises:
-        ValueError: no camera publishes under ``name`` (the camera process is not running).
+        ConfigError: no camera publishes under ``name`` (the camera process is not running).
     """
 
     def __init__(self, name: str) -> None:
         try:
             self.shm = shared_memory.SharedMemory(name=name)
         except FileNotFoundError as exc:
-            raise ValueError(f"no depth camera at shared memory {name!r}: start the camera side first") from exc
+            raise ConfigError(f"no depth camera at shared memory {name!r}: start the camera side first") from exc
         with contextlib.suppress(Exception):  # the reader does not own the block: the tracker must not remove it
             resource_tracker.unregister(self.shm._name, "shared_memory")
         self.header = np.ndarray((HEADER,), dtype=np.float64, buffer=self.shm.buf)

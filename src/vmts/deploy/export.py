@@ -42,7 +42,7 @@ def export_policy(cfg: ExportCfg) -> dict[str, Path]:
     """Export; returns the written files by kind (``onnx``, ``json``).
 
     Raises:
-        ValueError: a bad checkpoint or output folder (named).
+        ConfigError: a bad checkpoint or output folder (named).
     """
     from vmts.envs.locomotion import LocomotionEnv
     from vmts.evaluation.policy import load_policy, load_train_cfg

@@ -18,6 +18,7 @@ from collections.abc import Callable
 import numpy as np
 
 from vmts.deploy.controller import Inputs, JointCommand
+from vmts.errors import ConfigError
 
 _STARTED = threading.Event()
 """Set once this process has started LimX's SDK (after which it must leave with ``os._exit``)."""
@@ -40,16 +41,16 @@ def import_sdk():  # the SDK's modules
     """``(Robot, RobotType, datatypes)`` of limxsdk, after checking that it can run here.
 
     Raises:
-        ValueError: ``ROBOT_TYPE`` is unset, or limxsdk is not installed (one line each).
+        ConfigError: ``ROBOT_TYPE`` is unset, or limxsdk is not installed (one line each).
     """
     if not os.environ.get("ROBOT_TYPE"):
-        raise ValueError("ROBOT_TYPE is not set; LimX's SDK needs it (the P1: export ROBOT_TYPE=PF_P441C)")
+        raise ConfigError("ROBOT_TYPE is not set; LimX's SDK needs it (the P1: export ROBOT_TYPE=PF_P441C)")
     try:
         import limxsdk.datatypes as datatypes
         from limxsdk.robot.Robot import Robot
         from limxsdk.robot.RobotType import RobotType
     except ImportError as exc:
-        raise ValueError(f"limxsdk is not installed ({exc}); pip install -e '.[deploy]'") from exc
+        raise ConfigError(f"limxsdk is not installed ({exc}); pip install -e '.[deploy]'") from exc
     return Robot, RobotType, datatypes
 
 
@@ -75,7 +76,7 @@ class LimxLink:
         log: Where a warning goes (a dict per record).
 
     Raises:
-        ValueError: the SDK cannot start or connect, or the robot's joints are not in the policy's order.
+        ConfigError: the SDK cannot start or connect, or the robot's joints are not in the policy's order.
     """
 
     def __init__(
@@ -88,10 +89,10 @@ class LimxLink:
         robot_cls, robot_type, self.types = import_sdk()
         self.robot = robot_cls(robot_type.PointFoot)
         if not _init_keeping_handlers(self.robot, robot_ip):
-            raise ValueError(f"LimX SDK: cannot connect to the robot at {robot_ip!r}")
+            raise ConfigError(f"LimX SDK: cannot connect to the robot at {robot_ip!r}")
         names = list(self.robot.getMotorNames() or [])
         if names and [n.removesuffix("_Joint") for n in names] != list(joint_names):  # LimX: "abad_L_Joint"
-            raise ValueError(f"the robot's joints are {names}, the policy's {list(joint_names)}: refusing to drive it")
+            raise ConfigError(f"the robot's joints are {names}, the policy's {list(joint_names)}: refusing to drive it")
         if not names and log is not None:
             log({"warning": "the robot reports no joint names: the joint order is taken as the policy's"})
         self.n = len(joint_names)
@@ -164,14 +165,14 @@ class LimxSimSide:
     """The simulator's side: commands from the controller, state and IMU to it.
 
     Raises:
-        ValueError: the SDK cannot start.
+        ConfigError: the SDK cannot start.
     """
 
     def __init__(self, joint_names: tuple[str, ...]) -> None:
         robot_cls, robot_type, self.types = import_sdk()
         self.robot = robot_cls(robot_type.PointFoot, True)
         if not _init_keeping_handlers(self.robot, "127.0.0.1"):
-            raise ValueError("LimX SDK: the simulator side cannot start on 127.0.0.1")
+            raise ConfigError("LimX SDK: the simulator side cannot start on 127.0.0.1")
         self.names = list(joint_names)
         self.lock = threading.Lock()
         self.cmd: tuple | None = None

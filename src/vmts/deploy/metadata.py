@@ -15,6 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from vmts.errors import ConfigError
+
 SCHEMA_VERSION = 2
 """Version of the ``policy.json`` layout this code writes and reads."""
 
@@ -34,7 +36,7 @@ MEASURED_GROUPS = frozenset({"policy", "proprio_history", "depth"})
 physics, height map or terrain type) cannot be deployed."""
 
 
-class MetadataError(ValueError):
+class MetadataError(ConfigError):
     """A ``policy.json`` that cannot drive a robot; the message names the field."""
 
 

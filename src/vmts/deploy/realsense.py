@@ -17,6 +17,7 @@ import numpy as np
 
 from vmts.deploy.depth import Intrinsics
 from vmts.deploy.metadata import DepthSpec
+from vmts.errors import ConfigError
 
 WIDTH, HEIGHT, FPS = 848, 480, 30
 
@@ -25,18 +26,18 @@ class RealSenseDepth:
     """The latest D435i depth frame (m) and its arrival time.
 
     Raises:
-        ValueError: pyrealsense2 cannot be imported, or no RealSense camera is connected (one line).
+        ConfigError: pyrealsense2 cannot be imported, or no RealSense camera is connected (one line).
     """
 
     def __init__(self, spec: DepthSpec) -> None:
         try:
             import pyrealsense2 as rs
         except ImportError as exc:
-            raise ValueError(
+            raise ConfigError(
                 f"pyrealsense2 cannot be imported ({exc}); pip install -e '.[deploy]' (it needs libusb-1.0)"
             ) from exc
         if len(rs.context().query_devices()) == 0:
-            raise ValueError("no RealSense camera is connected (the student needs its D435i: check the USB 3 cable)")
+            raise ConfigError("no RealSense camera is connected (the student needs its D435i: check the USB 3 cable)")
         self.rs = rs
         self.pipeline = rs.pipeline()
         config = rs.config()

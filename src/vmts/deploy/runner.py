@@ -20,6 +20,7 @@ import numpy as np
 
 from vmts.deploy.depth import DepthInput
 from vmts.deploy.metadata import MetadataError, PolicyMetadata, read_policy_metadata
+from vmts.errors import ConfigError
 
 
 @dataclass
@@ -43,7 +44,7 @@ def projected_gravity(quat_wxyz: np.ndarray) -> np.ndarray:
     w, x, y, z = (float(v) for v in quat_wxyz)
     n = math.sqrt(w * w + x * x + y * y + z * z)
     if not n > 0.0:
-        raise ValueError(f"IMU quaternion {list(quat_wxyz)} has no rotation (norm {n})")
+        raise ConfigError(f"IMU quaternion {list(quat_wxyz)} has no rotation (norm {n})")
     w, x, y, z = w / n, x / n, y / n, z / n
     # third row of R(q) (world z in base coordinates), negated
     return -np.array([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], dtype=np.float32)
@@ -141,7 +142,7 @@ class PolicyRunner:
         for name in ("joint_pos_rad", "joint_vel_rad_s", "imu_quat_wxyz", "gyro_rad_s", "command"):
             value = np.asarray(getattr(state, name), dtype=np.float64)
             if not np.isfinite(value).all():
-                raise ValueError(f"robot state {name} is not finite: {value.tolist()}")
+                raise ConfigError(f"robot state {name} is not finite: {value.tolist()}")
         m = self.meta
         o = self.observation(state)
         feed: dict[str, np.ndarray] = {"obs": o[None]}
@@ -155,7 +156,7 @@ class PolicyRunner:
         outputs = dict(zip(self._outputs, self.session.run(None, feed), strict=True))
         raw = outputs["actions"][0]
         if not np.isfinite(raw).all():
-            raise ValueError(f"the policy's action is not finite at step {self.k}: {raw.tolist()}")
+            raise ConfigError(f"the policy's action is not finite at step {self.k}: {raw.tolist()}")
         action = np.clip(raw, -m.action_clip, m.action_clip).astype(np.float32)
         if self.hidden is not None:
             self.hidden = outputs["h_out"]

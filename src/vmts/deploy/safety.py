@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vmts.errors import ConfigError
+
 
 @dataclass
 class SafetyCfg:
@@ -44,15 +46,15 @@ class SafetyCfg:
         for name in ("max_state_age_s", "max_depth_age_s", "max_tilt_rad", "stand_s", "stand_kp"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ValueError(f"safety.{name} must be a number > 0, got {v!r}")
+                raise ConfigError(f"safety.{name} must be a number > 0, got {v!r}")
         for name in ("damping_kd", "stand_kd"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"safety.{name} must be a number >= 0, got {v!r}")
+                raise ConfigError(f"safety.{name} must be a number >= 0, got {v!r}")
         if not 0 <= self.min_base_height_m < 1.0:
-            raise ValueError(f"safety.min_base_height_m must be in [0, 1) m, got {self.min_base_height_m!r}")
+            raise ConfigError(f"safety.min_base_height_m must be in [0, 1) m, got {self.min_base_height_m!r}")
         if self.max_tilt_rad > math.pi / 2:
-            raise ValueError(f"safety.max_tilt_rad must be <= pi/2 (a fallen robot), got {self.max_tilt_rad!r}")
+            raise ConfigError(f"safety.max_tilt_rad must be <= pi/2 (a fallen robot), got {self.max_tilt_rad!r}")
         return self
 
 

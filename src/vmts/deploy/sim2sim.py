@@ -30,6 +30,7 @@ from vmts.deploy.courses import SHIPPED, Course, add_course_to_spec, load_course
 from vmts.deploy.depth import Intrinsics
 from vmts.deploy.metadata import PolicyMetadata
 from vmts.deploy.runner import PolicyRunner, RobotState
+from vmts.errors import ConfigError
 from vmts.evaluation.video import make_renderer, render_following, write_video
 from vmts.outputs import atomic_write_text, check_folder
 
@@ -68,13 +69,13 @@ class Sim2SimCfg:
 def check_sim2sim_cfg(cfg: Sim2SimCfg) -> list[Course]:
     """The courses of a run, after checking every option (one ``ValueError`` line naming the bad one)."""
     if cfg.actuator not in ACTUATORS:
-        raise ValueError(f"--actuator {cfg.actuator!r}: expected one of {list(ACTUATORS)}")
+        raise ConfigError(f"--actuator {cfg.actuator!r}: expected one of {list(ACTUATORS)}")
     if cfg.depth not in DEPTH_SOURCES:
-        raise ValueError(f"--depth {cfg.depth!r}: expected one of {list(DEPTH_SOURCES)}")
+        raise ConfigError(f"--depth {cfg.depth!r}: expected one of {list(DEPTH_SOURCES)}")
     if cfg.duration_s < 0:
-        raise ValueError(f"--duration-s {cfg.duration_s!r} must be >= 0 (0 = the course's)")
+        raise ConfigError(f"--duration-s {cfg.duration_s!r} must be >= 0 (0 = the course's)")
     if not 1 <= cfg.trials <= 100:
-        raise ValueError(f"--trials {cfg.trials!r} must be in [1, 100]")
+        raise ConfigError(f"--trials {cfg.trials!r} must be in [1, 100]")
     names = SHIPPED if cfg.course == "all" else (cfg.course,)
     return [load_course(n) for n in names]
 
@@ -165,7 +166,7 @@ class DepthSource:
                 self.renderer = mujoco.Renderer(model, height=self.spec.height, width=self.spec.width)
             except Exception as exc:  # no GL platform on this machine
                 why = f"{type(exc).__name__}: {exc}"
-                raise ValueError(f"--depth renderer needs OpenGL ({why}); use --depth raycast") from exc
+                raise ConfigError(f"--depth renderer needs OpenGL ({why}); use --depth raycast") from exc
             self.renderer.enable_depth_rendering()
         d = self.spec
         v, u = np.meshgrid(np.arange(d.height), np.arange(d.width), indexing="ij")

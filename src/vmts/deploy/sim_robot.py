@@ -28,6 +28,7 @@ from vmts.deploy.depth import Intrinsics
 from vmts.deploy.depth_link import DepthWriter, block_name
 from vmts.deploy.metadata import read_policy_metadata
 from vmts.deploy.sim2sim import DEPTH_SOURCES, CameraMount, DepthSource, _fall_cause, build_model
+from vmts.errors import ConfigError
 from vmts.outputs import atomic_write_text, check_folder
 
 D435I_HFOV_DEG = 87.0
@@ -58,15 +59,15 @@ class SimRobotCfg:
 def check_sim_robot_cfg(cfg: SimRobotCfg) -> None:
     """Raise ``ValueError`` naming a bad option."""
     if cfg.depth not in DEPTH_SOURCES:
-        raise ValueError(f"--depth {cfg.depth!r}: expected one of {list(DEPTH_SOURCES)}")
+        raise ConfigError(f"--depth {cfg.depth!r}: expected one of {list(DEPTH_SOURCES)}")
     w, h = cfg.camera_size
     if not (16 <= w <= 1280 and 16 <= h <= 720):
-        raise ValueError(f"--camera-size {w} {h}: expected 16-1280 x 16-720 pixels")
+        raise ConfigError(f"--camera-size {w} {h}: expected 16-1280 x 16-720 pixels")
     if not 0 < cfg.camera_hz <= 500:  # also refuses NaN
-        raise ValueError(f"--camera-hz {cfg.camera_hz!r} must be in (0, 500] (the physics runs at 1 kHz)")
+        raise ConfigError(f"--camera-hz {cfg.camera_hz!r} must be in (0, 500] (the physics runs at 1 kHz)")
     for name in ("gantry_s", "duration_s"):
         if not getattr(cfg, name) >= 0:
-            raise ValueError(f"--{name.replace('_', '-')} {getattr(cfg, name)!r} must be >= 0")
+            raise ConfigError(f"--{name.replace('_', '-')} {getattr(cfg, name)!r} must be >= 0")
 
 
 def sensor_camera(cfg: SimRobotCfg, mount: CameraMount) -> CameraMount:
@@ -207,7 +208,7 @@ def run_sim_robot_cli(cfg: SimRobotCfg) -> int:
 
     try:
         run_sim_robot(cfg)
-    except ValueError as exc:
+    except ConfigError as exc:
         if not sdk_started():
             raise
         print(f"vmts sim-robot: error: {exc}", file=sys.stderr, flush=True)

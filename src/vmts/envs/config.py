@@ -11,6 +11,7 @@ import os
 from dataclasses import dataclass, field
 
 from vmts.envs.rewards import REWARD_SETS, REWARD_TERMS, RewardParams
+from vmts.errors import ConfigError
 from vmts.sensors.depth_camera import DepthCameraCfg
 from vmts.sensors.height_map import HeightMapCfg
 from vmts.terrain.categories import CATEGORY_MAPS
@@ -216,9 +217,9 @@ class EnvCfg:
 
 def _check_range(name: str, value: tuple[float, float]) -> None:
     if len(value) != 2 or not all(isinstance(v, int | float) and math.isfinite(v) for v in value):
-        raise ValueError(f"{name} must be a (low, high) pair of finite numbers, got {value!r}")
+        raise ConfigError(f"{name} must be a (low, high) pair of finite numbers, got {value!r}")
     if value[0] > value[1]:
-        raise ValueError(f"{name} must have low <= high, got {value!r}")
+        raise ConfigError(f"{name} must have low <= high, got {value!r}")
 
 
 BYTES_PER_ENV = 125e3
@@ -238,12 +239,12 @@ def check_env_memory(num_envs: int, what: str = "env.num_envs") -> None:
     """Refuse an env count whose estimated memory exceeds this machine's.
 
     Raises:
-        ValueError: naming the count, the estimate and the machine's memory.
+        ConfigError: naming the count, the estimate and the machine's memory.
     """
     total = machine_memory_bytes()
     need = num_envs * BYTES_PER_ENV
     if total is not None and need > total:
-        raise ValueError(
+        raise ConfigError(
             f"{what} {num_envs} needs about {need / 2**30:.1f} GiB ({BYTES_PER_ENV / 1e3:.0f} KB per env), "
             f"more than this machine's {total / 2**30:.1f} GiB"
         )
@@ -259,56 +260,56 @@ def validate_env_cfg(cfg: EnvCfg) -> EnvCfg:
     from vmts.robots.p1 import ROBOTS
 
     if not isinstance(cfg.num_envs, int) or cfg.num_envs < 1:
-        raise ValueError(f"env.num_envs must be a positive integer, got {cfg.num_envs!r}")
+        raise ConfigError(f"env.num_envs must be a positive integer, got {cfg.num_envs!r}")
     check_env_memory(cfg.num_envs)
     if cfg.robot not in ROBOTS:
-        raise ValueError(f"unknown robot {cfg.robot!r}; expected one of {sorted(ROBOTS)}")
+        raise ConfigError(f"unknown robot {cfg.robot!r}; expected one of {sorted(ROBOTS)}")
     for name in ("episode_length_s", "sim_dt_s", "gait_period_s"):
         v = getattr(cfg, name)
         if not isinstance(v, int | float) or not v > 0:
-            raise ValueError(f"env.{name} must be a positive number, got {v!r}")
+            raise ConfigError(f"env.{name} must be a positive number, got {v!r}")
     if not isinstance(cfg.decimation, int) or cfg.decimation < 1:
-        raise ValueError(f"env.decimation must be an integer >= 1, got {cfg.decimation!r}")
+        raise ConfigError(f"env.decimation must be an integer >= 1, got {cfg.decimation!r}")
     if cfg.nthread is not None and (not isinstance(cfg.nthread, int) or cfg.nthread < 1):
-        raise ValueError(f"env.nthread must be None or an integer >= 1, got {cfg.nthread!r}")
+        raise ConfigError(f"env.nthread must be None or an integer >= 1, got {cfg.nthread!r}")
     if cfg.sim.backend not in SIM_BACKENDS:
-        raise ValueError(f"unknown env.sim.backend {cfg.sim.backend!r}; expected one of {list(SIM_BACKENDS)}")
+        raise ConfigError(f"unknown env.sim.backend {cfg.sim.backend!r}; expected one of {list(SIM_BACKENDS)}")
     for name in ("nconmax", "njmax"):
         v = getattr(cfg.sim, name)
         if not isinstance(v, int) or v < 1:
-            raise ValueError(f"env.sim.{name} must be an integer >= 1, got {v!r}")
+            raise ConfigError(f"env.sim.{name} must be an integer >= 1, got {v!r}")
     if not isinstance(cfg.sim.graph_capture, bool):
-        raise ValueError(f"env.sim.graph_capture must be true or false, got {cfg.sim.graph_capture!r}")
+        raise ConfigError(f"env.sim.graph_capture must be true or false, got {cfg.sim.graph_capture!r}")
     c = cfg.commands
     _check_range("commands.lin_vel_x", c.lin_vel_x)
     _check_range("commands.lin_vel_y", c.lin_vel_y)
     _check_range("commands.ang_vel_yaw", c.ang_vel_yaw)
     _check_range("commands.heading_rad", c.heading_rad)
     if not c.heading_stiffness > 0:
-        raise ValueError(f"commands.heading_stiffness must be > 0, got {c.heading_stiffness!r}")
+        raise ConfigError(f"commands.heading_stiffness must be > 0, got {c.heading_stiffness!r}")
     r = cfg.randomization
     for name in ("payload_mass_kg", "kp_factor", "kd_factor", "friction", "step_delay_s"):
         _check_range(f"randomization.{name}", getattr(r, name))
     for axis, rng in zip("xyz", r.com_shift_m, strict=True):
         _check_range(f"randomization.com_shift_m[{axis}]", rng)
     if r.friction[0] < 0:
-        raise ValueError(f"randomization.friction must be >= 0, got {r.friction!r}")
+        raise ConfigError(f"randomization.friction must be >= 0, got {r.friction!r}")
     if r.step_delay_s[1] >= cfg.sim_dt_s * cfg.decimation:
-        raise ValueError(
+        raise ConfigError(
             f"randomization.step_delay_s {r.step_delay_s!r} must stay below one policy step "
             f"({cfg.sim_dt_s * cfg.decimation} s)"
         )
     validate_terrain_cfg(cfg.terrain)
     if cfg.terrain_categories not in CATEGORY_MAPS:
-        raise ValueError(
+        raise ConfigError(
             f"unknown env.terrain_categories {cfg.terrain_categories!r}; expected one of {sorted(CATEGORY_MAPS)}"
         )
     rw = cfg.rewards
     if rw.reward_set not in REWARD_SETS:
-        raise ValueError(f"unknown reward set {rw.reward_set!r}; expected one of {sorted(REWARD_SETS)}")
+        raise ConfigError(f"unknown reward set {rw.reward_set!r}; expected one of {sorted(REWARD_SETS)}")
     for name, weight in rw.weights.items():
         if name not in REWARD_TERMS:
-            raise ValueError(f"unknown reward term {name!r}; expected one of {sorted(REWARD_TERMS)}")
+            raise ConfigError(f"unknown reward term {name!r}; expected one of {sorted(REWARD_TERMS)}")
         if isinstance(weight, bool) or not isinstance(weight, int | float) or not math.isfinite(weight):
-            raise ValueError(f"reward weight {name!r} must be a finite number, got {weight!r}")
+            raise ConfigError(f"reward weight {name!r} must be a finite number, got {weight!r}")
     return cfg

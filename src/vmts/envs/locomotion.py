@@ -23,6 +23,7 @@ from vmts.envs.math import quat_rotate_inverse, yaw_from_quat, yaw_quat
 from vmts.envs.randomization import sample_physics
 from vmts.envs.rewards import REWARD_TERMS, RewardInputs
 from vmts.envs.rng import RngStreams
+from vmts.errors import ConfigError
 from vmts.robots.p1 import COLLISION_SENSORS as _LINKS
 from vmts.robots.p1 import FOOT_NAMES, FOOT_RADIUS_M, LEG_CAPSULES, P1, TERMINATION_CONTACT_SENSORS
 from vmts.sensors.depth_camera import DepthCamera, DepthCameraCfg, validate_depth_cfg
@@ -97,7 +98,7 @@ class LocomotionEnv(VecEnv):
             stores a group nobody reads. The definitions of every group stay in ``obs_groups``.
 
     Raises:
-        ValueError: ``observed_groups`` names a group the env does not have.
+        ConfigError: ``observed_groups`` names a group the env does not have.
     """
 
     def __init__(self, cfg: EnvCfg, device: str = "cpu", observed_groups: Sequence[str] | None = None) -> None:
@@ -132,7 +133,7 @@ class LocomotionEnv(VecEnv):
         observed = available if observed_groups is None else tuple(dict.fromkeys(observed_groups))
         unknown = [g for g in observed if g not in available]
         if unknown:
-            raise ValueError(f"observed_groups {unknown} are not observation groups of this env; expected {available}")
+            raise ConfigError(f"observed_groups {unknown} are not observation groups of this env; expected {available}")
         self.observed_groups: tuple[str, ...] = observed
         """The groups of every observation the env hands over."""
         self._computed_groups = [g for g in self.obs_groups if g in observed or (g == "policy" and camera_groups)]
@@ -228,7 +229,9 @@ class LocomotionEnv(VecEnv):
         in ``extras["log"]["Episode/nan_resets"]``. A non-finite action is not applied (zeros).
         """
         if actions.shape != (self.num_envs, self.num_actions):
-            raise ValueError(f"actions must have shape {(self.num_envs, self.num_actions)}, got {tuple(actions.shape)}")
+            raise ConfigError(
+                f"actions must have shape {(self.num_envs, self.num_actions)}, got {tuple(actions.shape)}"
+            )
         actions = actions.to(self.device)
         invalid = ~torch.isfinite(actions).all(dim=1)
         self.last_actions = self.actions
@@ -509,7 +512,7 @@ class LocomotionEnv(VecEnv):
         """
         levels = getattr(self.terrain, "levels", None)
         if levels is None or not 0 <= level < self.cfg.terrain.num_levels:
-            raise ValueError(f"level {level} must be in [0, {self.cfg.terrain.num_levels}) of a curriculum terrain")
+            raise ConfigError(f"level {level} must be in [0, {self.cfg.terrain.num_levels}) of a curriculum terrain")
         self.set_terrain_levels(torch.full_like(levels, level))
 
     def set_terrain_levels(self, levels: torch.Tensor, columns: torch.Tensor | None = None) -> None:
@@ -525,14 +528,14 @@ class LocomotionEnv(VecEnv):
         own = getattr(self.terrain, "levels", None)
         if own is None or levels.shape != own.shape or (columns is not None and columns.shape != own.shape):
             shapes = tuple(levels.shape) if columns is None else (tuple(levels.shape), tuple(columns.shape))
-            raise ValueError(
+            raise ConfigError(
                 f"terrain levels/columns of shape {shapes} do not fit this env "
                 f"({'no curriculum' if own is None else tuple(own.shape)})"
             )
         tc = self.cfg.terrain
         for name, v, hi in (("levels", levels, tc.num_levels), ("columns", columns, tc.num_cols)):
             if v is not None and v.numel() and not (int(v.min()) >= 0 and int(v.max()) < hi):
-                raise ValueError(f"terrain {name} must be in [0, {hi}), got {v.tolist()}")
+                raise ConfigError(f"terrain {name} must be in [0, {hi}), got {v.tolist()}")
         own[:] = levels.to(own.device)
         if columns is not None:
             self.terrain.cols[:] = columns.to(own.device)

@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from vmts.errors import ConfigError
 from vmts.outputs import atomic_write, check_output
 from vmts.terrain.config import TERRAIN_TYPES
 from vmts.training.metrics_csv import metrics_file, open_metrics
@@ -38,15 +39,15 @@ def read_metrics(run: str | Path) -> dict[str, list[float]]:
     """Columns of a run's metrics.csv (or metrics.csv.gz) as float lists (missing values are NaN).
 
     Raises:
-        ValueError: no metrics.csv, no rows, or a cell that is not a number (file, row and column named).
+        ConfigError: no metrics.csv, no rows, or a cell that is not a number (file, row and column named).
     """
     path = metrics_file(run)
     if path is None:
-        raise ValueError(f"no metrics.csv (nor metrics.csv.gz) in run folder {str(run)!r}")
+        raise ConfigError(f"no metrics.csv (nor metrics.csv.gz) in run folder {str(run)!r}")
     with open_metrics(path) as f:
         rows = list(csv.DictReader(f))
     if not rows:
-        raise ValueError(f"{str(path)!r} has no rows yet")
+        raise ConfigError(f"{str(path)!r} has no rows yet")
     keys = list(rows[0])
     out: dict[str, list[float]] = {k: [] for k in keys}
     for i, r in enumerate(rows, start=2):
@@ -55,7 +56,7 @@ def read_metrics(run: str | Path) -> dict[str, list[float]]:
             try:
                 out[k].append(float(cell) if cell not in (None, "") else math.nan)
             except ValueError as exc:
-                raise ValueError(f"{str(path)!r} line {i}, column {k!r}: {cell!r} is not a number") from exc
+                raise ConfigError(f"{str(path)!r} line {i}, column {k!r}: {cell!r} is not a number") from exc
     return out
 
 
@@ -80,11 +81,11 @@ def plot_curves(cfg: PlotCfg) -> Path:
     """Draw the figure(s) the config asks for; returns the main PNG."""
     runs = (cfg.run,) if isinstance(cfg.run, str) else tuple(cfg.run)
     if not runs:
-        raise ValueError("plot needs at least one --run folder")
+        raise ConfigError("plot needs at least one --run folder")
     if cfg.labels and len(cfg.labels) != len(runs):
-        raise ValueError(f"--labels gives {len(cfg.labels)} labels for {len(runs)} runs")
+        raise ConfigError(f"--labels gives {len(cfg.labels)} labels for {len(runs)} runs")
     if not 0 < cfg.gate_window <= 1:
-        raise ValueError(f"gate_window must be in (0, 1], got {cfg.gate_window}")
+        raise ConfigError(f"gate_window must be in (0, 1], got {cfg.gate_window}")
     if cfg.output:
         check_output(cfg.output, (".png",), "--output")
     if len(runs) > 1:

@@ -17,6 +17,7 @@ import torch
 
 from vmts.envs.config import EnvCfg
 from vmts.envs.locomotion import LocomotionEnv
+from vmts.errors import ConfigError
 from vmts.evaluation.play import _render, check_recording
 from vmts.evaluation.policy import make_policy, single_robot_setup
 from vmts.evaluation.video import make_renderer, write_image, write_video
@@ -105,14 +106,14 @@ def check_depth_cfg(cfg: DepthVideoCfg, env_cfg: EnvCfg) -> Path:
     """Refuse bad settings before any work; returns the video path.
 
     Raises:
-        ValueError: naming the option, its value and what was expected.
+        ConfigError: naming the option, its value and what was expected.
     """
     if cfg.terrain_type not in TERRAIN_TYPES:
-        raise ValueError(f"unknown terrain type {cfg.terrain_type!r}; expected one of {list(TERRAIN_TYPES)}")
+        raise ConfigError(f"unknown terrain type {cfg.terrain_type!r}; expected one of {list(TERRAIN_TYPES)}")
     camera = env_cfg.depth_camera
     frame_s = camera.update_period_steps * env_cfg.sim_dt_s * env_cfg.decimation
     if cfg.duration_s < frame_s:
-        raise ValueError(f"--duration-s must hold at least one depth frame ({frame_s:g} s), got {cfg.duration_s}")
+        raise ConfigError(f"--duration-s must hold at least one depth frame ({frame_s:g} s), got {cfg.duration_s}")
     # the scene is rendered 4:3 beside the depth image, which is scaled up to --height
     check_recording(cfg.duration_s, cfg.command, [("--height", cfg.height, camera.height, OFFSCREEN_MAX[1])])
     out = check_output(cfg.output, VIDEO_SUFFIXES, "--output")
@@ -128,7 +129,7 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
     env_cfg.terrain.curriculum = False
     env_cfg.terrain.proportions = {cfg.terrain_type: 1.0}
     if not 0 <= cfg.level < env_cfg.terrain.num_levels:
-        raise ValueError(f"level {cfg.level} must be in [0, {env_cfg.terrain.num_levels})")
+        raise ConfigError(f"level {cfg.level} must be in [0, {env_cfg.terrain.num_levels})")
     env_cfg.depth_camera.enabled = True
     env = LocomotionEnv(env_cfg, device="cpu")
     env.place_on_level(cfg.level)

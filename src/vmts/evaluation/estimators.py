@@ -15,6 +15,7 @@ import math
 import torch
 
 from vmts.envs.observations import FOOT_CLEARANCE_SCALE
+from vmts.errors import ConfigError
 from vmts.evaluation.evaluate import EvalCfg, make_eval_env
 from vmts.evaluation.policy import load_policy, load_train_cfg
 
@@ -25,11 +26,11 @@ def estimator_accuracy(
     """RMSE of each estimate over the alive robot-steps of one rollout, beside the zero estimate's.
 
     Raises:
-        ValueError: the checkpoint is not of a method with estimators (PIE).
+        ConfigError: the checkpoint is not of a method with estimators (PIE).
     """
     train_cfg, data = load_train_cfg(checkpoint)
     if train_cfg.method != "pie":
-        raise ValueError(f"checkpoint {checkpoint!r} is of method {train_cfg.method!r}; estimators are PIE's")
+        raise ConfigError(f"checkpoint {checkpoint!r} is of method {train_cfg.method!r}; estimators are PIE's")
     level = level if train_cfg.env.terrain.kind != "flat" else -1
     cfg = EvalCfg(checkpoint, num_envs=num_envs, duration_s=duration_s, seed=seed, terrain_level=level)
     env = make_eval_env(copy.deepcopy(train_cfg.env), cfg)

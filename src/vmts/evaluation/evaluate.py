@@ -33,6 +33,7 @@ import torch
 
 from vmts.envs.config import EnvCfg, check_env_memory
 from vmts.envs.locomotion import LocomotionEnv
+from vmts.errors import ConfigError
 from vmts.evaluation.policy import Policy, load_policy, load_train_cfg, zero_policy
 from vmts.evaluation.protocol import PROTOCOLS, aggregate_seeds, paper_placement, paper_terrain_cfg, robot_counts
 from vmts.outputs import atomic_write_text, check_output
@@ -82,24 +83,24 @@ def resolved(cfg: EvalCfg) -> EvalCfg:
     """``cfg`` with the protocol's defaults filled in and every value checked.
 
     Raises:
-        ValueError: an unknown protocol, or a value out of range (named with what was expected).
+        ConfigError: an unknown protocol, or a value out of range (named with what was expected).
     """
     if cfg.protocol not in PROTOCOLS:
-        raise ValueError(f"unknown --protocol {cfg.protocol!r}; expected one of {list(PROTOCOLS)}")
+        raise ConfigError(f"unknown --protocol {cfg.protocol!r}; expected one of {list(PROTOCOLS)}")
     p = PROTOCOLS[cfg.protocol]
     out = copy.copy(cfg)
     out.num_envs = p.num_envs if cfg.num_envs is None else cfg.num_envs
     out.duration_s = p.duration_s if cfg.duration_s is None else cfg.duration_s
     out.num_seeds = p.num_seeds if cfg.num_seeds is None else cfg.num_seeds
     if isinstance(out.num_envs, bool) or not isinstance(out.num_envs, int) or out.num_envs < 1:
-        raise ValueError(f"num_envs must be an integer >= 1, got {out.num_envs!r}")
+        raise ConfigError(f"num_envs must be an integer >= 1, got {out.num_envs!r}")
     check_env_memory(out.num_envs, "num_envs")
     if not (math.isfinite(out.duration_s) and 0 < out.duration_s <= MAX_DURATION_S):
-        raise ValueError(f"duration_s must be a number of seconds in (0, {MAX_DURATION_S:g}], got {out.duration_s}")
+        raise ConfigError(f"duration_s must be a number of seconds in (0, {MAX_DURATION_S:g}], got {out.duration_s}")
     if isinstance(out.num_seeds, bool) or not isinstance(out.num_seeds, int) or not 1 <= out.num_seeds <= MAX_SEEDS:
-        raise ValueError(f"num_seeds must be an integer in [1, {MAX_SEEDS}], got {out.num_seeds!r}")
+        raise ConfigError(f"num_seeds must be an integer in [1, {MAX_SEEDS}], got {out.num_seeds!r}")
     if cfg.protocol == "paper" and cfg.terrain_level != -1:
-        raise ValueError(
+        raise ConfigError(
             f"--terrain-level {cfg.terrain_level} is for the tile protocol; the paper protocol fixes its levels "
             "(d = 1/3 and 2/3)"
         )
@@ -122,19 +123,19 @@ def eval_env_cfg(base: EnvCfg, cfg: EvalCfg, seed: int | None = None) -> EnvCfg:
     base.terrain.curriculum = False
     if cfg.protocol == "paper":
         if base.terrain.kind == "flat":
-            raise ValueError(
+            raise ConfigError(
                 "the paper protocol evaluates on terrain, but the checkpoint was trained on flat ground; "
                 "expected a checkpoint trained with --env.terrain.kind curriculum (or --protocol tile)"
             )
         base.terrain = paper_terrain_cfg(base.terrain)
     elif cfg.terrain_level != -1:
         if base.terrain.kind == "flat":
-            raise ValueError(
+            raise ConfigError(
                 f"terrain_level {cfg.terrain_level} given, but the checkpoint was trained on flat ground, which has "
                 "no levels; expected -1 (the default)"
             )
         if not 0 <= cfg.terrain_level < base.terrain.num_levels:
-            raise ValueError(
+            raise ConfigError(
                 f"terrain_level {cfg.terrain_level} must be -1 (training's initial levels) or in "
                 f"[0, {base.terrain.num_levels - 1}]"
             )
@@ -239,10 +240,10 @@ def evaluate(cfg: EvalCfg) -> dict:
     cfg = resolved(cfg)
     torch.set_flush_denormal(True)  # as training: subnormal floats are slow on x86 CPUs
     if cfg.depth not in DEPTH_MODES:
-        raise ValueError(f"--depth must be one of {list(DEPTH_MODES)}, got {cfg.depth!r}")
+        raise ConfigError(f"--depth must be one of {list(DEPTH_MODES)}, got {cfg.depth!r}")
     train_cfg, data = load_train_cfg(cfg.checkpoint)
     if cfg.depth != "camera" and not train_cfg.env.depth_camera.enabled:
-        raise ValueError(
+        raise ConfigError(
             f"--depth {cfg.depth!r} is for methods with a camera; checkpoint of method {train_cfg.method!r} has none"
         )
     checked = eval_env_cfg(copy.deepcopy(train_cfg.env), cfg)  # every setting is refused before the first run
@@ -303,7 +304,7 @@ def show_flat_ground(env: LocomotionEnv) -> None:
     """
     terrain, camera = env.terrain, env.camera
     if camera is None:
-        raise ValueError("--depth flat needs an env with the depth camera")
+        raise ConfigError("--depth flat needs an env with the depth camera")
 
     def ground_under(base_pos_w: torch.Tensor, env_ids: torch.Tensor | None) -> torch.Tensor:
         return terrain.height(base_pos_w[:, None, :2], env_ids)[:, 0]

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from vmts.envs.locomotion import LocomotionEnv
+from vmts.errors import ConfigError
 from vmts.evaluation.policy import make_policy, single_robot_setup
 from vmts.evaluation.video import make_renderer, render_following, write_image, write_video
 from vmts.outputs import VIDEO_SUFFIXES, atomic_write, check_output
@@ -56,22 +57,22 @@ def check_recording(duration_s: float, command: Sequence[float], sizes: Sequence
         sizes: (option name, value, lowest, highest) integer settings (pixels, fps).
 
     Raises:
-        ValueError: naming the option, its value and the accepted range.
+        ConfigError: naming the option, its value and the accepted range.
     """
     if not (math.isfinite(duration_s) and 0 < duration_s <= MAX_RECORDING_S):
-        raise ValueError(f"--duration-s must be a number of seconds in (0, {MAX_RECORDING_S:g}], got {duration_s}")
+        raise ConfigError(f"--duration-s must be a number of seconds in (0, {MAX_RECORDING_S:g}], got {duration_s}")
     if not all(math.isfinite(c) for c in command):
-        raise ValueError(f"--command must be three finite numbers (v_x m/s, v_y m/s, yaw rate rad/s), got {command}")
+        raise ConfigError(f"--command must be three finite numbers (v_x m/s, v_y m/s, yaw rate rad/s), got {command}")
     for name, value, low, high in sizes:
         if not low <= value <= high:
-            raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value}")
+            raise ConfigError(f"{name} must be an integer in [{low}, {high}], got {value}")
 
 
 def check_play_cfg(cfg: PlayCfg) -> Path:
     """Refuse bad settings before any work; returns the video path.
 
     Raises:
-        ValueError: naming the option, its value and what was expected.
+        ConfigError: naming the option, its value and what was expected.
     """
     w, h = OFFSCREEN_MAX
     sizes = [("--width", cfg.width, 16, w), ("--height", cfg.height, 16, h), ("--fps", cfg.fps, 1, 50)]

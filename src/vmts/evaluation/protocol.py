@@ -34,6 +34,7 @@ import torch
 
 from vmts.envs.commands import heading_yaw_rate, sample_commands
 from vmts.envs.config import CommandsCfg
+from vmts.errors import ConfigError
 from vmts.terrain.config import TERRAIN_TYPES, TerrainCfg, validate_terrain_cfg
 
 PAPER_DIFFICULTIES: tuple[float, ...] = (1.0 / 3.0, 2.0 / 3.0)
@@ -73,7 +74,7 @@ def robot_counts(proportions: dict[str, float], num_robots: int) -> dict[str, in
     shares = [(t, float(proportions.get(t, 0.0))) for t in TERRAIN_TYPES if proportions.get(t, 0.0) > 0]
     total = sum(s for _, s in shares)
     if not shares or not total > 0:
-        raise ValueError(f"terrain proportions must have a positive share, got {proportions!r}")
+        raise ConfigError(f"terrain proportions must have a positive share, got {proportions!r}")
     exact = [num_robots * s / total for _, s in shares]
     counts = [math.floor(e) for e in exact]
     order = sorted(range(len(shares)), key=lambda i: (-(exact[i] - counts[i]), i))
@@ -127,7 +128,7 @@ T_975 = (
 def t_quantile_975(dof: int) -> float:
     """Two-sided 95% Student's t quantile for ``dof`` degrees of freedom (beyond 30: z + (z^3 + z) / (4 dof))."""
     if dof < 1:
-        raise ValueError(f"degrees of freedom must be >= 1, got {dof}")
+        raise ConfigError(f"degrees of freedom must be >= 1, got {dof}")
     if dof <= len(T_975):
         return T_975[dof - 1]
     z = 1.959964

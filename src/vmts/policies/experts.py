@@ -27,6 +27,8 @@ from rsl_rl.modules import MLP
 from rsl_rl.utils import resolve_nn_activation
 from torch import nn
 
+from vmts.errors import ConfigError
+
 
 class ExpertLinear(nn.Module):
     """K independent linear layers at once, samples first: [B, in] (shared) or [B, K, in] -> [B, K, out].
@@ -77,7 +79,7 @@ class ExpertAttention(nn.Module):
     def __init__(self, embed_dim: int, num_heads: int, num_tokens: int) -> None:
         super().__init__()
         if embed_dim % num_heads != 0:
-            raise ValueError(f"embed_dim {embed_dim} must be a multiple of num_heads {num_heads}")
+            raise ConfigError(f"embed_dim {embed_dim} must be a multiple of num_heads {num_heads}")
         self.num_heads, self.head_dim = num_heads, embed_dim // num_heads
         self.tokens = nn.Parameter(torch.randn(num_tokens, embed_dim) / math.sqrt(embed_dim))
         self.q_proj = nn.Linear(embed_dim, embed_dim)
@@ -138,9 +140,9 @@ class MixtureOfExperts(nn.Module):
     ) -> None:
         super().__init__()
         if num_experts < 1:
-            raise ValueError(f"num_experts must be >= 1, got {num_experts}")
+            raise ConfigError(f"num_experts must be >= 1, got {num_experts}")
         if gate_dim % num_heads != 0:
-            raise ValueError(f"gate_dim {gate_dim} must be a multiple of num_heads {num_heads}")
+            raise ConfigError(f"gate_dim {gate_dim} must be a multiple of num_heads {num_heads}")
         self.num_experts = num_experts
         dims = [input_dim, *expert_hidden_dims, encoding_dim]
         layers: list[nn.Module] = []

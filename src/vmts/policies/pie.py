@@ -51,6 +51,7 @@ from rsl_rl.modules import MLP
 from tensordict import TensorDict
 from torch import nn
 
+from vmts.errors import ConfigError
 from vmts.policies.experts import AddAuxiliaryLoss
 from vmts.policies.held_frames import HeldFrameCache, encode_held_frames
 from vmts.policies.student import DepthEncoder
@@ -132,7 +133,7 @@ class PIEActor(MLPModel):
         if loss_weights:
             unknown = sorted(set(loss_weights) - set(self.loss_weights))
             if unknown:
-                raise ValueError(f"unknown PIE loss weights {unknown}; expected {sorted(self.loss_weights)}")
+                raise ConfigError(f"unknown PIE loss weights {unknown}; expected {sorted(self.loss_weights)}")
             self.loss_weights.update(loss_weights)
         self.last_estimates: dict[str, torch.Tensor] = {}
         """Detached outputs of the last forward pass: velocity [B, 3], clearance [B, 2], terrain_latent [B, T]
@@ -146,10 +147,10 @@ class PIEActor(MLPModel):
         proprio, history, depth = self._groups
         missing = [g for g in self._groups if g not in obs_groups[obs_set]]
         if missing:
-            raise ValueError(f"PIE's actor needs observation groups {list(self._groups)}; {obs_set!r} lacks {missing}")
+            raise ConfigError(f"PIE's actor needs observation groups {list(self._groups)}; {obs_set!r} lacks {missing}")
         d = obs[proprio].shape[-1]
         if obs[history].dim() != 3 or obs[history].shape[-1] != d or obs[depth].dim() != 4:
-            raise ValueError(
+            raise ConfigError(
                 f"PIE's actor needs {proprio!r} [B, D], {history!r} [B, L, D] and {depth!r} [B, F, H, W], got "
                 f"{tuple(obs[proprio].shape)}, {tuple(obs[history].shape)} and {tuple(obs[depth].shape)}"
             )

@@ -36,6 +36,7 @@ from rsl_rl.modules import MLP, RNN, HiddenState
 from tensordict import TensorDict
 from torch import nn
 
+from vmts.errors import ConfigError
 from vmts.policies.held_frames import HeldFrameCache
 
 
@@ -65,7 +66,7 @@ class DepthEncoder(nn.Module):
     ) -> None:
         super().__init__()
         if height < 12 or width < 12:
-            raise ValueError(f"the depth encoder needs images of at least 12 x 12 pixels, got {width} x {height}")
+            raise ConfigError(f"the depth encoder needs images of at least 12 x 12 pixels, got {width} x {height}")
         self.conv = nn.Sequential(
             nn.Conv2d(frames, channels[0], kernel_size=5),
             nn.MaxPool2d(2),
@@ -164,17 +165,17 @@ class DepthStudent(MLPModel):
         groups = list(obs_groups[obs_set])
         missing = [g for g in self._groups if g not in groups]
         if missing:
-            raise ValueError(
+            raise ConfigError(
                 f"the depth student needs observation groups {list(self._groups)}; {obs_set!r} lacks {missing}"
             )
         d = obs[proprio].shape[-1]
         if obs[proprio].dim() != 2 or obs[history].dim() != 3 or obs[history].shape[-1] != d:
-            raise ValueError(
+            raise ConfigError(
                 f"the student needs {proprio!r} [B, D] and {history!r} [B, L, D], got {tuple(obs[proprio].shape)} "
                 f"and {tuple(obs[history].shape)}"
             )
         if obs[depth].dim() != 4 or obs[depth].shape[1] != 1:
-            raise ValueError(f"the student needs {depth!r} [B, 1, H, W], got {tuple(obs[depth].shape)}")
+            raise ConfigError(f"the student needs {depth!r} [B, 1, H, W], got {tuple(obs[depth].shape)}")
         return [proprio], int(d)
 
     def _get_latent_dim(self) -> int:
@@ -255,7 +256,7 @@ class DepthStudent(MLPModel):
         mine, theirs = self.mlp.state_dict(), teacher.mlp.state_dict()
         shapes = {k: tuple(v.shape) for k, v in mine.items()}
         if shapes != {k: tuple(v.shape) for k, v in theirs.items()}:
-            raise ValueError(
+            raise ConfigError(
                 f"the teacher's action head {_shapes(theirs)} does not fit the student's {_shapes(mine)}: "
                 "use the teacher's hidden dims and encoding size"
             )

@@ -22,6 +22,7 @@ from rsl_rl.modules import MLP
 from tensordict import TensorDict
 from torch import nn
 
+from vmts.errors import ConfigError
 from vmts.policies.experts import AddAuxiliaryLoss, MixtureOfExperts, batch_routing_information, load_balance_loss
 
 
@@ -106,7 +107,7 @@ class PrivilegedTeacher(MLPModel):
     ) -> None:
         groups = list(obs_groups[obs_set])
         if proprio_group not in groups:
-            raise ValueError(f"the teacher's proprio group {proprio_group!r} is not among its groups {groups}")
+            raise ConfigError(f"the teacher's proprio group {proprio_group!r} is not among its groups {groups}")
         self._sizes = {g: int(obs[g].shape[-1]) for g in groups}
         self._latent_dim = self._sizes[proprio_group] + encoding_dim
         super().__init__(
@@ -234,7 +235,7 @@ class MoETeacher(PrivilegedTeacher):
     ) -> nn.Module:
         a = self._moe_args
         if a["category_group"] not in groups:
-            raise ValueError(
+            raise ConfigError(
                 f"the MoE teacher's category group {a['category_group']!r} is not among its groups {groups}"
             )
         state = _GroupSelect(sizes, [g for g in groups if g != a["category_group"]])

@@ -19,6 +19,7 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from vmts.errors import ConfigError
 from vmts.outputs import atomic_write_text, check_folder
 from vmts.reproduce.plan import REPRODUCE_PRESETS, ReproducePreset, Stage, stages, train_cfg_for
 
@@ -54,18 +55,18 @@ def resolve(cfg: ReproduceCfg) -> tuple[ReproducePreset, int, Path]:
     """The preset, N and results folder of a call, checked against what the folder was made with.
 
     Raises:
-        ValueError: an unknown preset, N < 1, or a results folder made by another preset or N.
+        ConfigError: an unknown preset, N < 1, or a results folder made by another preset or N.
     """
     if cfg.preset not in REPRODUCE_PRESETS:
-        raise ValueError(f"unknown --preset {cfg.preset!r}; expected one of {sorted(REPRODUCE_PRESETS)}")
+        raise ConfigError(f"unknown --preset {cfg.preset!r}; expected one of {sorted(REPRODUCE_PRESETS)}")
     p = REPRODUCE_PRESETS[cfg.preset]
     n = p.iterations if cfg.iterations is None else cfg.iterations
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ValueError(f"--iterations (N, the budget of each phase) must be an integer >= 1, got {n!r}")
+        raise ConfigError(f"--iterations (N, the budget of each phase) must be an integer >= 1, got {n!r}")
     root = check_folder(cfg.results, "--results")
     state = read_state(root)
     if state and (state["preset"], state["iterations"]) != (p.name, n):
-        raise ValueError(
+        raise ConfigError(
             f"results folder {str(root)!r} holds a reproduction with --preset {state['preset']} and N = "
             f"{state['iterations']}, not --preset {p.name} and N = {n}; use another --results folder"
         )
@@ -80,9 +81,9 @@ def read_state(root: Path) -> dict:
     try:
         state = json.loads(path.read_text())
     except json.JSONDecodeError as exc:
-        raise ValueError(f"{str(path)!r} is not valid JSON ({exc.msg}); repair or remove it") from exc
+        raise ConfigError(f"{str(path)!r} is not valid JSON ({exc.msg}); repair or remove it") from exc
     if not isinstance(state, dict) or not {"preset", "iterations", "stages"} <= set(state):
-        raise ValueError(f"{str(path)!r} is not a reproduce.json (expected keys preset, iterations, stages)")
+        raise ConfigError(f"{str(path)!r} is not a reproduce.json (expected keys preset, iterations, stages)")
     return state
 
 

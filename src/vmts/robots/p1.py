@@ -12,6 +12,8 @@ from pathlib import Path
 
 import mujoco
 
+from vmts.errors import ConfigError
+
 P1_XML = Path(__file__).with_name("p1.xml")
 """The P1's MJCF: a robot-only world (no ground); scenes add the terrain."""
 
@@ -81,11 +83,11 @@ def robot_xml(name: str) -> Path:
     """Return the MJCF path of a known robot.
 
     Raises:
-        ValueError: the robot name is unknown.
+        ConfigError: the robot name is unknown.
 
     """
     if name not in ROBOTS:
-        raise ValueError(f"unknown robot {name!r}; expected one of {sorted(ROBOTS)}")
+        raise ConfigError(f"unknown robot {name!r}; expected one of {sorted(ROBOTS)}")
     return ROBOTS[name]
 
 

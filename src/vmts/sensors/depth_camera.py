@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import torch
 
 from vmts.envs.math import quat_rotate
+from vmts.errors import ConfigError
 from vmts.robots.p1 import P1
 from vmts.sensors.raycaster import MeshRaycaster
 
@@ -84,25 +85,25 @@ def validate_depth_cfg(cfg: DepthCameraCfg) -> DepthCameraCfg:
     for name, lo, hi in (("width", 4, 1024), ("height", 4, 1024)):
         v = getattr(cfg, name)
         if not isinstance(v, int) or not lo <= v <= hi:
-            raise ValueError(f"depth camera {name} must be an integer in [{lo}, {hi}], got {v!r}")
+            raise ConfigError(f"depth camera {name} must be an integer in [{lo}, {hi}], got {v!r}")
     fovs = [cfg.hfov_deg, *(cfg.hfov_range_deg if cfg.randomize else ())]
     for fov in fovs:
         if not 10.0 <= fov <= 170.0:
-            raise ValueError(f"depth camera horizontal FOV must be in [10, 170] deg, got {fov!r}")
+            raise ConfigError(f"depth camera horizontal FOV must be in [10, 170] deg, got {fov!r}")
     if not 0 <= cfg.near_m < cfg.far_m:
-        raise ValueError(f"depth camera needs 0 <= near_m < far_m, got {cfg.near_m!r}, {cfg.far_m!r}")
+        raise ConfigError(f"depth camera needs 0 <= near_m < far_m, got {cfg.near_m!r}, {cfg.far_m!r}")
     if cfg.update_period_steps < 1:
-        raise ValueError(f"depth camera update_period_steps must be >= 1, got {cfg.update_period_steps!r}")
+        raise ConfigError(f"depth camera update_period_steps must be >= 1, got {cfg.update_period_steps!r}")
     if cfg.latency_frames not in (0, 1):
-        raise ValueError(f"depth camera latency_frames must be 0 or 1, got {cfg.latency_frames!r}")
+        raise ConfigError(f"depth camera latency_frames must be 0 or 1, got {cfg.latency_frames!r}")
     if cfg.history_length < 1:
-        raise ValueError(f"depth camera history_length must be >= 1, got {cfg.history_length!r}")
+        raise ConfigError(f"depth camera history_length must be >= 1, got {cfg.history_length!r}")
     if not isinstance(cfg.frames, int) or not 1 <= cfg.frames <= MAX_FRAMES:
-        raise ValueError(f"depth camera frames must be an integer in [1, {MAX_FRAMES}], got {cfg.frames!r}")
+        raise ConfigError(f"depth camera frames must be an integer in [1, {MAX_FRAMES}], got {cfg.frames!r}")
     if cfg.mount_pos_m is not None:
         lo, hi = BASE_BOX_M
         if all(a < x < b for a, x, b in zip(lo, cfg.mount_pos_m, hi, strict=True)):
-            raise ValueError(
+            raise ConfigError(
                 f"depth camera mount_pos_m {cfg.mount_pos_m!r} lies inside the robot's base "
                 f"(box {lo} .. {hi} m in the base frame): every pixel would read ~0 m"
             )

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import torch
 
 from vmts.envs.math import yaw_from_quat
+from vmts.errors import ConfigError
 
 
 @dataclass
@@ -42,7 +43,7 @@ def grid_points(cfg: HeightMapCfg, device: torch.device | str = "cpu") -> torch.
     Point k is (x_i, y_j) with k = i * size_y + j, x_i and y_j centred on the base.
     """
     if cfg.size_x < 1 or cfg.size_y < 1 or not cfg.resolution_m > 0:
-        raise ValueError(
+        raise ConfigError(
             f"height map needs size_x, size_y >= 1 and resolution_m > 0, "
             f"got {cfg.size_x}, {cfg.size_y}, {cfg.resolution_m}"
         )

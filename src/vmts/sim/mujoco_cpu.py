@@ -24,6 +24,7 @@ import numpy as np
 import torch
 from mujoco import rollout
 
+from vmts.errors import ConfigError
 from vmts.robots.p1 import COLLISION_SENSORS, FOOT_NAMES, LEG_CAPSULES
 from vmts.sim.state import SimState
 from vmts.sim.worlds import array_names, copy_arrays, differing_arrays, layout_key
@@ -68,9 +69,9 @@ class MujocoCpuSim:
         device: str | torch.device = "cpu",
     ) -> None:
         if num_envs < 1:
-            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+            raise ConfigError(f"num_envs must be >= 1, got {num_envs}")
         if decimation < 1:
-            raise ValueError(f"decimation must be >= 1, got {decimation}")
+            raise ConfigError(f"decimation must be >= 1, got {decimation}")
         self.model = model
         self.num_envs = num_envs
         self.decimation = decimation
@@ -345,7 +346,7 @@ class MujocoCpuSim:
         world_layout = []
         for k, w in enumerate(worlds):
             if (w.nq, w.nv, w.nu, w.nsensordata, mujoco.mj_stateSize(w, _STATE_SPEC)) != sig:
-                raise ValueError(
+                raise ConfigError(
                     f"world {k} has another robot: (nq, nv, nu, nsensordata, nstate) = "
                     f"{(w.nq, w.nv, w.nu, w.nsensordata, mujoco.mj_stateSize(w, _STATE_SPEC))}, expected {sig}"
                 )
@@ -374,7 +375,7 @@ class MujocoCpuSim:
         for i, w in zip(env_ids, world_ids, strict=True):
             i, w = int(i), int(w)
             if not 0 <= w < len(self._worlds):
-                raise ValueError(f"world id {w} is not one of the {len(self._worlds)} registered worlds")
+                raise ConfigError(f"world id {w} is not one of the {len(self._worlds)} registered worlds")
             if self.world_ids[i] == w:
                 continue
             layout = int(self._world_layout[w])

@@ -30,6 +30,7 @@ import mujoco
 import numpy as np
 import torch
 
+from vmts.errors import ConfigError
 from vmts.robots.p1 import COLLISION_SENSORS, FOOT_NAMES, LEG_CAPSULES
 from vmts.sim.mujoco_cpu import sensor_slice
 from vmts.sim.state import SimState
@@ -47,7 +48,7 @@ def _import_warp():  # the modules
         import mujoco_warp as mjw
         import warp as wp
     except ImportError as exc:  # pragma: no cover - depends on the install
-        raise ValueError(
+        raise ConfigError(
             f"the mujoco_warp backend needs the mujoco-warp package ({exc}); "
             "pip install mujoco-warp==4.0.0, or use --env.sim.backend mujoco_cpu"
         ) from exc
@@ -86,9 +87,9 @@ class MujocoWarpSim:
         graph_capture: bool = True,
     ) -> None:
         if num_envs < 1:
-            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+            raise ConfigError(f"num_envs must be >= 1, got {num_envs}")
         if decimation < 1:
-            raise ValueError(f"decimation must be >= 1, got {decimation}")
+            raise ConfigError(f"decimation must be >= 1, got {decimation}")
         wp, mjw = _import_warp()
         self._wp, self._mjw = wp, mjw
         self.num_envs = num_envs
@@ -343,12 +344,12 @@ class MujocoWarpSim:
     def set_world(self, env_ids: Sequence[int], world_ids: Sequence[int]) -> None:
         """Move worlds onto registered tiles (their terrain slots take the tile's geoms; physics draws stay)."""
         if not self._terrain:
-            raise ValueError("no tile worlds registered: call set_worlds first")
+            raise ConfigError("no tile worlds registered: call set_worlds first")
         ids = torch.as_tensor(list(env_ids), dtype=torch.long, device=self.device)
         tiles = torch.as_tensor(list(world_ids), dtype=torch.long, device=self.device)
         count = next(iter(self._terrain.values())).shape[0]
         if len(tiles) and not (int(tiles.min()) >= 0 and int(tiles.max()) < count):
-            raise ValueError(f"world ids {tiles.tolist()} must be in [0, {count}) (the registered worlds)")
+            raise ConfigError(f"world ids {tiles.tolist()} must be in [0, {count}) (the registered worlds)")
         for f, table in self._terrain.items():
             self._fields[f][ids] = table[tiles]
         # MuJoCo Warp computes the world pose of static geoms once (make_data), not every step:

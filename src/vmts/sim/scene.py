@@ -6,6 +6,7 @@ from typing import Protocol
 
 import mujoco
 
+from vmts.errors import ConfigError
 from vmts.robots.p1 import load_robot_spec
 from vmts.terrain.tiles import TileTerrain
 
@@ -30,7 +31,7 @@ def build_scene(
     spec = load_robot_spec(robot)
     if timestep_s is not None:
         if not timestep_s > 0:
-            raise ValueError(f"timestep_s must be > 0, got {timestep_s!r}")
+            raise ConfigError(f"timestep_s must be > 0, got {timestep_s!r}")
         spec.option.timestep = timestep_s
     if tile_id is None:
         terrain.add_to_spec(spec)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from vmts.errors import ConfigError
 from vmts.robots.p1 import load_robot_spec
 
 PARK_Z_M = -1000.0
@@ -53,7 +54,7 @@ def build_union_terrain(worlds: Sequence[mujoco.MjModel], robot: str, timestep_s
     """The union model of the tile worlds, and each tile's per-world field values.
 
     Raises:
-        ValueError: a world has a terrain geom that is neither a plane, a heightfield nor a box.
+        ConfigError: a world has a terrain geom that is neither a plane, a heightfield nor a box.
     """
     per_tile: list[dict[int, list[int]]] = []
     for k, w in enumerate(worlds):
@@ -61,7 +62,7 @@ def build_union_terrain(worlds: Sequence[mujoco.MjModel], robot: str, timestep_s
         for g in _terrain_geoms(w):
             t = int(w.geom_type[g])
             if t not in by_type:
-                raise ValueError(f"world {k}: terrain geom {g} of type {mujoco.mjtGeom(t).name} has no Warp slot")
+                raise ConfigError(f"world {k}: terrain geom {g} of type {mujoco.mjtGeom(t).name} has no Warp slot")
             by_type[t].append(g)
         per_tile.append(by_type)
     counts = {int(t): max(len(p[int(t)]) for p in per_tile) for t in SLOT_TYPES}

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from vmts.errors import ConfigError
+
 TERRAIN_TYPES: tuple[str, ...] = (
     "plane",
     "slope_up",
@@ -126,64 +128,64 @@ for minutes instead of failing at once."""
 def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
     """Check the terrain values; raise ``ValueError`` naming the bad one."""
     if cfg.kind not in ("flat", "curriculum"):
-        raise ValueError(f"unknown terrain kind {cfg.kind!r}; expected 'flat' or 'curriculum'")
+        raise ConfigError(f"unknown terrain kind {cfg.kind!r}; expected 'flat' or 'curriculum'")
     if not isinstance(cfg.num_levels, int) or cfg.num_levels < 1:
-        raise ValueError(f"terrain.num_levels must be an integer >= 1, got {cfg.num_levels!r}")
+        raise ConfigError(f"terrain.num_levels must be an integer >= 1, got {cfg.num_levels!r}")
     if not isinstance(cfg.num_cols, int) or cfg.num_cols < 1:
-        raise ValueError(f"terrain.num_cols must be an integer >= 1, got {cfg.num_cols!r}")
+        raise ConfigError(f"terrain.num_cols must be an integer >= 1, got {cfg.num_cols!r}")
     if cfg.num_levels * cfg.num_cols > MAX_TILES:
-        raise ValueError(
+        raise ConfigError(
             f"terrain.num_levels x terrain.num_cols = {cfg.num_levels} x {cfg.num_cols} = "
             f"{cfg.num_levels * cfg.num_cols} tiles, more than the {MAX_TILES} a world may have"
         )
     for name, share in cfg.proportions.items():
         if name not in TERRAIN_TYPES:
-            raise ValueError(f"unknown terrain type {name!r}; expected one of {list(TERRAIN_TYPES)}")
+            raise ConfigError(f"unknown terrain type {name!r}; expected one of {list(TERRAIN_TYPES)}")
         if isinstance(share, bool) or not isinstance(share, int | float) or not math.isfinite(share) or share < 0:
-            raise ValueError(f"terrain proportion of {name!r} must be a number >= 0, got {share!r}")
+            raise ConfigError(f"terrain proportion of {name!r} must be a number >= 0, got {share!r}")
     total = sum(cfg.proportions.values())
     if not total > 0:
-        raise ValueError(f"terrain.proportions must sum to a positive number, got {cfg.proportions!r}")
+        raise ConfigError(f"terrain.proportions must sum to a positive number, got {cfg.proportions!r}")
     res, box = cfg.horizontal_res_m, cfg.box_res_m
     cells = cfg.tile_size_m / res
     if not cfg.tile_size_m > 0 or abs(cells - round(cells)) > 1e-6:
-        raise ValueError(f"terrain.tile_size_m {cfg.tile_size_m!r} must be a positive multiple of {res} m")
+        raise ConfigError(f"terrain.tile_size_m {cfg.tile_size_m!r} must be a positive multiple of {res} m")
     rough = cfg.rough_res_m / res
     if not rough >= 1 - 1e-6 or abs(rough - round(rough)) > 1e-6 or abs(cells / rough - round(cells / rough)) > 1e-6:
-        raise ValueError(
+        raise ConfigError(
             f"terrain.rough_res_m {cfg.rough_res_m!r} must be a multiple of horizontal_res_m {res!r} "
             f"that divides tile_size_m {cfg.tile_size_m!r}"
         )
     if abs(res / box - round(res / box)) > 1e-6:
-        raise ValueError(f"terrain.box_res_m {box!r} must divide horizontal_res_m {res!r}")
+        raise ConfigError(f"terrain.box_res_m {box!r} must divide horizontal_res_m {res!r}")
     needs_stairs = any(cfg.proportions.get(t, 0) > 0 for t in ("stairs_up", "stairs_down"))
     min_tile = 2 * (cfg.platform_half_m + 2 * cfg.step_width_m + 0.5)
     if needs_stairs and cfg.tile_size_m < min_tile:
-        raise ValueError(
+        raise ConfigError(
             f"terrain.tile_size_m {cfg.tile_size_m} is too small for a staircase: it needs >= {min_tile} m "
             f"(platform {2 * cfg.platform_half_m} m, two {cfg.step_width_m} m steps and a 0.5 m rim per side)"
         )
     if cfg.promote_distance_m is not None and not (
         isinstance(cfg.promote_distance_m, int | float) and 0.0 < cfg.promote_distance_m <= 0.5 * cfg.tile_size_m
     ):
-        raise ValueError(
+        raise ConfigError(
             f"terrain.promote_distance_m must be None or a distance in (0, half a tile = {0.5 * cfg.tile_size_m}] m "
             f"(a robot spawned at the centre cannot end farther and stay on its tile), got {cfg.promote_distance_m!r}"
         )
     if not (isinstance(cfg.promote_tracking, int | float) and 0.0 <= cfg.promote_tracking <= 1.0):
-        raise ValueError(
+        raise ConfigError(
             "terrain.promote_tracking must be a share of the commanded distance in [0, 1], "
             f"got {cfg.promote_tracking!r}"
         )
     if cfg.curriculum and cfg.promote_distance_m is None and not 0.0 < cfg.promote_threshold_m <= 0.5 * cfg.tile_size_m:
-        raise ValueError(
+        raise ConfigError(
             f"terrain.platform_half_m {cfg.platform_half_m} sets a promotion distance of {cfg.promote_threshold_m} m, "
             f"beyond half a tile ({0.5 * cfg.tile_size_m} m); set terrain.promote_distance_m"
         )
     if cfg.max_init_level is not None and (
         not isinstance(cfg.max_init_level, int) or not 0 <= cfg.max_init_level < cfg.num_levels
     ):
-        raise ValueError(
+        raise ConfigError(
             f"terrain.max_init_level must be None or an integer in [0, num_levels - 1 = {cfg.num_levels - 1}], "
             f"got {cfg.max_init_level!r}"
         )
@@ -191,7 +193,7 @@ def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
         len(cfg.difficulties) != cfg.num_levels
         or not all(isinstance(d, int | float) and 0.0 <= d <= 1.0 for d in cfg.difficulties)
     ):
-        raise ValueError(
+        raise ConfigError(
             f"terrain.difficulties must be empty or {cfg.num_levels} numbers in [0, 1] (one per level), "
             f"got {list(cfg.difficulties)}"
         )

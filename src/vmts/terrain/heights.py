@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from vmts.errors import ConfigError
 from vmts.terrain.generator import Tile
 
 
@@ -53,7 +54,7 @@ class TileHeights:
         c = v - 1
         k = rasters_m.shape[1] // c
         if rasters_m.shape[1:] != (k * c, k * c):
-            raise ValueError(f"box raster of shape {rasters_m.shape[1:]} is not a multiple of the {c} x {c} cells")
+            raise ConfigError(f"box raster of shape {rasters_m.shape[1:]} is not a multiple of the {c} x {c} cells")
         h = vertices_m
         h00, h10, h01, h11 = h[:, :-1, :-1], h[:, :-1, 1:], h[:, 1:, :-1], h[:, 1:, 1:]
         planes = np.stack([h00, h10 - h00, h11 - h10, h01 - h00, h11 - h01], axis=-1)  # [T, C, C, 5]

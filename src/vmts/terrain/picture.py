@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from vmts.errors import ConfigError
 from vmts.outputs import atomic_write, check_output
 from vmts.terrain.config import TERRAIN_TYPES, TerrainCfg, validate_terrain_cfg
 from vmts.terrain.generator import column_types
@@ -50,18 +51,18 @@ def draw_world(cfg: TerrainPictureCfg) -> Path:
     """Render the picture; returns its path.
 
     Raises:
-        ValueError: a bad terrain config, resolution, level or output path (named), before any work.
+        ConfigError: a bad terrain config, resolution, level or output path (named), before any work.
     """
     tc = cfg.terrain
     if tc.kind != "curriculum":
-        raise ValueError(f"--terrain.kind {tc.kind!r}: vmts terrain draws the tile grid, expected 'curriculum'")
+        raise ConfigError(f"--terrain.kind {tc.kind!r}: vmts terrain draws the tile grid, expected 'curriculum'")
     validate_terrain_cfg(tc)
     if not 0.01 <= cfg.resolution_m <= tc.tile_size_m / 4:
-        raise ValueError(
+        raise ConfigError(
             f"--resolution-m must be in [0.01, tile_size_m / 4 = {tc.tile_size_m / 4:g}] m, got {cfg.resolution_m}"
         )
     if not -1 <= cfg.perspective_level < tc.num_levels:
-        raise ValueError(
+        raise ConfigError(
             f"--perspective-level must be -1 (top level) or in [0, {tc.num_levels - 1}], got {cfg.perspective_level}"
         )
     out = check_output(cfg.output, (".png",), "--output")

@@ -7,6 +7,8 @@ import types
 import typing
 from typing import Any, TypeVar
 
+from vmts.errors import ConfigError
+
 T = TypeVar("T")
 
 
@@ -16,12 +18,12 @@ def from_dict(cls: type[T], data: dict[str, Any]) -> T:
     Keys unknown to ``cls`` raise ``ValueError`` naming them; missing keys keep their defaults.
     """
     if not isinstance(data, dict):
-        raise ValueError(f"expected a dict for {cls.__name__}, got {type(data).__name__}")
+        raise ConfigError(f"expected a dict for {cls.__name__}, got {type(data).__name__}")
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = sorted(set(data) - names)
     if unknown:
-        raise ValueError(f"unknown {cls.__name__} fields {unknown}")
+        raise ConfigError(f"unknown {cls.__name__} fields {unknown}")
     kwargs = {}
     for name, value in data.items():
         hint = hints[name]

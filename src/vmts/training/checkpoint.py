@@ -9,12 +9,14 @@ from typing import TYPE_CHECKING
 
 import torch
 
+from vmts.errors import ConfigError
+
 if TYPE_CHECKING:
     from vmts.envs.locomotion import LocomotionEnv
     from vmts.training.config import TrainCfg
 
 
-class CheckpointError(ValueError):
+class CheckpointError(ConfigError):
     """A checkpoint is missing, unreadable or not a vmts checkpoint."""
 
 

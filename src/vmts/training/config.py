@@ -6,6 +6,7 @@ import copy
 from dataclasses import asdict, dataclass, field
 
 from vmts.envs.config import EnvCfg, validate_env_cfg
+from vmts.errors import ConfigError
 
 
 @dataclass
@@ -241,11 +242,11 @@ def preset(name: str) -> TrainCfg:
     """A fresh copy of a named preset.
 
     Raises:
-        ValueError: the preset is unknown.
+        ConfigError: the preset is unknown.
 
     """
     if name not in PRESETS:
-        raise ValueError(f"unknown preset {name!r}; expected one of {sorted(PRESETS)}")
+        raise ConfigError(f"unknown preset {name!r}; expected one of {sorted(PRESETS)}")
     return copy.deepcopy(PRESETS[name]())
 
 
@@ -260,33 +261,33 @@ def validate_train_cfg(cfg: TrainCfg) -> TrainCfg:
     for name in ("encoding_dim", "num_experts", "gate_dim", "num_heads"):
         v = getattr(t, name)
         if not isinstance(v, int) or v < 1:
-            raise ValueError(f"teacher.{name} must be an integer >= 1, got {v!r}")
+            raise ConfigError(f"teacher.{name} must be an integer >= 1, got {v!r}")
     if t.gate_dim % t.num_heads:
-        raise ValueError(f"teacher.gate_dim {t.gate_dim} must be a multiple of teacher.num_heads {t.num_heads}")
+        raise ConfigError(f"teacher.gate_dim {t.gate_dim} must be a multiple of teacher.num_heads {t.num_heads}")
     for name in ("load_balance_coef", "routing_coef", "category_prior_std"):
         if not getattr(t, name) >= 0:
-            raise ValueError(f"teacher.{name} must be >= 0, got {getattr(t, name)!r}")
+            raise ConfigError(f"teacher.{name} must be >= 0, got {getattr(t, name)!r}")
     for name in ("velocity_coef", "clearance_coef", "height_map_coef", "next_frame_coef", "kl_coef"):
         v = getattr(cfg.pie, name)
         if not (isinstance(v, int | float) and v >= 0):
-            raise ValueError(f"pie.{name} must be a number >= 0, got {v!r}")
+            raise ConfigError(f"pie.{name} must be a number >= 0, got {v!r}")
     for name in ("max_iterations", "num_steps_per_env", "save_interval"):
         v = getattr(cfg, name)
         if not isinstance(v, int) or v < 1:
-            raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+            raise ConfigError(f"{name} must be an integer >= 1, got {v!r}")
     if cfg.max_minutes < 0:
-        raise ValueError(f"max_minutes must be >= 0, got {cfg.max_minutes!r}")
+        raise ConfigError(f"max_minutes must be >= 0, got {cfg.max_minutes!r}")
     for name in ("actor_hidden_dims", "critic_hidden_dims"):
         dims = getattr(cfg, name)
         if not dims or any(not isinstance(d, int) or d < 1 for d in dims):
-            raise ValueError(f"{name} must be positive integers, got {dims!r}")
+            raise ConfigError(f"{name} must be positive integers, got {dims!r}")
     if cfg.ppo.num_mini_batches < 1 or cfg.ppo.num_learning_epochs < 1:
-        raise ValueError(
+        raise ConfigError(
             f"ppo.num_mini_batches and ppo.num_learning_epochs must be >= 1, "
             f"got {cfg.ppo.num_mini_batches!r}, {cfg.ppo.num_learning_epochs!r}"
         )
     if not cfg.ppo.learning_rate > 0:
-        raise ValueError(f"ppo.learning_rate must be > 0, got {cfg.ppo.learning_rate!r}")
+        raise ConfigError(f"ppo.learning_rate must be > 0, got {cfg.ppo.learning_rate!r}")
     check_device(cfg.device)
     from vmts.outputs import check_folder
 
@@ -298,19 +299,19 @@ def check_device(device: str) -> None:
     """Refuse a torch device that is not ``cpu`` or an available ``cuda[:i]``.
 
     Raises:
-        ValueError: naming the device and what this torch build offers.
+        ConfigError: naming the device and what this torch build offers.
     """
     import torch
 
     if device == "cpu":
         return
     if not (device == "cuda" or (device.startswith("cuda:") and device[5:].isdigit())):
-        raise ValueError(f"device must be 'cpu' or 'cuda[:i]', got {device!r}")
+        raise ConfigError(f"device must be 'cpu' or 'cuda[:i]', got {device!r}")
     if not torch.cuda.is_available():
-        raise ValueError(
+        raise ConfigError(
             f"device {device!r} asked, but torch {torch.__version__} sees no CUDA GPU "
             f"(torch.version.cuda = {torch.version.cuda}); use --device cpu"
         )
     index = int(device[5:]) if ":" in device else 0
     if index >= torch.cuda.device_count():
-        raise ValueError(f"device {device!r} asked, but only {torch.cuda.device_count()} CUDA GPU(s) are visible")
+        raise ConfigError(f"device {device!r} asked, but only {torch.cuda.device_count()} CUDA GPU(s) are visible")

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import torch
 
+from vmts.errors import ConfigError
+
 
 @dataclass(frozen=True)
 class DistInfo:
@@ -39,14 +41,14 @@ def from_environment() -> DistInfo | None:
     """The rank, local rank and world size torchrun sets (None when not launched by torchrun with N > 1).
 
     Raises:
-        ValueError: inconsistent values (a rank outside the world).
+        ConfigError: inconsistent values (a rank outside the world).
     """
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world <= 1:
         return None
     rank, local = int(os.environ.get("RANK", "0")), int(os.environ.get("LOCAL_RANK", "0"))
     if not (0 <= rank < world and 0 <= local < world):
-        raise ValueError(f"RANK {rank} and LOCAL_RANK {local} must be in [0, WORLD_SIZE = {world})")
+        raise ConfigError(f"RANK {rank} and LOCAL_RANK {local} must be in [0, WORLD_SIZE = {world})")
     return DistInfo(rank, local, world)
 
 

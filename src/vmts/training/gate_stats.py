@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import torch
 
+from vmts.errors import ConfigError
 from vmts.policies.experts import gate_entropy, routing_mutual_information
 from vmts.terrain.categories import CATEGORY_MAPS
 
@@ -18,14 +19,14 @@ class GateStats:
             (default: the paper's 4, ``CATEGORY_MAPS["paper"]``).
 
     Raises:
-        ValueError: ``categories`` does not give one category per type.
+        ConfigError: ``categories`` does not give one category per type.
     """
 
     def __init__(
         self, type_names: tuple[str, ...], num_experts: int, categories: tuple[int, ...] = CATEGORY_MAPS["paper"]
     ) -> None:
         if len(categories) != len(type_names):
-            raise ValueError(f"categories {categories} must give one category per type of {type_names}")
+            raise ConfigError(f"categories {categories} must give one category per type of {type_names}")
         self.type_names = type_names
         self.categories = torch.tensor(categories)
         self.sums = torch.zeros(len(type_names), num_experts, dtype=torch.float64)

@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from vmts.errors import ConfigError
 from vmts.policies.pie import PIEActor
 from vmts.policies.student import DepthStudent
 from vmts.policies.teachers import MoETeacher, TSTeacher
@@ -192,10 +193,10 @@ def get_method(name: str) -> Method:
     """The method called ``name``.
 
     Raises:
-        ValueError: no such method.
+        ConfigError: no such method.
     """
     if name not in METHODS:
-        raise ValueError(f"unknown method {name!r}; expected one of {sorted(METHODS)}")
+        raise ConfigError(f"unknown method {name!r}; expected one of {sorted(METHODS)}")
     return METHODS[name]
 
 

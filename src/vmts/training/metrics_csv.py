@@ -18,6 +18,8 @@ import shutil
 from pathlib import Path
 from typing import IO
 
+from vmts.errors import ConfigError
+
 GZ_SUFFIX = ".gz"
 
 
@@ -53,11 +55,11 @@ def compress_metrics(path: str | Path) -> tuple[int, int]:
         (bytes before, bytes after).
 
     Raises:
-        ValueError: ``path`` is not an existing file named ``metrics.csv``.
+        ConfigError: ``path`` is not an existing file named ``metrics.csv``.
     """
     path = Path(path)
     if path.name != "metrics.csv" or not path.is_file():
-        raise ValueError(f"{str(path)!r} is not an existing metrics.csv")
+        raise ConfigError(f"{str(path)!r} is not an existing metrics.csv")
     out = path.with_name(path.name + GZ_SUFFIX)
     tmp = out.with_name(out.name + ".tmp")
     with open(path, "rb") as src, open(tmp, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", mtime=0) as dst:

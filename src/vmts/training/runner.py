@@ -16,6 +16,7 @@ from torch.utils.tensorboard import SummaryWriter
 
 from vmts.algorithms import build_algorithm
 from vmts.envs.locomotion import LocomotionEnv
+from vmts.errors import ConfigError
 from vmts.terrain import TERRAIN_TYPES
 from vmts.training import distributed
 from vmts.training.checkpoint import (
@@ -91,7 +92,7 @@ class Trainer:
         self.method = get_method(cfg.method)
         metrics = metrics_file(self.run_dir)
         if not cfg.resume and metrics is not None and metrics.stat().st_size > 0:
-            raise ValueError(
+            raise ConfigError(
                 f"run folder {str(self.run_dir)!r} already holds a run's metrics.csv; resume from one of its "
                 "checkpoints (--resume) or train into another folder"
             )

@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 from typing import TYPE_CHECKING
 
+from vmts.errors import ConfigError
 from vmts.training.checkpoint import (
     CheckpointError,
     check_compatible,
@@ -42,11 +43,11 @@ def student_train_cfg(method: str, teacher_checkpoint: str) -> TrainCfg:
     """The starting config of a student run distilling ``teacher_checkpoint``.
 
     Raises:
-        ValueError: ``method`` is not a student method.
+        ConfigError: ``method`` is not a student method.
         CheckpointError: the checkpoint is not of the teacher method the student distils.
     """
     if not get_method(method).is_student:
-        raise ValueError(f"--teacher is for the student methods {student_methods()}; method {method!r} is not one")
+        raise ConfigError(f"--teacher is for the student methods {student_methods()}; method {method!r} is not one")
     theirs, _ = _teacher_checkpoint(method, teacher_checkpoint)
     cfg = TrainCfg(method=method)
     cfg.env = copy.deepcopy(theirs.env)
