@@ -295,3 +295,60 @@ def test_flat_ground_ablation_shows_the_plane_under_the_base():
     for i in range(7):
         assert (flat[i, 0, -1] - real[plane, 0, -1]).abs().max() < 0.05
     env.close()
+
+
+# ---------------------------------------------------------------- what a real D435i adds
+def test_edge_pixels_mark_both_sides_of_a_step():
+    from vmts.sensors.depth_artifacts import edge_pixels
+
+    d = torch.tensor([[[1.0, 1.0, 2.0], [1.0, 1.05, 2.0], [1.0, 1.0, 1.0]]])
+    # steps > 0.1 m: (0,1)-(0,2), (1,1)-(1,2) across, (1,2)-(2,2) down; 1.05 beside 1.0 is no edge
+    expected = torch.tensor([[[0, 1, 1], [0, 1, 1], [0, 0, 1]]], dtype=torch.bool)
+    assert torch.equal(edge_pixels(d, 0.1), expected)
+
+
+def test_no_return_pixels_holes_and_blank_frames():
+    from vmts.sensors.depth_artifacts import DepthArtifactsCfg, depth_noise_std, no_return_mask
+
+    g, d = torch.Generator().manual_seed(0), torch.ones(400, 10, 12)
+    assert not no_return_mask(d, DepthArtifactsCfg(), g).any()
+    assert no_return_mask(d, DepthArtifactsCfg(blank_frame_prob=1.0), g).all()
+    share = no_return_mask(d, DepthArtifactsCfg(invalid_pixel_prob=0.1), g).float().mean().item()
+    assert 0.09 < share < 0.11
+    holes = no_return_mask(d, DepthArtifactsCfg(holes_per_frame=1, hole_size_px=(3, 3)), g)
+    counts = holes.sum(dim=(1, 2))
+    assert set(counts.tolist()) == {0, 9}  # a 3 x 3 hole, or none
+    assert 0.4 < (counts == 9).float().mean().item() < 0.6  # each hole is there with probability 1/2
+    rows, cols = holes[counts == 9].any(dim=2), holes[counts == 9].any(dim=1)
+    assert (rows.sum(dim=1) == 3).all() and (cols.sum(dim=1) == 3).all()  # contiguous, inside the frame
+    std = depth_noise_std(torch.tensor([0.0, 1.0, 2.0]), 0.01, DepthArtifactsCfg(noise_std_per_m2=0.01))
+    assert torch.allclose(std, torch.tensor([0.01, 0.02, 0.05]))
+
+
+def test_a_camera_with_artifacts_shows_no_return_as_far_and_drops_frames():
+    from vmts.sensors.depth_artifacts import DepthArtifactsCfg
+
+    blank = DepthArtifactsCfg(blank_frame_prob=1.0)
+    cfg = DepthCameraCfg(enabled=True, width=4, height=4, far_m=100.0, noise_std_m=0.0, artifacts=blank)
+    cam = DepthCamera(cfg, CountingCaster(), 2, torch.device("cpu"), torch.Generator().manual_seed(0))
+    ids, z3, q = torch.tensor([0, 1]), torch.zeros(2, 3), torch.tensor([[1.0, 0, 0, 0]] * 2)
+    cam.reset(ids, ids, z3, q)
+    assert torch.equal(cam.observation(), torch.full((2, 1, 4, 4), 0.5))  # far_m, normalised
+    cfg = DepthCameraCfg(
+        enabled=True,
+        width=4,
+        height=4,
+        far_m=100.0,
+        noise_std_m=0.0,
+        latency_frames=0,
+        update_period_steps=1,
+        artifacts=DepthArtifactsCfg(dropped_frame_prob=1.0),
+    )
+    cam = DepthCamera(cfg, CountingCaster(), 2, torch.device("cpu"), torch.Generator().manual_seed(0))
+    cam.reset(ids, ids, z3, q)
+    first = cam.observation()
+    for step in range(1, 4):
+        cam.step(torch.tensor([step, step]), ids, z3, q)
+    assert torch.equal(cam.observation(), first)  # every frame lost: the policy keeps its first image
+    with pytest.raises(ValueError, match=r"artifacts.blank_frame_prob must be a probability in \[0, 1\], got 1.5"):
+        validate_depth_cfg(DepthCameraCfg(enabled=True, artifacts=DepthArtifactsCfg(blank_frame_prob=1.5)))

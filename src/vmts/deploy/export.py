@@ -16,6 +16,7 @@ refresh timing, latency, normalization).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 from dataclasses import asdict, dataclass
@@ -230,7 +231,14 @@ def _vision_doc(env, module: torch.nn.Module) -> dict:
         "clip_m": [d.near_m, d.far_m],
         "invalid_pixels": "a pixel without a return (a D435i's 0, NaN, or beyond far) reads as far_m",
         "normalization": "clip(z, near, far) -> (z - near) / (far - near) - 0.5",
-        "noise": f"none at deployment (the training added N(0, {d.noise_std_m} m) per frame)",
+        "noise": (
+            f"none at deployment (the training added N(0, ({d.noise_std_m} + "
+            f"{d.artifacts.noise_std_per_m2} z^2) m) per frame)"
+        ),
+        "training_artifacts": {
+            "doc": "what the training added per frame, as a real D435i delivers it (no return reads as far_m)",
+            **dataclasses.asdict(d.artifacts),
+        },
         "update_period_steps": period,
         "latency_frames": latency,
         "timing": (

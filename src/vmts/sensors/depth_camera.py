@@ -14,7 +14,9 @@ student env above 3k policy steps/s (``benchmarks/depth.py``).
 
 The pipeline of a real student: refresh every ``update_period_steps`` policy steps (5 -> 10 Hz at
 50 Hz control), a latency of ``latency_frames`` frames (the policy sees the previous frame),
-Gaussian noise, clipping to [near, far] (misses read as far), and normalisation to [-0.5, 0.5].
+Gaussian noise, clipping to [near, far] (misses read as far), and normalisation to [-0.5, 0.5];
+optionally what a real D435i adds (``artifacts``: pixels without a return, holes, noise growing with
+distance, dropped and blank frames; :mod:`vmts.sensors.depth_artifacts`).
 """
 
 from __future__ import annotations
@@ -22,13 +24,14 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 
 from vmts.envs.math import quat_rotate
 from vmts.errors import ConfigError
 from vmts.robots.p1 import P1
+from vmts.sensors.depth_artifacts import DepthArtifactsCfg, depth_noise_std, no_return_mask, validate_artifacts
 from vmts.sensors.raycaster import MeshRaycaster
 
 
@@ -74,6 +77,8 @@ class DepthCameraCfg:
     """Depth frames in the observation, oldest first (the students: 1; PIE: the last 2)."""
     device: str = ""
     """Ray-casting device; empty = the env's device."""
+    artifacts: DepthArtifactsCfg = field(default_factory=DepthArtifactsCfg)
+    """What a real D435i adds per frame (all off by default; the student recipe: ``depth_artifacts.D435I``)."""
 
 
 MAX_FRAMES = 8
@@ -100,6 +105,7 @@ def validate_depth_cfg(cfg: DepthCameraCfg) -> DepthCameraCfg:
         raise ConfigError(f"depth camera history_length must be >= 1, got {cfg.history_length!r}")
     if not isinstance(cfg.frames, int) or not 1 <= cfg.frames <= MAX_FRAMES:
         raise ConfigError(f"depth camera frames must be an integer in [1, {MAX_FRAMES}], got {cfg.frames!r}")
+    validate_artifacts(cfg.artifacts)
     if cfg.mount_pos_m is not None:
         lo, hi = BASE_BOX_M
         if all(a < x < b for a, x, b in zip(lo, cfg.mount_pos_m, hi, strict=True)):
@@ -262,6 +268,9 @@ class DepthCamera:
         self.latest[ids] = frame
         if self.cfg.latency_frames == 0:
             self.output[ids] = frame
+        p_drop = self.cfg.artifacts.dropped_frame_prob
+        if p_drop > 0:  # a late or lost frame: the policy keeps the image it had
+            ids = ids[torch.rand(len(ids), generator=self.generator, device=self.device) >= p_drop]
         self.image[ids] = torch.cat([self.image[ids, 1:], self._to_image(self.output[ids])], dim=1)
 
     def reset(
@@ -308,9 +317,12 @@ class DepthCamera:
 
     def _to_image(self, depth_m: torch.Tensor) -> torch.Tensor:
         """[K, H, W] z-depth (m) -> [K, 1, H, W] noisy, clipped to [near, far], normalised to [-0.5, 0.5]."""
-        c = self.cfg
+        c, a = self.cfg, self.cfg.artifacts
         d = depth_m
-        if c.noise_std_m > 0:
-            d = d + torch.randn(d.shape, generator=self.generator, device=d.device) * c.noise_std_m
+        if c.noise_std_m > 0 or a.noise_std_per_m2 > 0:
+            std = depth_noise_std(depth_m, c.noise_std_m, a)
+            d = d + torch.randn(d.shape, generator=self.generator, device=d.device) * std
         d = torch.clamp(d, c.near_m, c.far_m)
+        if a.enabled:  # pixels without a return read as far, as on the robot
+            d = torch.where(no_return_mask(depth_m, a, self.generator), c.far_m, d)
         return ((d - c.near_m) / (c.far_m - c.near_m) - 0.5).unsqueeze(1)
