@@ -13,8 +13,8 @@ from vmts.deploy.depth import DepthInput, Intrinsics, normalized_image, resample
 from vmts.deploy.metadata import DepthSpec, MetadataError, read_policy_metadata
 from vmts.deploy.runner import PolicyRunner, RobotState, projected_gravity
 from vmts.envs.locomotion import LocomotionEnv
-from vmts.envs.math import quat_rotate_inverse
 from vmts.evaluation.policy import load_policy, load_train_cfg
+from vmts.rotations import quat_rotate_inverse
 
 
 def test_projected_gravity_hand_values():

@@ -3,8 +3,8 @@ import torch
 
 from vmts.envs import EnvCfg, LocomotionEnv
 from vmts.envs.config import validate_env_cfg
-from vmts.envs.locomotion import TERMINATION_CAUSES
 from vmts.envs.observations import group_layout
+from vmts.envs.terminations import TERMINATION_CAUSES
 
 
 @pytest.fixture(scope="module")

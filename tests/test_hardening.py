@@ -124,6 +124,6 @@ def test_training_counts_nan_resets(tmp_path, monkeypatch):
 
 
 def test_warp_initializes_silently():
-    code = "from vmts.sensors.raycaster import init_warp; init_warp()"
+    code = "from vmts.warp_runtime import init_warp; init_warp()"
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0 and res.stdout == "" and res.stderr == "", res.stdout + res.stderr

@@ -2,7 +2,7 @@ import math
 
 import torch
 
-from vmts.envs.math import quat_rotate, quat_rotate_inverse, yaw_from_quat, yaw_quat
+from vmts.rotations import quat_rotate, quat_rotate_inverse, yaw_from_quat, yaw_quat
 
 
 def test_yaw_rotation_by_hand():

@@ -5,7 +5,7 @@ import torch
 from tensordict import TensorDict
 
 from vmts.envs import EnvCfg, LocomotionEnv
-from vmts.envs.locomotion import _finite_rows
+from vmts.envs.nan_guard import finite_rows as _finite_rows
 from vmts.training.methods import get_method
 
 

@@ -8,8 +8,8 @@ import torch
 from vmts.envs import EnvCfg, LocomotionEnv
 from vmts.envs.commands import heading_yaw_rate, ideal_tracker_episodes
 from vmts.envs.config import CommandsCfg
-from vmts.envs.locomotion import base_height_over_ground
 from vmts.envs.rng import RngStreams, stream_seed
+from vmts.envs.terminations import base_height_over_ground
 from vmts.robots.p1 import FOOT_NAMES, FOOT_RADIUS_M
 from vmts.sensors.height_map import HeightMapCfg, grid_points, scan_points_w
 from vmts.terrain import TERRAIN_TYPES, TerrainCfg, TileTerrain, validate_terrain_cfg

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from vmts.envs import EnvCfg, LocomotionEnv
-from vmts.envs.math import yaw_quat
+from vmts.rotations import yaw_quat
 from vmts.sensors.height_map import HeightMapCfg, grid_points, height_map
 from vmts.sim.scene import build_tile_models
 from vmts.sim.worlds import array_names, layout_key

@@ -7,86 +7,40 @@ randomization, each defined and tested in its own module.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 
-import mujoco
 import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
-from vmts.envs import observations as obs_lib
+import vmts.envs.observations as obs_lib
+from vmts.envs.builders import make_backend, make_depth_camera, soft_joint_limits
 from vmts.envs.commands import heading_yaw_rate, sample_commands
 from vmts.envs.config import EnvCfg, validate_env_cfg
+from vmts.envs.events import due, episode_log, push_velocities
+from vmts.envs.feet import FeetTracker
 from vmts.envs.gait import gait_phase, gait_reference, phase_observation
-from vmts.envs.math import quat_rotate_inverse, yaw_from_quat, yaw_quat
+from vmts.envs.nan_guard import finite_rows, sanitized
 from vmts.envs.randomization import sample_physics
-from vmts.envs.rewards import REWARD_TERMS, RewardInputs
+from vmts.envs.reward_terms import RewardSum
+from vmts.envs.rewards import RewardInputs
 from vmts.envs.rng import RngStreams
+from vmts.envs.spawn import spawn_lift
+from vmts.envs.terminations import base_height_over_ground, termination_causes
+from vmts.envs.terrain_levels import TerrainLevels
 from vmts.errors import ConfigError
-from vmts.robots.p1 import COLLISION_SENSORS as _LINKS
-from vmts.robots.p1 import FOOT_NAMES, FOOT_RADIUS_M, LEG_CAPSULES, P1, TERMINATION_CONTACT_SENSORS
-from vmts.sensors.depth_camera import DepthCamera, DepthCameraCfg, validate_depth_cfg
+from vmts.robots.p1 import FOOT_NAMES, FOOT_RADIUS_M, P1
+from vmts.rotations import quat_rotate_inverse, yaw_from_quat, yaw_quat
 from vmts.sensors.height_map import grid_points, height_map_from_ground, scan_points_w
-from vmts.sensors.raycaster import MeshRaycaster
-from vmts.sim import MujocoCpuSim, PhysicsBackend, SimState, build_scene
+from vmts.sim import SimState, build_scene
 from vmts.sim.scene import build_tile_models
 from vmts.terrain import FlatTerrain, TileTerrain, make_terrain
 from vmts.terrain.curriculum import credited_progress
 
-_TERMINATION_LINKS = [_LINKS.index(n) for n in TERMINATION_CONTACT_SENSORS]
-TERMINATION_CAUSES: tuple[str, ...] = ("base_contact", "abad_contact", "tilt", "low_base")
-"""Why an episode ends early (``extras["termination_causes"]``); a fall may have several at once."""
 _GRAVITY_W = torch.tensor([0.0, 0.0, -1.0])
-_RING_ANGLES = torch.arange(16) * (2 * torch.pi / 16)
-_FOOT_RING = torch.cat([torch.zeros(1, 2), torch.stack([torch.cos(_RING_ANGLES), torch.sin(_RING_ANGLES)], 1)])
-"""[17, 2] the centre and 16 points of the unit circle: where the ground under a foot is sampled at spawn."""
 
 
-def make_backend(cfg: EnvCfg, scene: mujoco.MjModel, device: torch.device) -> PhysicsBackend:
-    """The physics backend ``cfg.sim.backend`` names, built over the compiled scene."""
-    if cfg.sim.backend == "mujoco_warp":
-        from vmts.sim.mujoco_warp import MujocoWarpSim
-
-        s = cfg.sim
-        return MujocoWarpSim(
-            scene, cfg.num_envs, cfg.decimation, device, s.nconmax, s.njmax, cfg.robot, s.graph_capture
-        )
-    return MujocoCpuSim(scene, cfg.num_envs, cfg.decimation, cfg.nthread, device=device)
-
-
-def make_depth_camera(
-    cfg: DepthCameraCfg,
-    terrain: FlatTerrain | TileTerrain,
-    num_envs: int,
-    device: torch.device,
-    generator: torch.Generator,
-    leg_shape: tuple[torch.Tensor, torch.Tensor] | None = None,
-) -> DepthCamera | None:
-    """The student's depth camera over the terrain's meshes, or None when disabled."""
-    if not cfg.enabled:
-        return None
-    validate_depth_cfg(cfg)
-    raycaster = MeshRaycaster(terrain.meshes(), cfg.device or str(device))
-    return DepthCamera(cfg, raycaster, num_envs, device, generator, leg_shape)
-
-
-def base_height_over_ground(base_z_m: torch.Tensor, ground_m: torch.Tensor) -> torch.Tensor:
-    """[N] base height (m) over the ground under the robot: base z minus the mean of the height scan.
-
-    As legged_gym measures it: the mean of the ground under the height-map grid (11 x 11 points over
-    +-0.5 m by default) moves smoothly as the robot crosses a stair edge, where the ground at the single
-    point under the base jumps by a whole riser. Used by the reward, the terminations and the
-    evaluation's height error alike.
-
-    Args:
-        base_z_m: [N] base heights (world, m).
-        ground_m: [N, P] ground heights under the grid points (m).
-    """
-    return base_z_m - ground_m.mean(dim=1)
-
-
-class LocomotionEnv(VecEnv):
+class LocomotionEnv(TerrainLevels, VecEnv):
     """N P1 robots tracking random velocity commands.
 
     Args:
@@ -120,23 +74,12 @@ class LocomotionEnv(VecEnv):
         model = self.sim.model
         self.env_origins = self.terrain.env_origins(n, dev)
         self.default_joint_pos = torch.tensor(P1.default_joint_pos_rad, device=dev)
-        ranges = torch.tensor(model.jnt_range[1:], dtype=torch.float32, device=dev)
-        mid, half = ranges.mean(dim=1), 0.5 * (ranges[:, 1] - ranges[:, 0])
-        soft = 0.95  # legged_gym's soft_dof_pos_limit
-        self.soft_joint_limits = torch.stack([mid - soft * half, mid + soft * half], dim=1)
+        self.soft_joint_limits = soft_joint_limits(model, dev)
         self.commands_scale = torch.tensor(cfg.obs_scales.commands, device=dev)
-        self.reward_weights = cfg.rewards.resolved_weights()
-        self.reward_scale = self.dt if cfg.rewards.scale_by_dt else 1.0
         self.obs_groups = obs_lib.default_groups(cfg.terrain_categories)
-        camera_groups = ("depth", "proprio_history") if cfg.depth_camera.enabled else ()
-        available = (*self.obs_groups, *camera_groups)
-        observed = available if observed_groups is None else tuple(dict.fromkeys(observed_groups))
-        unknown = [g for g in observed if g not in available]
-        if unknown:
-            raise ConfigError(f"observed_groups {unknown} are not observation groups of this env; expected {available}")
-        self.observed_groups: tuple[str, ...] = observed
-        """The groups of every observation the env hands over."""
-        self._computed_groups = [g for g in self.obs_groups if g in observed or (g == "policy" and camera_groups)]
+        self.observed_groups, self._computed_groups = obs_lib.observed_and_computed(
+            tuple(self.obs_groups), cfg.depth_camera.enabled, observed_groups
+        )
         self._flat_ground = isinstance(self.terrain, FlatTerrain)
         """The ground is the plane z = 0: the height scan under the robots is constant zeros."""
         self.height_points_b = grid_points(cfg.height_map, dev)
@@ -153,30 +96,16 @@ class LocomotionEnv(VecEnv):
         self.last_base_xy = z(n, 2)
         self.last_joint_vel = z(n, 6)
         self.last_lin_vel_xy, self.last_lin_acc_xy = z(n, 2), z(n, 2)
-        self.air_time, self.swing_height = z(n, 2), z(n, 2)
-        self.last_air_time, self.last_swing_height = z(n, 2), z(n, 2)
-        self.last_contact = torch.zeros(n, 2, dtype=torch.bool, device=dev)
-        self.foot_contact = torch.zeros(n, 2, dtype=torch.bool, device=dev)
-        self.foot_clearance_m = torch.zeros(n, 2, device=dev)
-        """[N, 2] height (m) of each foot's sole above the ground under it, as of the last physics step."""
+        self.feet = FeetTracker(n, dev)
+        """Contact, air time and swing apex of the feet (``feet.clearance_m``: sole over the ground, m)."""
         self.privileged_params = z(n, 8)
         self.delay_substeps = torch.zeros(n, dtype=torch.long, device=dev)
-        self.reward_names = tuple(self.reward_weights)
-        self._reward_fns = [REWARD_TERMS[name] for name in self.reward_names]
-        self._reward_coefs = torch.tensor(
-            [w * self.reward_scale for w in self.reward_weights.values()], device=dev
-        )  # [T] weight x dt of each term
-        self.episode_sums = z(len(self.reward_names), n)
-        """[T, N] each reward term's weighted sum over the running episode, in ``reward_names`` order."""
+        self.rewards = RewardSum(cfg.rewards, self.dt, n, dev)
+        """The reward terms, their weights and their sums over the running episodes."""
         self.episode_start_xy = z(n, 2)
         self.extras: dict = {}
 
-        legs = [model.geom(g).id for g in LEG_CAPSULES]
-        leg_shape = (
-            torch.tensor(model.geom_size[legs, 1], dtype=torch.float32, device=dev),
-            torch.tensor(model.geom_size[legs, 0], dtype=torch.float32, device=dev),
-        )
-        self.camera = make_depth_camera(cfg.depth_camera, self.terrain, n, dev, self.rng.camera, leg_shape)
+        self.camera = make_depth_camera(cfg.depth_camera, self.terrain, model, n, dev, self.rng.camera)
         self.proprio_history: torch.Tensor | None = None
         self.base_pos_w = torch.zeros(n, 3, device=dev)
         self._foot_sites = self.sim.site_ids(FOOT_NAMES)
@@ -246,7 +175,7 @@ class LocomotionEnv(VecEnv):
         else:
             invalid |= ~(torch.isfinite(state.qpos).all(dim=1) & torch.isfinite(state.qvel).all(dim=1))
         if invalid.any():  # keep the void envs' numbers finite until they are reset below
-            state = _sanitized(state, invalid, last_qpos, last_qvel)
+            state = sanitized(state, invalid, last_qpos, last_qvel)
         self._refresh_base_state(state.qpos, state.qvel)
         yaw = yaw_from_quat(self.base_quat)
         self.path_progress_m += credited_progress(
@@ -254,11 +183,13 @@ class LocomotionEnv(VecEnv):
         )
         self.commanded_m += torch.linalg.norm(self.commands[:, :2], dim=1) * self.dt
         inputs = self._reward_inputs(state)
-        causes = self._termination_causes(state)
+        causes = termination_causes(
+            self.cfg.termination, state.link_contact_force, self.projected_gravity_b, self.base_height
+        )
         terminated = torch.stack(list(causes.values())).any(dim=0)
         time_outs = self.episode_length_buf >= self.max_episode_length
         inputs.terminated = terminated
-        rewards = self._rewards(inputs)
+        rewards = self.rewards(inputs)
         invalid |= ~torch.isfinite(rewards)
 
         dones = terminated | time_outs | invalid
@@ -284,7 +215,7 @@ class LocomotionEnv(VecEnv):
             legs = (state.leg_pos_w, state.leg_axis_w)  # reset envs are not refreshed here
             self.camera.step(count, self.terrain.mesh_index(), self.base_pos_w, self.base_quat, legs)
         obs = self._observe(update_history=True)
-        bad_obs = ~_finite_rows(obs)
+        bad_obs = ~finite_rows(obs)
         if bad_obs.any():  # observations of a finite state should be finite; reset what is not
             self._reset_void(bad_obs.nonzero(as_tuple=False).flatten())
             obs = self._observe(update_history=False)
@@ -325,20 +256,8 @@ class LocomotionEnv(VecEnv):
     def _reward_inputs(self, state: SimState) -> RewardInputs:
         """Contact bookkeeping and everything the reward terms read."""
         thr = self.cfg.rewards.contact_force_threshold_n
-        contact = state.foot_force > thr
-        contact_filt = contact | self.last_contact
-        self.last_contact = contact
-        self.foot_contact = contact
         foot_height = state.foot_pos_w[:, :, 2] - FOOT_RADIUS_M - self.terrain.height(state.foot_pos_w[:, :, :2])
-        self.foot_clearance_m = foot_height
-        first_contact = (self.air_time > 0.0) & contact_filt
-        self.air_time += self.dt
-        self.swing_height = torch.maximum(self.swing_height, foot_height)
-        air_time = self.air_time.clone()
-        self.last_air_time = torch.where(first_contact, air_time, self.last_air_time)
-        self.last_swing_height = torch.where(first_contact, self.swing_height, self.last_swing_height)
-        self.air_time = self.air_time * (~contact_filt)
-        self.swing_height = self.swing_height * (~contact_filt)
+        feet = self.feet.update(state.foot_force, foot_height, self.dt, thr)
 
         stance_ref, swing_shape = gait_reference(self._phase())
         foot_rel_w = state.foot_pos_w - self.base_pos_w[:, None, :]
@@ -361,11 +280,11 @@ class LocomotionEnv(VecEnv):
             foot_height_m=foot_height,
             foot_vel_w=state.foot_vel_w,
             foot_force=state.foot_force,
-            foot_contact=contact,
-            first_contact=first_contact,
-            air_time_s=air_time,
-            last_air_time_s=self.last_air_time,
-            last_swing_height_m=self.last_swing_height,
+            foot_contact=feet.contact,
+            first_contact=feet.first_contact,
+            air_time_s=feet.air_time_s,
+            last_air_time_s=self.feet.last_air_time,
+            last_swing_height_m=self.feet.last_swing_height,
             reference_stance=stance_ref,
             foot_height_target_m=self.cfg.rewards.params.feet_height_max_m * swing_shape,
             num_collisions=(state.link_contact_force > thr).sum(dim=1),
@@ -377,44 +296,24 @@ class LocomotionEnv(VecEnv):
         self.last_lin_vel_xy, self.last_lin_acc_xy = lin_vel_xy.clone(), lin_acc_xy
         return inputs
 
-    def _termination_causes(self, state: SimState) -> dict[str, torch.Tensor]:
-        """[N] bool per cause of ``TERMINATION_CAUSES``, of the state after this step's physics."""
-        t = self.cfg.termination
-        force = state.link_contact_force[:, _TERMINATION_LINKS]  # [N, 3]: base, abad L, abad R (N)
-        return {
-            "base_contact": force[:, 0] > t.contact_force_n,
-            "abad_contact": (force[:, 1:] > t.contact_force_n).any(dim=1),
-            "tilt": torch.acos(torch.clamp(-self.projected_gravity_b[:, 2], -1.0, 1.0)) > t.max_tilt_rad,
-            # non-finite states never get here (the NaN guard in step)
-            "low_base": self.base_height < t.min_base_height_m,
-        }
-
-    def _rewards(self, inputs: RewardInputs) -> torch.Tensor:
-        """[N] the step's reward: every term x its weight x dt, summed (terms in ``reward_names`` order)."""
-        params = self.cfg.rewards.params
-        values = torch.stack([fn(inputs, params) for fn in self._reward_fns]) * self._reward_coefs[:, None]  # [T, N]
-        self.episode_sums += values
-        total = values[0].clone()
-        for v in values[1:]:  # term by term, in order: the same float sums as adding each term as it comes
-            total += v
-        if self.cfg.rewards.only_positive:
-            total = torch.clamp(total, min=0.0)
-        return total
-
     # ------------------------------------------------------------------ resets and events
     def _log_episodes(self, ids: torch.Tensor) -> None:
-        log = self.extras["log"]
-        means = self.episode_sums[:, ids].mean(dim=1) / self.cfg.episode_length_s  # [T]
-        for name, mean in zip(self.reward_names, means, strict=True):
-            log[f"Episode_Reward/{name}"] = mean
-        self.episode_sums[:, ids] = 0.0
         walked = torch.linalg.norm(self.base_pos_w[ids, :2] - self.episode_start_xy[ids], dim=1)
-        log["Episode/distance_m"] = torch.mean(walked)
-        log["Episode/progress_m"] = torch.mean(self.path_progress_m[ids])
-        log["Episode/length_s"] = torch.mean(self.episode_length_buf[ids].float()) * self.dt
-        for cause, hit in self.extras["termination_causes"].items():  # share of the episodes ended now
-            log[f"Episode_Termination/{cause}"] = torch.mean(hit[ids].float())
-        log["Episode_Termination/time_out"] = torch.mean(self.extras["time_outs"][ids].float())
+        causes = {cause: hit[ids] for cause, hit in self.extras["termination_causes"].items()}
+        self.extras["log"].update(
+            episode_log(
+                self.rewards.names,
+                self.rewards.episode_sums[:, ids],
+                self.cfg.episode_length_s,
+                walked,
+                self.path_progress_m[ids],
+                self.episode_length_buf[ids],
+                self.dt,
+                causes,
+                self.extras["time_outs"][ids],
+            )
+        )
+        self.rewards.episode_sums[:, ids] = 0.0
 
     def _reset_envs(self, ids: torch.Tensor, curriculum: bool = True) -> None:
         """Move robots on the curriculum, randomize physics, pose and velocity, clear buffers."""
@@ -446,7 +345,7 @@ class LocomotionEnv(VecEnv):
         quat = yaw_quat(torch.pi * u(k))
         joints = self.default_joint_pos + c.joint_pos_range_rad * u(k, 6)
         qpos = torch.cat([xy, z[:, None], quat, joints], dim=1)
-        qpos[:, 2] += self._spawn_lift(ids, qpos)
+        qpos[:, 2] += spawn_lift(self.sim, self.terrain, ids, qpos, self._foot_sites, c.spawn_clearance_m)
         qvel = torch.cat([c.base_vel_range * u(k, 6), torch.zeros(k, 6, device=dev)], dim=1)
         self.sim.set_root_and_joints(ids, qpos, qvel)
         if self.camera is not None:
@@ -465,38 +364,17 @@ class LocomotionEnv(VecEnv):
             self.actions,
             self.last_actions,
             self.last_joint_vel,
-            self.air_time,
-            self.swing_height,
-            self.last_air_time,
-            self.last_swing_height,
             self.last_lin_vel_xy,
             self.last_lin_acc_xy,
         ):
             buf[ids] = 0.0
-        self.last_contact[ids] = False
-        self.foot_contact[ids] = False
+        self.feet.reset(ids)
 
     def _reset_void(self, ids: torch.Tensor) -> None:
         """Reset envs whose step was void (non-finite numbers): no curriculum move, no episode log."""
-        self.episode_sums[:, ids] = 0.0
+        self.rewards.episode_sums[:, ids] = 0.0
         self._reset_envs(ids, curriculum=False)
         self._refresh_base_state(*self.sim.joint_state(), ids=ids)
-
-    def _spawn_lift(self, ids: torch.Tensor, qpos: torch.Tensor) -> torch.Tensor:
-        """[K] height (m) to raise spawning robots by so that no foot starts inside the ground.
-
-        The feet are placed by forward kinematics of the sampled pose. A foot sphere is clear of the
-        ground when its lowest point is above the highest ground within its radius (on a slope the
-        sphere touches beside the point under its centre), so the ground is sampled at the centre
-        and on the circle of the foot's radius, and a foot below it lifts its robot by the
-        difference plus ``spawn_clearance_m``.
-        """
-        feet = self.sim.site_positions(ids, qpos, self._foot_sites)  # [K, 2, 3]
-        ring = _FOOT_RING.to(feet.device) * FOOT_RADIUS_M  # [R, 2]
-        pts = feet[:, :, None, :2] + ring  # [K, 2, R, 2]
-        ground = self.terrain.height(pts.reshape(len(ids), -1, 2), ids).reshape(pts.shape[:-1]).max(dim=2).values
-        depth = ground + FOOT_RADIUS_M + self.cfg.init_state.spawn_clearance_m - feet[:, :, 2]
-        return torch.clamp(depth.max(dim=1).values, min=0.0)
 
     def _update_heading_commands(self) -> None:
         """With heading commands, the yaw-rate command follows the heading error (legged_gym)."""
@@ -504,103 +382,18 @@ class LocomotionEnv(VecEnv):
             yaw = yaw_from_quat(self.base_quat)
             self.commands[:, 2] = heading_yaw_rate(self.cfg.commands, self.heading, yaw)
 
-    def place_on_level(self, level: int) -> None:
-        """Move every robot to ``level`` of its terrain column and reset it there (evaluation, videos).
-
-        Raises:
-            ValueError: the terrain has no levels, or ``level`` is outside them.
-        """
-        levels = getattr(self.terrain, "levels", None)
-        if levels is None or not 0 <= level < self.cfg.terrain.num_levels:
-            raise ConfigError(f"level {level} must be in [0, {self.cfg.terrain.num_levels}) of a curriculum terrain")
-        self.set_terrain_levels(torch.full_like(levels, level))
-
-    def set_terrain_levels(self, levels: torch.Tensor, columns: torch.Tensor | None = None) -> None:
-        """Put every robot on [N] given levels (and columns) of the grid and reset it there.
-
-        Args:
-            levels: [N] row of each robot (resumed runs, evaluation).
-            columns: [N] column (terrain type) of each robot; None keeps the columns.
-
-        Raises:
-            ValueError: the terrain has no levels, or ``levels``/``columns`` has another shape or leaves the grid.
-        """
-        own = getattr(self.terrain, "levels", None)
-        if own is None or levels.shape != own.shape or (columns is not None and columns.shape != own.shape):
-            shapes = tuple(levels.shape) if columns is None else (tuple(levels.shape), tuple(columns.shape))
-            raise ConfigError(
-                f"terrain levels/columns of shape {shapes} do not fit this env "
-                f"({'no curriculum' if own is None else tuple(own.shape)})"
-            )
-        tc = self.cfg.terrain
-        for name, v, hi in (("levels", levels, tc.num_levels), ("columns", columns, tc.num_cols)):
-            if v is not None and v.numel() and not (int(v.min()) >= 0 and int(v.max()) < hi):
-                raise ConfigError(f"terrain {name} must be in [0, {hi}), got {v.tolist()}")
-        own[:] = levels.to(own.device)
-        if columns is not None:
-            self.terrain.cols[:] = columns.to(own.device)
-        self._reset_envs(torch.arange(self.num_envs, device=self.device), curriculum=False)
-        self._refresh_base_state(*self.sim.joint_state())
-        self._update_heading_commands()
-
-    def assign_tiles(self, ids: torch.Tensor) -> None:
-        """Put envs into the MuJoCo worlds of their (possibly new, after the curriculum) tiles."""
-        if self._has_tiles:
-            self.sim.set_world(ids.tolist(), self.terrain.tile_ids[ids].tolist())
-
     def _resample_and_push(self) -> None:
-        steps = self.episode_length_buf
-        every = max(1, int(round(self.cfg.commands.resampling_time_s / self.dt)))
-        ids = ((steps % every == 0) & (steps > 0)).nonzero(as_tuple=False).flatten()
+        ids = due(self.episode_length_buf, self.cfg.commands.resampling_time_s, self.dt)
         if len(ids) > 0:
             self.commands[ids], self.heading[ids] = sample_commands(
                 self.cfg.commands, len(ids), self.rng.commands, self.device
             )
         r = self.cfg.randomization
         if r.enabled and r.push_interval_s > 0:
-            every = max(1, int(round(r.push_interval_s / self.dt)))
-            ids = ((steps % every == 0) & (steps > 0)).nonzero(as_tuple=False).flatten()
+            ids = due(self.episode_length_buf, r.push_interval_s, self.dt)
             if len(ids) > 0:
-                dv = torch.rand(len(ids), 2, generator=self.rng.pushes, device=self.device) * 2 - 1
-                dv = torch.cat([dv * r.push_vel_xy_m_s, torch.zeros(len(ids), 1, device=self.device)], dim=1)
-                self.sim.add_base_velocity(ids, dv)
+                self.sim.add_base_velocity(ids, push_velocities(r, len(ids), self.rng.pushes, self.device))
 
     def close(self) -> None:
         """Release the physics threads."""
         self.sim.close()
-
-
-def _sanitized(state: SimState, invalid: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> SimState:
-    """``state`` with the rows of the ``invalid`` envs made finite.
-
-    Their qpos and qvel become [N, nq] ``qpos`` and [N, nv] ``qvel`` of before the step, and
-    non-finite sensor values 0 (those envs are reset before anyone reads them).
-    """
-    rows = invalid[:, None]
-    fields = {}
-    for f in dataclasses.fields(state):
-        v = getattr(state, f.name)
-        if f.name == "qpos":
-            v = torch.where(rows, qpos, v)
-        elif f.name == "qvel":
-            v = torch.where(rows, qvel, v)
-        elif v is not None and v.is_floating_point():
-            v = torch.where(invalid.view(-1, *([1] * (v.dim() - 1))), torch.nan_to_num(v, 0.0, 0.0, 0.0), v)
-        fields[f.name] = v
-    return SimState(**fields)
-
-
-def _finite_rows(obs: TensorDict) -> torch.Tensor:
-    """[N] bool: every observation value of the env is finite.
-
-    First one sum over every value: a NaN or an infinity anywhere makes it non-finite, so a finite
-    sum clears every row at once (the usual case); only a non-finite one (or an overflow of huge
-    finite values) looks at each row.
-    """
-    leaves = list(obs.values(include_nested=True, leaves_only=True))
-    if torch.isfinite(torch.stack([v.sum() for v in leaves]).sum()):
-        return torch.ones(obs.batch_size[0], dtype=torch.bool, device=obs.device)
-    ok = torch.ones(obs.batch_size[0], dtype=torch.bool, device=obs.device)
-    for v in leaves:
-        ok &= torch.isfinite(v.reshape(v.shape[0], -1)).all(dim=1)
-    return ok

@@ -7,12 +7,13 @@ scales it, adds noise where the group is noisy, and concatenates. ``group_layout
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import torch
 
+from vmts.errors import ConfigError
 from vmts.terrain.categories import terrain_category
 
 if TYPE_CHECKING:
@@ -68,11 +69,11 @@ def _physics_params(env: LocomotionEnv) -> torch.Tensor:
 
 
 def _foot_contact(env: LocomotionEnv) -> torch.Tensor:
-    return env.foot_contact.float()
+    return env.feet.contact.float()
 
 
 def _foot_clearance(env: LocomotionEnv) -> torch.Tensor:
-    return env.foot_clearance_m * FOOT_CLEARANCE_SCALE
+    return env.feet.clearance_m * FOOT_CLEARANCE_SCALE
 
 
 FOOT_CLEARANCE_SCALE = 10.0
@@ -165,3 +166,25 @@ def compute_group(env: LocomotionEnv, group: ObsGroup, generator: torch.Generato
 def group_layout(env: LocomotionEnv, group: ObsGroup) -> list[tuple[str, int]]:
     """(term name, size) of each term of a group, in order, measured on the env."""
     return [(t.name, int(t.fn(env).shape[1])) for t in group.terms]
+
+
+def observed_and_computed(
+    groups: tuple[str, ...], camera: bool, requested: Sequence[str] | None
+) -> tuple[tuple[str, ...], list[str]]:
+    """The groups an env hands over, and those of ``groups`` it computes for them.
+
+    Args:
+        groups: The env's groups (``default_groups``); with a ``camera`` also ``depth`` and
+            ``proprio_history``, whose history needs ``policy`` computed.
+        requested: The groups its user reads; None: every one.
+
+    Raises:
+        ConfigError: ``requested`` names a group the env does not have.
+    """
+    camera_groups = ("depth", "proprio_history") if camera else ()
+    available = (*groups, *camera_groups)
+    observed = available if requested is None else tuple(dict.fromkeys(requested))
+    unknown = [g for g in observed if g not in available]
+    if unknown:
+        raise ConfigError(f"observed_groups {unknown} are not observation groups of this env; expected {available}")
+    return observed, [g for g in groups if g in observed or (g == "policy" and camera_groups)]

@@ -147,7 +147,7 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
         policy.reset(dones)
         env.commands[:] = torch.tensor(cfg.command)
         actions.append(action[0].tolist())
-        feet.append(env.foot_clearance_m[0].tolist())
+        feet.append(env.feet.clearance_m[0].tolist())
         if step % cam.cfg.update_period_steps:
             continue
         frame_steps.append(step)

@@ -9,10 +9,10 @@ from tensordict import TensorDict
 
 from vmts.envs.config import EnvCfg
 from vmts.envs.locomotion import LocomotionEnv
+from vmts.training.build import build_algorithm_for
 from vmts.training.checkpoint import CheckpointError, check_compatible, load_train_cfg
 from vmts.training.config import TrainCfg
 from vmts.training.methods import get_method
-from vmts.training.runner import build_algorithm_for
 
 
 class Policy(Protocol):

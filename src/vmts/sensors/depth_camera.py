@@ -28,9 +28,9 @@ from dataclasses import dataclass, field
 
 import torch
 
-from vmts.envs.math import quat_rotate
 from vmts.errors import ConfigError
 from vmts.robots.p1 import P1
+from vmts.rotations import quat_rotate
 from vmts.sensors.depth_artifacts import DepthArtifactsCfg, depth_noise_std, no_return_mask, validate_artifacts
 from vmts.sensors.raycaster import MeshRaycaster
 

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import torch
 
-from vmts.envs.math import yaw_from_quat
 from vmts.errors import ConfigError
+from vmts.rotations import yaw_from_quat
 
 
 @dataclass

@@ -52,7 +52,7 @@ def _import_warp():  # the modules
             f"the mujoco_warp backend needs the mujoco-warp package ({exc}); "
             "pip install mujoco-warp==4.0.0, or use --env.sim.backend mujoco_cpu"
         ) from exc
-    from vmts.sensors.raycaster import init_warp
+    from vmts.warp_runtime import init_warp
 
     init_warp()
     return wp, mjw

@@ -14,11 +14,11 @@ from pathlib import Path
 import torch
 from torch.utils.tensorboard import SummaryWriter
 
-from vmts.algorithms import build_algorithm
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.errors import ConfigError
 from vmts.terrain import TERRAIN_TYPES
 from vmts.training import distributed
+from vmts.training.build import build_algorithm_for
 from vmts.training.checkpoint import (
     RESUME_OVERRIDES,
     CheckpointError,
@@ -33,9 +33,8 @@ from vmts.training.checkpoint import (
 )
 from vmts.training.code_state import record_code_state
 from vmts.training.config import TrainCfg, validate_train_cfg
-from vmts.training.distributed import DistInfo
 from vmts.training.gate_stats import GateStats
-from vmts.training.methods import apply_method, get_method, rsl_rl_cfg
+from vmts.training.methods import apply_method, get_method
 from vmts.training.metrics_csv import MetricsCsv, metrics_file
 from vmts.training.students import load_teacher
 
@@ -44,16 +43,6 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 SUMMED_LOGS = frozenset({"Episode/nan_resets"})
 """Env log entries summed over an iteration's steps (the others are averaged)."""
-
-
-def build_algorithm_for(env: LocomotionEnv, cfg: TrainCfg, dist: DistInfo | None = None):
-    """The config's method's algorithm (an rsl_rl algorithm), models and storage for ``env``.
-
-    ``dist``: this process's rank in a data-parallel run (rsl_rl then averages gradients over ranks).
-    """
-    block = rsl_rl_cfg(cfg)
-    block["multi_gpu"] = None if dist is None else dist.rsl_rl_cfg()
-    return build_algorithm(env, block, cfg.device)
 
 
 class Trainer:
