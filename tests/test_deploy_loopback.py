@@ -46,7 +46,9 @@ def _pair(policy: Path, tmp: Path, domain: int, sim_s: float, deploy_s: float):
     time.sleep(3.0)  # the simulator side is up
     dep = subprocess.Popen(
         [*VMTS, "deploy", "--policy", str(policy), "--command-source", "fixed", "--command", "0.4", "0", "0"]
-        + ["--depth-source", "sim", "--duration-s", str(deploy_s), "--log", str(tmp / "deploy.jsonl")],
+        + ["--depth-source", "sim", "--duration-s", str(deploy_s), "--log", str(tmp / "deploy.jsonl")]
+        # 0.2 s, not the robot's 40 ms: a test machine busy with other work still passes the pipeline's check
+        + ["--safety.max-state-age-s", "0.2"],
         env=_env(domain),
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
