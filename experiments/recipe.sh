@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# One teacher of the training recipe (docs/recipe.md): train METHOD on the curriculum for MINUTES of wall
+# time in all (going on with --resume from the newest checkpoint of its run folder, across sittings),
+# then evaluate it with the paper's protocol. Outputs in OUT (results/teachers/recipe/METHOD).
+#   METHOD=ts_teacher MINUTES=120 experiments/background.sh ts_teacher experiments/recipe.sh
+set -eu
+cd "$(dirname "$0")/.."
+METHOD=${METHOD:-vmts_teacher}
+MINUTES=${MINUTES:-120}
+OUT=${OUT:-results/teachers/recipe/$METHOD}
+VMTS=${VMTS:-vmts}
+last=$(ls "$OUT"/model_*.pt 2> /dev/null | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2)
+if [ -z "$last" ]; then
+  $VMTS train --preset cpu_terrain --method "$METHOD" --max-iterations 100000 --max-minutes "$MINUTES" \
+    --log-root logs/recipe --experiment "$METHOD"
+  run=$(ls -d logs/recipe/"$METHOD"/*/ | tail -1)
+  mkdir -p "$OUT"
+  cp -r "$run"/* "$OUT"/
+else
+  # the minutes left: the run's own clock is the last wall_s of its metrics.csv
+  spent=$(python3 -c "
+import csv, gzip, sys
+from pathlib import Path
+p = Path(sys.argv[1]) / 'metrics.csv'
+f = open(p) if p.is_file() else gzip.open(str(p) + '.gz', 'rt')
+print(list(csv.DictReader(f))[-1]['wall_s'])" "$OUT")
+  left=$(python3 -c "print(round($MINUTES - $spent / 60, 2))")
+  if python3 -c "import sys; sys.exit(0 if $left > 0.5 else 1)"; then
+    $VMTS train --resume "$last" --max-iterations 100000 --max-minutes "$left"
+  fi
+fi
+last=$(ls "$OUT"/model_*.pt | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2)
+$VMTS plot --run "$OUT"
+$VMTS eval --checkpoint "$last" --protocol paper --output "$OUT/eval_paper.json"
