@@ -305,3 +305,13 @@ def test_promote_tracking_out_of_range_is_refused(bad):
 
     with pytest.raises(ValueError, match=r"terrain.promote_tracking must be a share of the commanded distance"):
         validate_terrain_cfg(TerrainCfg(promote_tracking=bad))
+
+
+def test_every_category_map_covers_every_terrain_type():
+    from vmts.errors import ConfigError
+    from vmts.terrain.categories import CATEGORY_NAMES, check_category_maps
+
+    with pytest.raises(ConfigError, match=r"CATEGORY_MAPS\['paper'\] has 6 entries for the 7 terrain types"):
+        check_category_maps({"paper": (0, 1, 1, 2, 3, 3)}, CATEGORY_NAMES)
+    with pytest.raises(ConfigError, match="a category without a name"):
+        check_category_maps({"paper": (0, 1, 1, 2, 3, 3, 4)}, CATEGORY_NAMES)

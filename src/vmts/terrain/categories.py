@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import torch
 
+from vmts.errors import ConfigError
 from vmts.terrain.config import TERRAIN_TYPES
 
 CATEGORY_MAPS: dict[str, tuple[int, ...]] = {
@@ -23,6 +24,26 @@ CATEGORY_NAMES: dict[str, tuple[str, ...]] = {
     "paper": ("plane", "slope", "rough", "stairs"),
 }
 """Names of the categories of each map, in category order."""
+
+
+def check_category_maps(maps: dict[str, tuple[int, ...]], names: dict[str, tuple[str, ...]]) -> None:
+    """Every map gives one category per terrain type, each a valid index into its names.
+
+    Raises:
+        ConfigError: a map of another length than ``TERRAIN_TYPES`` (a type added on one side only),
+            or a category index without a name.
+    """
+    for key, cats in maps.items():
+        if len(cats) != len(TERRAIN_TYPES):
+            raise ConfigError(
+                f"CATEGORY_MAPS[{key!r}] has {len(cats)} entries for the {len(TERRAIN_TYPES)} terrain types "
+                f"{list(TERRAIN_TYPES)}: give every type a category"
+            )
+        if key not in names or not all(0 <= c < len(names[key]) for c in cats):
+            raise ConfigError(f"CATEGORY_MAPS[{key!r}] = {cats} has a category without a name in CATEGORY_NAMES")
+
+
+check_category_maps(CATEGORY_MAPS, CATEGORY_NAMES)  # at import: a new terrain type must be given a category
 
 
 def terrain_category(type_index: torch.Tensor, categories: str) -> torch.Tensor:
