@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vmts.training.config import TrainCfg, preset
+from vmts.training.methods import METHODS
 from vmts.training.students import student_train_cfg
 
 TABLE_METHODS: tuple[str, ...] = (
@@ -41,13 +42,8 @@ PAPER_TABLE: dict[str, tuple[str, float, float, float]] = {
 }
 """The paper's Table "Evaluate Result": name, velocity error, height error, survival (s of 100)."""
 
-TEACHER_OF: dict[str, str] = {
-    "vmts_student": "vmts_teacher",
-    "vmts_student_no_bt": "vmts_teacher",
-    "vmts_student_no_moe": "ts_teacher",
-    "ts_student": "ts_teacher",
-}
-"""The teacher stage each student distils."""
+TEACHER_OF: dict[str, str] = {name: m.teacher_method for name, m in METHODS.items() if m.is_student}
+"""The teacher stage each student distils, in the registry's order (the registry says which: one place)."""
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ a checkpoint of that teacher (DAgger, ``vmts.algorithms.distillation``).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -59,6 +60,8 @@ class Method:
     """Depth frames the actor sees (0: no camera); the trainer turns the camera on for it (:func:`apply_method`)."""
     loss_groups: tuple[str, ...] = ()
     """Observation groups the training loss reads beside the actor's and critic's (PIE: its estimator targets)."""
+    model_kwargs: Callable[[TrainCfg], dict] | None = None
+    """The actor class's own arguments, read from the training config (None: the MLP's alone)."""
 
     @property
     def observed_groups(self) -> tuple[str, ...]:
@@ -83,50 +86,61 @@ class Method:
             "obs_normalization": cfg.obs_normalization,
             "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": cfg.init_noise_std},
         }
-        t = cfg.teacher
-        if self.actor_class is TSTeacher:
-            block.update(encoding_dim=t.encoding_dim, encoder_hidden_dims=list(t.encoder_hidden_dims))
-        elif self.actor_class is MoETeacher:
-            block.update(
-                encoding_dim=t.encoding_dim,
-                num_experts=t.num_experts,
-                expert_hidden_dims=list(t.expert_hidden_dims),
-                gate_hidden_dims=list(t.gate_hidden_dims),
-                gate_dim=t.gate_dim,
-                num_heads=t.num_heads,
-                load_balance_coef=t.load_balance_coef,
-                routing_coef=t.routing_coef,
-                category_prior_std=t.category_prior_std,
-            )
-        elif self.actor_class is DepthStudent:
-            st = cfg.student
-            block.update(
-                encoding_dim=t.encoding_dim,
-                depth_dim=st.depth_dim,
-                history_hidden_dims=list(st.history_hidden_dims),
-                history_dim=st.history_dim,
-                fusion_dim=st.fusion_dim,
-                rnn_hidden_dim=st.rnn_hidden_dim,
-            )
-        elif self.actor_class is PIEActor:
-            p = cfg.pie
-            block.update(
-                depth_dim=p.depth_dim,
-                history_hidden_dims=list(p.history_hidden_dims),
-                history_dim=p.history_dim,
-                fusion_dim=p.fusion_dim,
-                vae_dim=p.vae_dim,
-                terrain_dim=p.terrain_dim,
-                decoder_hidden_dims=list(p.decoder_hidden_dims),
-                loss_weights={
-                    "velocity": p.velocity_coef,
-                    "clearance": p.clearance_coef,
-                    "height_map": p.height_map_coef,
-                    "next_frame": p.next_frame_coef,
-                    "kl": p.kl_coef,
-                },
-            )
+        if self.model_kwargs is not None:
+            block.update(self.model_kwargs(cfg))
         return block
+
+
+def _ts_teacher_kwargs(cfg: TrainCfg) -> dict:
+    t = cfg.teacher
+    return {"encoding_dim": t.encoding_dim, "encoder_hidden_dims": list(t.encoder_hidden_dims)}
+
+
+def _moe_teacher_kwargs(cfg: TrainCfg) -> dict:
+    t = cfg.teacher
+    return {
+        "encoding_dim": t.encoding_dim,
+        "num_experts": t.num_experts,
+        "expert_hidden_dims": list(t.expert_hidden_dims),
+        "gate_hidden_dims": list(t.gate_hidden_dims),
+        "gate_dim": t.gate_dim,
+        "num_heads": t.num_heads,
+        "load_balance_coef": t.load_balance_coef,
+        "routing_coef": t.routing_coef,
+        "category_prior_std": t.category_prior_std,
+    }
+
+
+def _student_kwargs(cfg: TrainCfg) -> dict:
+    st = cfg.student
+    return {
+        "encoding_dim": cfg.teacher.encoding_dim,
+        "depth_dim": st.depth_dim,
+        "history_hidden_dims": list(st.history_hidden_dims),
+        "history_dim": st.history_dim,
+        "fusion_dim": st.fusion_dim,
+        "rnn_hidden_dim": st.rnn_hidden_dim,
+    }
+
+
+def _pie_kwargs(cfg: TrainCfg) -> dict:
+    p = cfg.pie
+    return {
+        "depth_dim": p.depth_dim,
+        "history_hidden_dims": list(p.history_hidden_dims),
+        "history_dim": p.history_dim,
+        "fusion_dim": p.fusion_dim,
+        "vae_dim": p.vae_dim,
+        "terrain_dim": p.terrain_dim,
+        "decoder_hidden_dims": list(p.decoder_hidden_dims),
+        "loss_weights": {
+            "velocity": p.velocity_coef,
+            "clearance": p.clearance_coef,
+            "height_map": p.height_map_coef,
+            "next_frame": p.next_frame_coef,
+            "kl": p.kl_coef,
+        },
+    }
 
 
 STUDENT_GROUPS = ("policy", "proprio_history", "depth")
@@ -143,12 +157,14 @@ METHODS: dict[str, Method] = {
             "TS teacher: PPO, MLP encoder of privileged physics + height map, action head on [o_t, z_T]",
             ("policy", "privileged", "height_map"),
             TSTeacher,
+            model_kwargs=_ts_teacher_kwargs,
         ),
         Method(
             "vmts_teacher",
             "VMTS teacher: PPO, terrain-gated mixture of 4 experts, action head on [o_t, z_T]",
             ("policy", "privileged", "height_map", "terrain_type"),
             MoETeacher,
+            model_kwargs=_moe_teacher_kwargs,
         ),
         *(
             Method(
@@ -161,6 +177,7 @@ METHODS: dict[str, Method] = {
                 teacher_method=teacher,
                 barlow_twins=bt,
                 depth_frames=1,
+                model_kwargs=_student_kwargs,
             )
             for name, teacher, bt, summary in (
                 (
@@ -183,6 +200,7 @@ METHODS: dict[str, Method] = {
             "EstimatorPPO",
             depth_frames=PIE_DEPTH_FRAMES,
             loss_groups=("estimator_targets", "height_map"),
+            model_kwargs=_pie_kwargs,
         ),
     )
 }
