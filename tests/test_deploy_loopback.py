@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 pytest.importorskip("limxsdk")
+pytestmark = pytest.mark.slow  # real-time processes: about 30 s each
 
 STUDENT = "results/students/vmts_student/model_600.pt"
 VMTS = [sys.executable, "-m", "vmts.cli"]

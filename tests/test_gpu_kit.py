@@ -96,6 +96,7 @@ def test_the_kit_measures_what_the_checkout_carries():
     assert left == pytest.approx(64 - 1 - carried, abs=0.11)
 
 
+@pytest.mark.slow
 def test_the_rehearsal_runs_every_stage_on_warps_cpu_device(tmp_path):
     env = dict(os.environ, PYTHON=sys.executable, OUT=str(tmp_path / "out"), VMTS_GPU_STATE=str(tmp_path / "state"))
     proc = subprocess.run(
