@@ -2,9 +2,16 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import torch
 
 from vmts.errors import ConfigError
+
+if TYPE_CHECKING:
+    from vmts.envs.config import EnvCfg
+    from vmts.sim import PhysicsBackend
+    from vmts.terrain import FlatTerrain, TileTerrain
 
 
 class TerrainLevels:
@@ -13,6 +20,17 @@ class TerrainLevels:
     It reads the env's ``cfg``, ``terrain``, ``sim``, ``num_envs``, ``device`` and ``_has_tiles``, and
     resets through ``_reset_envs``, ``_refresh_base_state`` and ``_update_heading_commands``.
     """
+
+    cfg: EnvCfg
+    terrain: FlatTerrain | TileTerrain
+    sim: PhysicsBackend
+    num_envs: int
+    device: torch.device
+    _has_tiles: bool
+
+    def _reset_envs(self, ids: torch.Tensor, curriculum: bool = True) -> None: ...
+    def _refresh_base_state(self, qpos: torch.Tensor, qvel: torch.Tensor, ids: torch.Tensor | None = None) -> None: ...
+    def _update_heading_commands(self) -> None: ...
 
     def place_on_level(self, level: int) -> None:
         """Move every robot to ``level`` of its terrain column and reset it there (evaluation, videos).
