@@ -23,7 +23,7 @@ from vmts.errors import ConfigError
 GZ_SUFFIX = ".gz"
 
 
-def cell(value: float) -> str:
+def cell(value: float | None) -> str:
     """A value as it is written: integers plainly, others with 7 significant digits ('' for None)."""
     if value is None:
         return ""
