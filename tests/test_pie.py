@@ -150,7 +150,7 @@ def test_round_trip_and_onnx_export(pie_run, tmp_path):
     assert worst <= 1e-5
 
 
-def test_estimator_accuracy_on_a_held_out_rollout(pie_run):
+def test_estimator_accuracy_on_a_held_out_rollout(pie_run, policy_exports):
     from vmts.evaluation.estimators import estimator_accuracy
 
     _, last, _ = pie_run
@@ -159,4 +159,4 @@ def test_estimator_accuracy_on_a_held_out_rollout(pie_run):
     for k in ("velocity_m_s", "clearance_m", "height_map_m"):
         assert acc[f"{k}_rmse"] >= 0 and acc[f"{k}_zero_estimate_rmse"] >= 0
     with pytest.raises(ValueError, match="estimators are PIE's"):
-        estimator_accuracy("results/teachers/blind/model_1400.pt")
+        estimator_accuracy(str(policy_exports["blind"][0]))  # a tiny Blind checkpoint of the session
