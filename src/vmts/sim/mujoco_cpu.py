@@ -26,8 +26,9 @@ from mujoco import rollout
 
 from vmts.errors import ConfigError
 from vmts.robots.p1 import COLLISION_SENSORS, FOOT_NAMES, LEG_CAPSULES
+from vmts.sim.model_info import actuated_joint_names, sensor_slice
 from vmts.sim.state import SimState
-from vmts.sim.worlds import array_names, copy_arrays, differing_arrays, layout_key
+from vmts.sim.worlds import array_names, copy_arrays, differing_arrays, label_runs, layout_key
 
 _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 CHUNKS_PER_THREAD = 8
@@ -77,7 +78,7 @@ class MujocoCpuSim:
         self.decimation = decimation
         self.device = torch.device(device)
         self.nthread = nthread or os.cpu_count() or 1
-        self.models: list[mujoco.MjModel] = [_copy_model(model) for _ in range(num_envs)]
+        self.models: list[mujoco.MjModel] = [model.__copy__() for _ in range(num_envs)]
         self._array_names = array_names(model)
         self._layouts: list[tuple] = [layout_key(model, self._array_names)]
         self._datas = [[mujoco.MjData(model) for _ in range(self.nthread)]]  # per layout, one per worker
@@ -107,7 +108,7 @@ class MujocoCpuSim:
             "base_ang_vel": ["base_ang_vel"],
             "foot_pos": [f"{f}_pos" for f in FOOT_NAMES],
             "foot_vel": [f"{f}_vel" for f in FOOT_NAMES],
-            "tau": [f"tau_{j}" for j in _joint_names(model)],
+            "tau": [f"tau_{j}" for j in actuated_joint_names(model)],
             "leg_pos": [f"{g}_pos" for g in LEG_CAPSULES],
             "leg_axis": [f"{g}_axis" for g in LEG_CAPSULES],
         }
@@ -382,13 +383,13 @@ class MujocoCpuSim:
             if self.world_ids[i] >= 0 and self.env_layout[i] == layout:
                 copy_arrays(self.models[i], self._worlds[w], self._world_arrays[layout])
             else:
-                self.models[i] = _copy_model(self._worlds[w])
+                self.models[i] = self._worlds[w].__copy__()
                 relayout |= self.env_layout[i] != layout
                 self.env_layout[i] = layout
             self.world_ids[i] = w
             self._apply_params(i)
         if relayout:
-            self._set_runs(_runs(self.env_layout))
+            self._set_runs(label_runs(self.env_layout))
 
     def close(self) -> None:
         """Stop the worker threads."""
@@ -396,24 +397,3 @@ class MujocoCpuSim:
             self._workers.shutdown()
         for r in self._rollouts:
             r.close()
-
-
-def _copy_model(model: mujoco.MjModel) -> mujoco.MjModel:
-    return model.__copy__()
-
-
-def _runs(labels: np.ndarray) -> list[tuple[int, int, int]]:
-    """Maximal runs of equal labels as (start, stop, label)."""
-    cuts = np.flatnonzero(np.diff(labels)) + 1
-    bounds = [0, *cuts.tolist(), len(labels)]
-    return [(a, b, int(labels[a])) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
-
-
-def sensor_slice(model: mujoco.MjModel, i: int) -> slice:
-    """Columns of sensor ``i`` in ``sensordata``."""
-    adr = int(model.sensor_adr[i])
-    return slice(adr, adr + int(model.sensor_dim[i]))
-
-
-def _joint_names(model: mujoco.MjModel) -> list[str]:
-    return [model.joint(model.actuator_trnid[a, 0]).name for a in range(model.nu)]

@@ -32,7 +32,7 @@ import torch
 
 from vmts.errors import ConfigError
 from vmts.robots.p1 import COLLISION_SENSORS, FOOT_NAMES, LEG_CAPSULES
-from vmts.sim.mujoco_cpu import sensor_slice
+from vmts.sim.model_info import sensor_slice
 from vmts.sim.state import SimState
 
 DIVERGED_VEL = 1e4

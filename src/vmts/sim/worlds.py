@@ -34,3 +34,10 @@ def copy_arrays(dst: mujoco.MjModel, src: mujoco.MjModel, names: Sequence[str]) 
     """Copy the named arrays of ``src`` into ``dst`` in place (models of one layout)."""
     for n in names:
         getattr(dst, n)[...] = getattr(src, n)
+
+
+def label_runs(labels: np.ndarray) -> list[tuple[int, int, int]]:
+    """Maximal runs of equal labels (each env's world layout) as (start, stop, label)."""
+    cuts = np.flatnonzero(np.diff(labels)) + 1
+    bounds = [0, *cuts.tolist(), len(labels)]
+    return [(a, b, int(labels[a])) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
