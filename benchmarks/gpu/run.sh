@@ -22,7 +22,7 @@ if [[ "${1:-}" == "--cpu-device" ]]; then
   TRAIN_ARGS=(--max-iterations 2 --num-steps-per-env 4 --env.num-envs 16)
   export PYTHONPATH="$PWD/src${PYTHONPATH:+:$PYTHONPATH}"
 elif [[ $# -eq 0 ]]; then
-  DEVICE=cuda SIZES="1024 4096 8192" BENCH_S=3 BUDGET_S=150 TEST_T=120 BENCH_T=180 TRAIN_T=220
+  DEVICE=cuda SIZES="1024 4096 8192" BENCH_S=3 BUDGET_S=100 TEST_T=100 BENCH_T=140 TRAIN_T=210
   TRAIN_ARGS=(--max-minutes 3)
   mkdir -p "$STATE/parts"
   for d in .gpu/call_*; do
@@ -52,7 +52,7 @@ stage() {  # name, time limit (s), command...
   [[ $rc -eq 0 ]] || status=1
 }
 
-stage versions 120 "$PY" benchmarks/gpu/report.py versions "$OUT/versions.json"
+stage versions 30 "$PY" benchmarks/gpu/report.py versions "$OUT/versions.json"
 stage cuda_tests "$TEST_T" "$PY" -m pytest -m cuda -p no:cacheprovider -q -o addopts="" \
   --junitxml="$STATE/cuda_tests.xml" tests/test_gpu.py
 [[ -f "$STATE/cuda_tests.xml" ]] && "$PY" benchmarks/gpu/report.py junit "$STATE/cuda_tests.xml" "$OUT/cuda_tests.json"
