@@ -34,8 +34,7 @@ class FeetTracker:
     def __init__(self, num_envs: int, device: torch.device) -> None:
         z = lambda: torch.zeros(num_envs, 2, device=device)  # noqa: E731
         self.contact = torch.zeros(num_envs, 2, dtype=torch.bool, device=device)
-        """[N, 2] unfiltered contact at the last step."""
-        self.last_contact = torch.zeros_like(self.contact)
+        """[N, 2] unfiltered contact at the last step (the filter's other half at the next)."""
         self.clearance_m = z()
         """[N, 2] height (m) of each foot's sole above the ground under it, as of the last physics step."""
         self.air_time, self.swing_height = z(), z()
@@ -46,8 +45,7 @@ class FeetTracker:
     def update(self, foot_force: torch.Tensor, foot_height_m: torch.Tensor, dt: float, threshold_n: float) -> FeetStep:
         """Advance by one policy step of ``dt`` s from [N, 2] foot forces (N) and sole heights (m)."""
         contact = foot_force > threshold_n
-        contact_filt = contact | self.last_contact
-        self.last_contact = contact
+        contact_filt = contact | self.contact
         self.contact = contact
         self.clearance_m = foot_height_m
         first_contact = (self.air_time > 0.0) & contact_filt
@@ -64,5 +62,4 @@ class FeetTracker:
         """Clear the state of robots ``ids`` (the clearance is refreshed by their next step)."""
         for buf in (self.air_time, self.swing_height, self.last_air_time, self.last_swing_height):
             buf[ids] = 0.0
-        self.last_contact[ids] = False
         self.contact[ids] = False
