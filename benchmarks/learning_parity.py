@@ -14,13 +14,12 @@ beside ``--out``) draws the episode-length curves.
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 
 import numpy as np
 from machine import write_results
 
-from vmts.training.metrics_csv import open_metrics
+from vmts.evaluation.curves import read_metrics as vmts_read_metrics
 
 
 def read_metrics(run: Path) -> dict[str, np.ndarray]:
@@ -28,10 +27,9 @@ def read_metrics(run: Path) -> dict[str, np.ndarray]:
     files = sorted(run.glob("**/metrics.csv*"), key=lambda p: p.parent)
     if not files:
         raise SystemExit(f"no metrics.csv under {run}")
-    with open_metrics(files[-1]) as f:
-        rows = list(csv.DictReader(f))
+    m = vmts_read_metrics(files[-1].parent)
     keys = ("iteration", "mean_episode_length_s", "collect_s", "learn_s", "samples_per_s")
-    return {k: np.array([float(r[k]) for r in rows]) for k in keys}
+    return {k: np.array(m[k]) for k in keys}
 
 
 def summarize(m: dict[str, np.ndarray], window: int) -> dict:

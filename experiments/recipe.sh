@@ -9,7 +9,8 @@ METHOD=${METHOD:-vmts_teacher}
 MINUTES=${MINUTES:-120}
 OUT=${OUT:-results/teachers/recipe/$METHOD}
 VMTS=${VMTS:-vmts}
-last=$(ls "$OUT"/model_*.pt 2> /dev/null | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2)
+newest() { ls "$OUT"/model_*.pt 2> /dev/null | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2; }
+last=$(newest)
 if [ -z "$last" ]; then
   $VMTS train --preset cpu_terrain --method "$METHOD" --max-iterations 100000 --max-minutes "$MINUTES" \
     --log-root logs/recipe --experiment "$METHOD"
@@ -29,6 +30,6 @@ print(list(csv.DictReader(f))[-1]['wall_s'])" "$OUT")
     $VMTS train --resume "$last" --max-iterations 100000 --max-minutes "$left"
   fi
 fi
-last=$(ls "$OUT"/model_*.pt | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2)
+last=$(newest)
 $VMTS plot --run "$OUT"
 $VMTS eval --checkpoint "$last" --protocol paper --output "$OUT/eval_paper.json"

@@ -7,8 +7,8 @@ python benchmarks/gpu/report.py train RUN_ROOT OUT.json
 
 from __future__ import annotations
 
-import csv
 import json
+import math
 import platform
 import statistics
 import sys
@@ -70,30 +70,29 @@ def junit(xml_path: Path) -> dict:
 
 def train(run_root: Path) -> dict:
     """Iterations, wall time and samples/s (median and range after the first iteration) of the newest run."""
-    files = sorted(run_root.glob("**/metrics.csv"), key=lambda p: p.stat().st_mtime)
-    if not files:
-        raise SystemExit(f"no metrics.csv under {run_root}")
-    with open(files[-1], newline="") as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
-        raise SystemExit(f"{files[-1]} has no rows")
-    rate = [float(r["samples_per_s"]) for r in rows[1:]] or [float(rows[0]["samples_per_s"])]
-    config = json.loads((files[-1].parent / "config.json").read_text())
-    ended = rows[-1].get("mean_episode_length_s") not in (None, "", "nan")  # no episode ended: no length
+    from vmts.evaluation.curves import read_metrics  # the project's reader (src/ is on PYTHONPATH)
+
+    runs = sorted((p.parent for p in run_root.glob("**/config.json")), key=lambda p: p.stat().st_mtime)
+    if not runs:
+        raise SystemExit(f"no run folder under {run_root}")
+    m = read_metrics(runs[-1])
+    rate = m["samples_per_s"][1:] or m["samples_per_s"]
+    config = json.loads((runs[-1] / "config.json").read_text())
+    length = m["mean_episode_length_s"][-1] if "mean_episode_length_s" in m else math.nan
     return {
-        "run": str(files[-1].parent),
+        "run": str(runs[-1]),
         "method": config["method"],
         "num_envs": config["env"]["num_envs"],
         "terrain": config["env"]["terrain"]["kind"],
         "device": config["device"],
-        "iterations": int(float(rows[-1]["iteration"])),
-        "wall_s": float(rows[-1]["wall_s"]),
+        "iterations": int(m["iteration"][-1]),
+        "wall_s": m["wall_s"][-1],
         "samples_per_s_median": statistics.median(rate),
         "samples_per_s_min": min(rate),
         "samples_per_s_max": max(rate),
-        "collect_s_median": statistics.median(float(r["collect_s"]) for r in rows),
-        "learn_s_median": statistics.median(float(r["learn_s"]) for r in rows),
-        "mean_episode_length_s_last": float(rows[-1]["mean_episode_length_s"]) if ended else None,
+        "collect_s_median": statistics.median(m["collect_s"]),
+        "learn_s_median": statistics.median(m["learn_s"]),
+        "mean_episode_length_s_last": None if math.isnan(length) else length,  # None: no episode ended yet
     }
 
 
