@@ -273,8 +273,26 @@ def test_action_strip_draws_frames_actions_and_feet():
 
     frames = [np.full((30, 40, 3), 50 * k, np.uint8) for k in range(4)]
     image = action_strip(frames, [0.0, 0.1, 0.2, 0.3], 0.02, [[0.1] * 6] * 20, [[0.01, 0.02]] * 20, "title")
+    barred = action_strip(frames, [0.0, 0.1, 0.2, 0.3], 0.02, [[0.1] * 6] * 20, [[0.01, 0.02]] * 20, "t", (0.4, 0.9))
+    assert barred.shape == image.shape and not np.array_equal(barred, image)  # the colour bar is drawn
     assert image.ndim == 3 and image.shape[2] == 3 and image.dtype == np.uint8
     assert image.shape[0] > 300 and image.shape[1] > 600
+
+
+def test_depth_colour_scale_spans_what_the_camera_saw():
+    """The scale is the 1st-99th percentile of the returns (misses at far_m left out), at least 5 cm."""
+    from vmts.evaluation.depth_video import colorize_depth, depth_range_m
+
+    seen = np.arange(1, 102, dtype=float).reshape(1, 101) / 100  # 0.01 .. 1.01 m
+    frame = np.concatenate([seen, np.full((1, 50), 2.0)], axis=1)  # 50 misses read as far_m = 2
+    lo, hi = depth_range_m([frame], far_m=2.0)
+    assert lo == pytest.approx(0.02) and hi == pytest.approx(1.00)
+    assert depth_range_m([np.full((2, 2), 2.0)], far_m=2.0) == (0.0, 2.0)  # nothing seen: the full range
+    assert depth_range_m([np.full((2, 2), 0.5)], far_m=2.0) == pytest.approx((0.5, 0.55))
+    img = colorize_depth(np.array([[0.0, 0.5, 1.0, 3.0]]), 0.0, 1.0, height=2)
+    assert img.shape == (2, 8, 3) and img.dtype == np.uint8  # scaled by 2 in both directions
+    brightness = img[0, ::2].astype(int).sum(axis=1)
+    assert brightness[0] > brightness[1] > brightness[2] == brightness[3]  # near bright; beyond far = far
 
 
 def test_flat_ground_ablation_shows_the_plane_under_the_base():

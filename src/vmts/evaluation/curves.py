@@ -195,9 +195,9 @@ def plot_comparison(runs: tuple[str, ...], labels: tuple[str, ...], output: str 
     for ax, (x, title) in zip(
         axes,
         [
-            ("iteration", "terrain level (mean)"),
-            ("wall time (min)", "terrain level (mean)"),
-            ("iteration", "episode length (s)"),
+            ("iteration", "mean terrain level by iteration"),
+            ("wall time (min)", "mean terrain level by wall time"),
+            ("iteration", "mean episode length (s) by iteration"),
         ],
         strict=True,
     ):

@@ -1,10 +1,13 @@
 """``vmts depth``: a rollout on terrain, writing the depth images beside the rendered scene.
 
 Like the paper's simulation figure: the left half of each frame is the scene (offscreen MuJoCo),
-the right half the student's depth image (z-depth, colour-mapped, near = bright). Without an
-offscreen renderer only the depth images are written. The ``_strip.png`` beside the video is a
-depth + action strip: four frames in a row above the policy's six actions and the feet's heights
-above the ground over the rollout, the four frames' times marked.
+the right half the student's depth image (z-depth, colour-mapped, near = bright). One colour scale
+serves the whole rollout: the 1st to 99th percentile of the depths the camera saw (pixels without a
+return excluded), so that a step edge a few centimetres deep shows as a change of colour instead of a
+gradient over the camera's full range. Without an offscreen renderer only the depth images are
+written. The ``_strip.png`` beside the video is a depth + action strip: four frames in a row with the
+depth's colour bar (metres) above the policy's six actions and the feet's heights above the ground
+over the rollout, the four frames' times marked.
 """
 
 from __future__ import annotations
@@ -46,10 +49,31 @@ class DepthVideoCfg:
     seed: int = 0
 
 
-def _colorize(depth_m: np.ndarray, far_m: float, height: int) -> np.ndarray:
+DEPTH_CMAP = "magma_r"
+"""Colour map of the depth images: near = bright."""
+
+
+def depth_range_m(depths_m: list[np.ndarray], far_m: float) -> tuple[float, float]:
+    """(near, far) of the colour scale: the 1st and 99th percentile of the depths below ``far_m``.
+
+    Falls back to ``(0, far_m)`` when no pixel has a return; the span is at least 5 cm.
+    """
+    seen = np.concatenate([d[d < far_m].ravel() for d in depths_m]) if depths_m else np.zeros(0)
+    if seen.size == 0:
+        return 0.0, far_m
+    lo, hi = (float(v) for v in np.percentile(seen, [1, 99]))
+    return lo, max(hi, lo + 0.05)
+
+
+def colorize_depth(depth_m: np.ndarray, near_m: float, far_m: float, height: int) -> np.ndarray:
+    """[h, w] z-depth (m) -> [H, W, 3] uint8: ``near_m`` brightest, ``far_m`` and beyond darkest.
+
+    The image is scaled up by an integer factor to about ``height`` rows.
+    """
     import matplotlib
 
-    img = matplotlib.colormaps["magma"](1.0 - np.clip(depth_m / far_m, 0, 1))[..., :3]
+    t = np.clip((depth_m - near_m) / (far_m - near_m), 0.0, 1.0)
+    img = matplotlib.colormaps[DEPTH_CMAP](t)[..., :3]
     scale = max(1, height // depth_m.shape[0])
     img = np.kron(img, np.ones((scale, scale, 1)))
     return (img * 255).astype(np.uint8)
@@ -62,22 +86,30 @@ def action_strip(
     actions: list[list[float]],
     feet_m: list[list[float]],
     title: str,
+    depth_range: tuple[float, float] | None = None,
 ) -> np.ndarray:
-    """[H, W, 3] image: the frames in a row above the actions and foot clearances, frame times marked."""
+    """[H, W, 3] image: the frames in a row above the actions and foot clearances, frame times marked.
+
+    ``depth_range`` (near, far) in metres adds the depth images' colour bar beside the frames.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
 
     from vmts.robots.p1 import P1
 
     fig = plt.figure(figsize=(12, 6.5))
     grid = fig.add_gridspec(3, len(frames), height_ratios=[1.6, 1, 0.7])
+    frame_axes = []  # the frames' axes
     for k, (frame, t) in enumerate(zip(frames, times_s, strict=True)):
         ax = fig.add_subplot(grid[0, k])
         ax.imshow(frame)
         ax.set_title(f"t = {t:.1f} s", fontsize=9)
         ax.axis("off")
+        frame_axes.append(ax)
     time = np.arange(1, len(actions) + 1) * dt
     ax_a = fig.add_subplot(grid[1, :])
     for j, name in enumerate(P1.joint_names):
@@ -95,7 +127,12 @@ def action_strip(
         for t in times_s:
             ax.axvline(t, color="k", lw=0.8, ls=":")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 0.95 if depth_range is not None else 1, 1))
+    if depth_range is not None:  # beside the last frame, as tall as its image
+        cax = frame_axes[-1].inset_axes((1.03, 0.0, 0.04, 1.0))
+        bar = fig.colorbar(ScalarMappable(Normalize(*depth_range), DEPTH_CMAP), cax=cax)
+        bar.set_label("depth (m)", fontsize=8)
+        bar.ax.tick_params(labelsize=7)
     fig.canvas.draw()
     image = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
     plt.close(fig)
@@ -139,7 +176,7 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
     cam = env.camera
     width = int(cfg.height * 4 / 3)
     renderer = make_renderer(env.sim.model_of(0), width, cfg.height)
-    frames, frame_steps, actions, feet = [], [], [], []
+    scenes, depths, frame_steps, actions, feet = [], [], [], [], []
     obs = env.get_observations()
     for step in range(int(round(cfg.duration_s / env.dt))):
         action = policy(obs)
@@ -151,20 +188,30 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
         if step % cam.cfg.update_period_steps:
             continue
         frame_steps.append(step)
-        depth = _colorize(cam.latest[0].numpy(), cam.cfg.far_m, cfg.height)
+        depths.append(cam.latest[0].numpy().copy())
         if renderer is not None:
-            scene = _render(renderer, env)
+            scenes.append(_render(renderer, env))
+    env.close()
+    near_m, far_m = depth_range_m(depths, cam.cfg.far_m)
+    frames = []
+    for k, d in enumerate(depths):
+        depth = colorize_depth(d, near_m, far_m, cfg.height)
+        if renderer is not None:
             pad = np.zeros((cfg.height, depth.shape[1], 3), np.uint8)
             pad[: depth.shape[0]] = depth
-            frames.append(np.concatenate([scene, pad], axis=1))
-        else:
-            frames.append(depth)
-    env.close()
+            depth = np.concatenate([scenes[k], pad], axis=1)
+        frames.append(depth)
     picks = list(range(0, len(frames), max(1, len(frames) // 4)))[:4]
     strip_path = out.with_name(out.stem + "_strip.png")
     title = f"{train_cfg.method if train_cfg else 'zero action'} on {cfg.terrain_type}, level {cfg.level}"
     strip = action_strip(
-        [frames[i] for i in picks], [frame_steps[i] * env.dt for i in picks], env.dt, actions, feet, title
+        [frames[i] for i in picks],
+        [frame_steps[i] * env.dt for i in picks],
+        env.dt,
+        actions,
+        feet,
+        title,
+        depth_range=(near_m, far_m),
     )
     written = [write_video(out, frames, 10), write_image(strip_path, strip)]
     for p in written:

@@ -118,7 +118,7 @@ def draw_world(cfg: TerrainPictureCfg) -> Path:
         ax3.set_box_aspect((1, 1, max(0.15, (img.max() - img.min()) / size)))
         ax3.view_init(elev=35, azim=-60)
         ax3.set_axis_off()
-    atomic_write(out, lambda p: fig.savefig(p, dpi=80))
+    atomic_write(out, lambda p: fig.savefig(p, dpi=80, bbox_inches="tight", pad_inches=0.1))
     plt.close(fig)
     print(f"wrote {out}")
     return out
