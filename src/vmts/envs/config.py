@@ -16,6 +16,7 @@ from vmts.sensors.depth_camera import DepthCameraCfg
 from vmts.sensors.height_map import HeightMapCfg
 from vmts.terrain.categories import CATEGORY_MAPS
 from vmts.terrain.config import TerrainCfg, validate_terrain_cfg
+from vmts.validation import check_once
 
 
 @dataclass
@@ -250,6 +251,7 @@ def check_env_memory(num_envs: int, what: str = "env.num_envs") -> None:
         )
 
 
+@check_once
 def validate_env_cfg(cfg: EnvCfg) -> EnvCfg:
     """Check every value a user can set; raise ``ValueError`` naming the bad one.
 

@@ -31,13 +31,14 @@ from dataclasses import asdict, dataclass
 
 import torch
 
-from vmts.envs.config import EnvCfg, check_env_memory
+from vmts.envs.config import EnvCfg, check_env_memory, validate_env_cfg
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.errors import ConfigError
 from vmts.evaluation.policy import Policy, load_policy, load_train_cfg, zero_policy
 from vmts.evaluation.protocol import PROTOCOLS, aggregate_seeds, paper_placement, paper_terrain_cfg, robot_counts
 from vmts.outputs import atomic_write_text, check_output
 from vmts.training.config import TrainCfg
+from vmts.validation import check_once
 
 MAX_DURATION_S = 3600.0
 """Longest evaluation accepted (the paper's runs are 100 s)."""
@@ -79,6 +80,7 @@ class EvalCfg:
     """Write the JSON here as well as printing it."""
 
 
+@check_once
 def resolved(cfg: EvalCfg) -> EvalCfg:
     """``cfg`` with the protocol's defaults filled in and every value checked.
 
@@ -144,13 +146,21 @@ def eval_env_cfg(base: EnvCfg, cfg: EvalCfg, seed: int | None = None) -> EnvCfg:
 
 def make_eval_env(base: EnvCfg, cfg: EvalCfg, seed: int | None = None) -> LocomotionEnv:
     """The evaluation env of ``seed``: robots on the protocol's tiles (or on ``cfg.terrain_level``)."""
-    counts = robot_counts(base.terrain.proportions, resolved(cfg).num_envs) if cfg.protocol == "paper" else {}
-    env_cfg = eval_env_cfg(base, cfg, seed)
+    proportions = dict(base.terrain.proportions)  # training's shares, before the protocol's world replaces them
+    return build_eval_env(eval_env_cfg(base, cfg, seed), cfg, proportions)
+
+
+def build_eval_env(env_cfg: EnvCfg, cfg: EvalCfg, proportions: dict[str, float]) -> LocomotionEnv:
+    """The env of an evaluation config ``env_cfg`` (from :func:`eval_env_cfg`), its robots placed.
+
+    ``proportions`` are the training terrain's shares, which set the paper protocol's robots per type.
+    """
     env = LocomotionEnv(env_cfg, device="cpu")
     if cfg.protocol == "paper":
+        counts = robot_counts(proportions, resolved(cfg).num_envs)
         columns, levels = paper_placement(counts, env_cfg.terrain.num_levels, env.device)
         env.set_terrain_levels(levels, columns)
-    elif cfg.terrain_level >= 0 and base.terrain.kind != "flat":
+    elif cfg.terrain_level >= 0 and env_cfg.terrain.kind != "flat":
         env.place_on_level(cfg.terrain_level)
     return env
 
@@ -250,9 +260,12 @@ def evaluate(cfg: EvalCfg) -> dict:
     seeds = [cfg.seed + k for k in range(cfg.num_seeds)]
     runs: dict[str, list[dict]] = {"policy": [], "zero_action": []}
     for seed in seeds:
-        runs["policy"].append(_run(cfg, train_cfg, data, seed, zero_action=False))
+        env_cfg = copy.deepcopy(checked)  # the seed is the only difference between the seeds' envs
+        env_cfg.seed = seed
+        validate_env_cfg(env_cfg)  # once: the policy's and the zero action's envs are copies of it
+        runs["policy"].append(_run(cfg, train_cfg, data, env_cfg, zero_action=False))
         if cfg.zero_action_baseline:
-            runs["zero_action"].append(_run(cfg, train_cfg, data, seed, zero_action=True))
+            runs["zero_action"].append(_run(cfg, train_cfg, data, env_cfg, zero_action=True))
     result: dict = {
         "checkpoint": cfg.checkpoint,
         "iteration": int(data["iter"]),
@@ -275,9 +288,9 @@ def evaluate(cfg: EvalCfg) -> dict:
     return result
 
 
-def _run(cfg: EvalCfg, train_cfg: TrainCfg, data: dict, seed: int, zero_action: bool) -> dict:
-    """One rollout of the checkpoint's policy (or of the zero action) in the env of ``seed``."""
-    env = make_eval_env(copy.deepcopy(train_cfg.env), cfg, seed)
+def _run(cfg: EvalCfg, train_cfg: TrainCfg, data: dict, env_cfg: EnvCfg, zero_action: bool) -> dict:
+    """One rollout of the checkpoint's policy (or of the zero action) in the evaluation env ``env_cfg``."""
+    env = build_eval_env(copy.deepcopy(env_cfg), cfg, train_cfg.env.terrain.proportions)
     try:
         if cfg.depth == "flat" and not zero_action:
             show_flat_ground(env)

@@ -19,6 +19,7 @@ from dataclasses import dataclass, fields
 import torch
 
 from vmts.errors import ConfigError
+from vmts.validation import check_once
 
 
 @dataclass
@@ -62,6 +63,7 @@ D435I = DepthArtifactsCfg(
 lost, up to two holes, one frame in 20 late and one in 50 blank."""
 
 
+@check_once
 def validate_artifacts(cfg: DepthArtifactsCfg) -> DepthArtifactsCfg:
     """Check the values; raise ``ConfigError`` naming the bad one."""
     for name in ("invalid_pixel_prob", "edge_dropout_prob", "dropped_frame_prob", "blank_frame_prob"):

@@ -33,6 +33,7 @@ from vmts.robots.p1 import P1
 from vmts.rotations import quat_rotate
 from vmts.sensors.depth_artifacts import DepthArtifactsCfg, depth_noise_std, no_return_mask, validate_artifacts
 from vmts.sensors.raycaster import MeshRaycaster
+from vmts.validation import check_once
 
 
 @dataclass
@@ -85,6 +86,7 @@ MAX_FRAMES = 8
 """Most depth frames one observation stacks."""
 
 
+@check_once
 def validate_depth_cfg(cfg: DepthCameraCfg) -> DepthCameraCfg:
     """Check the camera values; raise ``ValueError`` naming the bad one."""
     for name, lo, hi in (("width", 4, 1024), ("height", 4, 1024)):

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass, field
 
 from vmts.errors import ConfigError
+from vmts.validation import check_once
 
 TERRAIN_TYPES: tuple[str, ...] = (
     "plane",
@@ -125,6 +126,7 @@ a MuJoCo model and a height grid; the bound keeps a typo (``num_levels 1000000``
 for minutes instead of failing at once."""
 
 
+@check_once
 def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
     """Check the terrain values; raise ``ValueError`` naming the bad one."""
     if cfg.kind not in ("flat", "curriculum"):

@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass, field
 
 from vmts.envs.config import EnvCfg, validate_env_cfg
 from vmts.errors import ConfigError
+from vmts.validation import check_once
 
 
 @dataclass
@@ -250,6 +251,7 @@ def preset(name: str) -> TrainCfg:
     return copy.deepcopy(PRESETS[name]())
 
 
+@check_once
 def validate_train_cfg(cfg: TrainCfg) -> TrainCfg:
     """Check the run's values; raise ``ValueError`` naming the bad one.
 
