@@ -63,7 +63,7 @@ def test_eval_world_keeps_types_difficulties_and_obstacle_density():
     assert world.difficulty(0) == pytest.approx(train.difficulty(3))
     assert world.difficulty(1) == pytest.approx(train.difficulty(6))
     # 20 obstacles on 64 - 4 m^2 of an 8 m tile -> 20 * (48^2 - 4) / 60 = 766.7 on a 48 m tile
-    assert world.tile_size_m == 48.0 and world.num_obstacles == 767
+    assert world.tile_size_m == 48.0 and world.types.obstacles.count == 767
     some = paper_terrain_cfg(TerrainCfg(kind="curriculum", proportions={"rough": 1.0, "stairs_down": 2.0}))
     assert some.num_cols == 2 and column_types(some) == [3, 5]
 

@@ -115,8 +115,9 @@ def test_base_height_is_smooth_across_a_stair_edge():
     cfg = TerrainCfg(kind="curriculum", proportions={"stairs_down": 1.0}, num_cols=1, max_init_level=0)
     terrain = TileTerrain(cfg, 1, "cpu", torch.Generator().manual_seed(0))
     terrain.levels[:] = cfg.num_levels - 1
-    h = cfg.step_min_m + (cfg.step_max_m - cfg.step_min_m) * cfg.difficulty(cfg.num_levels - 1)
-    n = int((cfg.tile_size_m / 2 - 0.5 - cfg.platform_half_m) // cfg.step_width_m)
+    st = cfg.types.stairs_down
+    h = st.step_min_m + (st.step_max_m - st.step_min_m) * cfg.difficulty(cfg.num_levels - 1)
+    n = int((cfg.tile_size_m / 2 - 0.5 - cfg.platform_half_m) // st.step_width_m)
     pts = grid_points(HeightMapCfg())
     quat = torch.tensor([[1.0, 0.0, 0.0, 0.0]])
 

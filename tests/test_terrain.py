@@ -12,7 +12,8 @@ from vmts.sim.scene import build_tile_models
 from vmts.sim.worlds import array_names, layout_key
 from vmts.terrain import TERRAIN_TYPES, TerrainCfg, TileTerrain, validate_terrain_cfg
 from vmts.terrain.curriculum import update_levels
-from vmts.terrain.generator import MIN_Z_RANGE_M, column_types, generate_tiles
+from vmts.terrain.generator import column_types, generate_tiles
+from vmts.terrain.tile import MIN_Z_RANGE_M
 
 
 def small_cfg(**kw):
@@ -96,9 +97,10 @@ def test_stair_risers_are_vertical(world):
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     cfg = terrain.cfg
-    h = cfg.step_min_m + (cfg.step_max_m - cfg.step_min_m) * cfg.difficulty(2)
-    n = int((cfg.tile_size_m / 2 - 0.5 - cfg.platform_half_m) // cfg.step_width_m)
-    outer = cfg.platform_half_m + (n - 1) * cfg.step_width_m  # lowest step's edge
+    st = cfg.types.stairs_down
+    h = st.step_min_m + (st.step_max_m - st.step_min_m) * cfg.difficulty(2)
+    n = int((cfg.tile_size_m / 2 - 0.5 - cfg.platform_half_m) // st.step_width_m)
+    outer = cfg.platform_half_m + (n - 1) * st.step_width_m  # lowest step's edge
     geom = np.zeros(1, np.int32)
     for z in (0.2 * h, 0.5 * h, 0.8 * h):  # horizontal rays along -x into the first riser
         dist = mujoco.mj_ray(model, data, np.array([3.9, 0.3, z]), np.array([-1.0, 0.0, 0.0]), None, 1, 1, geom)
@@ -114,8 +116,9 @@ def test_column_types_follow_proportions():
 def test_top_level_reaches_paper_claims():
     cfg = TerrainCfg(kind="curriculum")
     d = cfg.difficulty(cfg.num_levels - 1)
-    assert cfg.step_min_m + (cfg.step_max_m - cfg.step_min_m) * d >= 0.15
-    assert math.degrees(math.atan(cfg.max_slope * d)) >= 30.0
+    st = cfg.types.stairs_up
+    assert st.step_min_m + (st.step_max_m - st.step_min_m) * d >= 0.15
+    assert math.degrees(math.atan(cfg.types.slope_up.max_slope * d)) >= 30.0
 
 
 def test_curriculum_promote_demote():
@@ -189,8 +192,10 @@ def test_bad_terrain_values():
         validate_terrain_cfg(TerrainCfg(tile_size_m=3.0))
     with pytest.raises(ValueError, match="num_levels must be an integer >= 1, got 0"):
         validate_terrain_cfg(TerrainCfg(num_levels=0))
-    with pytest.raises(ValueError, match="rough_res_m 0.25 must be a multiple of horizontal_res_m 0.1"):
-        validate_terrain_cfg(TerrainCfg(rough_res_m=0.25))
+    rough = TerrainCfg()
+    rough.types.rough.res_m = 0.25
+    with pytest.raises(ValueError, match=r"terrain.types.rough.res_m 0.25 must be a multiple of horizontal_res_m 0.1"):
+        validate_terrain_cfg(rough)
     with pytest.raises(ValueError, match="unknown terrain kind 'moon'"):
         validate_terrain_cfg(TerrainCfg(kind="moon"))
 
@@ -226,7 +231,7 @@ def test_obstacles_spread_evenly_over_the_four_sides():
     cfg = small_cfg(proportions={"obstacles": 1.0})
     for tile in generate_tiles(cfg):
         groups = tile.box_groups
-        assert np.bincount(groups, minlength=4).tolist() == [cfg.num_obstacles // 4] * 4
+        assert np.bincount(groups, minlength=4).tolist() == [cfg.types.obstacles.count // 4] * 4
         cx, cy = tile.boxes[:, 0], tile.boxes[:, 1]
         side = np.where(np.abs(cy) >= np.abs(cx), np.where(cy > 0, 0, 1), np.where(cx > 0, 2, 3))
         assert np.array_equal(side, groups)
@@ -315,3 +320,36 @@ def test_every_category_map_covers_every_terrain_type():
         check_category_maps({"paper": (0, 1, 1, 2, 3, 3)}, CATEGORY_NAMES)
     with pytest.raises(ConfigError, match="a category without a name"):
         check_category_maps({"paper": (0, 1, 1, 2, 3, 3, 4)}, CATEGORY_NAMES)
+
+
+def test_old_flat_terrain_fields_move_to_their_tile_types():
+    """A checkpoint from before the per-type configs loads with its values in the types' fields."""
+    from vmts.terrain.config import upgrade_terrain_dict
+    from vmts.training.cfg_io import from_dict
+
+    old = {"kind": "curriculum", "max_slope": 0.4, "rough_res_m": 0.3, "step_max_m": 0.15, "num_obstacles": 8}
+    cfg = from_dict(TerrainCfg, upgrade_terrain_dict(old))
+    assert cfg.kind == "curriculum"
+    assert cfg.types.slope_up.max_slope == cfg.types.slope_down.max_slope == 0.4
+    assert cfg.types.rough.res_m == 0.3 and cfg.types.rough.min_m == 0.02  # unset: the default
+    assert cfg.types.stairs_up.step_max_m == cfg.types.stairs_down.step_max_m == 0.15
+    assert cfg.types.obstacles.count == 8
+    new = {"kind": "flat", "types": {"rough": {"res_m": 0.4}}}
+    assert upgrade_terrain_dict(new) is new  # today's layout passes as it is
+
+
+def test_tile_type_parameters_are_checked_with_their_dotted_names():
+    cfg = TerrainCfg(kind="curriculum")
+    cfg.types.stairs_up.step_min_m = 0.3  # above step_max_m
+    with pytest.raises(ValueError, match=r"terrain.types.stairs_up.step_min_m 0.3 must be <= step_max_m 0.18"):
+        validate_terrain_cfg(cfg)
+    cfg = TerrainCfg(kind="curriculum")
+    cfg.types.obstacles.count = 0
+    with pytest.raises(ValueError, match=r"terrain.types.obstacles.count must be an integer >= 1, got 0"):
+        validate_terrain_cfg(cfg)
+    cfg.proportions["obstacles"] = 0.0  # a type the grid does not build is not checked
+    validate_terrain_cfg(cfg)
+    cfg = TerrainCfg(kind="curriculum")
+    cfg.types.slope_down.max_slope = -0.1
+    with pytest.raises(ValueError, match=r"terrain.types.slope_down.max_slope must be a number >= 0, got -0.1"):
+        validate_terrain_cfg(cfg)

@@ -101,7 +101,7 @@ def paper_terrain_cfg(
     cfg.max_init_level = None
     platform = (2 * train.platform_half_m) ** 2
     area = (tile_size_m**2 - platform) / (train.tile_size_m**2 - platform)
-    cfg.num_obstacles = max(1, round(train.num_obstacles * area))
+    cfg.types.obstacles.count = max(1, round(train.types.obstacles.count * area))
     cfg.tile_size_m = tile_size_m
     return validate_terrain_cfg(cfg)
 

@@ -5,25 +5,36 @@ from __future__ import annotations
 import torch
 
 from vmts.errors import ConfigError
-from vmts.terrain.config import TERRAIN_TYPES
+from vmts.terrain.tile_types import PAPER_CATEGORIES, TERRAIN_TYPES, TileTypesCfg
+
+CATEGORY_NAMES: dict[str, tuple[str, ...]] = {
+    "types": TERRAIN_TYPES,
+    "paper": PAPER_CATEGORIES,
+}
+"""Names of the categories of each map, in category order."""
+
+
+def _paper_map() -> tuple[int, ...]:
+    """Each type's ``paper_category`` as its index in ``PAPER_CATEGORIES``."""
+    cats = {t: TileTypesCfg().of(t).paper_category for t in TERRAIN_TYPES}
+    unknown = {t: c for t, c in cats.items() if c not in PAPER_CATEGORIES}
+    if unknown:
+        raise ConfigError(f"tile types {unknown} name a paper_category that is not one of {list(PAPER_CATEGORIES)}")
+    return tuple(PAPER_CATEGORIES.index(c) for c in cats.values())
+
 
 CATEGORY_MAPS: dict[str, tuple[int, ...]] = {
-    "types": (0, 1, 2, 3, 4, 5, 6),
-    "paper": (0, 1, 1, 2, 3, 3, 3),
+    "types": tuple(range(len(TERRAIN_TYPES))),
+    "paper": _paper_map(),
 }
 """Terrain category of each tile type (``TERRAIN_TYPES`` order), per ``env.terrain_categories``.
 
 "types": one category per type (7). "paper": the paper's 4 categories plane / slope / rough /
-stairs; slopes up and down are "slope", stairs up and down are "stairs", and the discrete obstacles
-are read as "stairs" too: like stairs they are box edges that the feet must clear (rough ground is
-a continuous surface). Flat ground (``terrain.kind = "flat"``) is category 0, "plane".
+stairs, each type's ``paper_category`` (``vmts.terrain.tile_types``): slopes up and down are
+"slope", stairs up and down are "stairs", and the discrete obstacles are read as "stairs" too: like
+stairs they are box edges that the feet must clear (rough ground is a continuous surface). Flat
+ground (``terrain.kind = "flat"``) is category 0, "plane".
 """
-
-CATEGORY_NAMES: dict[str, tuple[str, ...]] = {
-    "types": TERRAIN_TYPES,
-    "paper": ("plane", "slope", "rough", "stairs"),
-}
-"""Names of the categories of each map, in category order."""
 
 
 def check_category_maps(maps: dict[str, tuple[int, ...]], names: dict[str, tuple[str, ...]]) -> None:

@@ -6,20 +6,8 @@ import math
 from dataclasses import dataclass, field
 
 from vmts.errors import ConfigError
+from vmts.terrain.tile_types import TERRAIN_TYPES, TileTypesCfg
 from vmts.validation import check_once
-
-TERRAIN_TYPES: tuple[str, ...] = (
-    "plane",
-    "slope_up",
-    "slope_down",
-    "rough",
-    "stairs_up",
-    "stairs_down",
-    "obstacles",
-)
-"""Known tile types. "up"/"down" are seen from the spawn point at the tile centre: on
-``slope_up`` / ``stairs_up`` the ground rises as the robot walks out (the centre is a pit), on
-``slope_down`` / ``stairs_down`` it falls (the centre is a hill or pyramid)."""
 
 
 def _default_proportions() -> dict[str, float]:
@@ -39,18 +27,9 @@ class TerrainCfg:
     """The world: a grid of tiles, rows = difficulty levels, columns = types by proportion.
 
     Difficulty of row r is d = r / (num_levels - 1) in [0, 1] (d = 0 for a single level), so the
-    top row reaches the maxima below, or ``difficulties[r]`` where those are given. Per type, as a function of d:
-
-    - slope_*: pyramid slope, rise/run = ``max_slope * d`` (0.6 -> 31 deg at the top level) from a
-      2 m central platform out to 0.5 m before the tile edge;
-    - rough: uniform height noise +-(``rough_min_m`` + (``rough_max_m`` - ``rough_min_m``) d) on a
-      ``rough_res_m`` vertex grid (legged_gym draws its noise on a 0.2 m grid and interpolates it
-      linearly), faded out over the 0.5 m next to the tile edge;
-    - stairs_*: concentric square steps of ``step_width_m`` and height
-      ``step_min_m`` + (``step_max_m`` - ``step_min_m``) d (0.05 -> 0.18 m), as boxes so that risers
-      are vertical;
-    - obstacles: ``num_obstacles`` boxes of height (0.5..1) x (0.05 + 0.15 d) m (up to 0.20 m) and
-      0.4-1.0 m sides, outside the central platform, spread evenly over the tile's four sides.
+    top row reaches each type's maxima, or ``difficulties[r]`` where those are given. What a type
+    builds at d, and its parameters, are its config in ``types`` (``vmts.terrain.tile_types``):
+    slopes up to 31 deg, rough ground of +-2-10 cm, stairs of 5-18 cm steps, obstacles up to 20 cm.
     """
 
     kind: str = "flat"
@@ -67,23 +46,12 @@ class TerrainCfg:
     """Seed of the generator (independent of the env seed)."""
     horizontal_res_m: float = 0.1
     """Vertex spacing of the height-query grid (every ground is exact on it)."""
-    rough_res_m: float = 0.2
-    """Vertex spacing of the rough ground's heightfield (a multiple of ``horizontal_res_m``)."""
     box_res_m: float = 0.05
     """Grid on which box edges are placed (stairs and obstacles)."""
     platform_half_m: float = 1.0
     """Half side of the flat central platform where robots spawn."""
-    max_slope: float = 0.6
-    """Rise/run of slopes at d = 1."""
-    rough_min_m: float = 0.02
-    rough_max_m: float = 0.10
-    step_min_m: float = 0.05
-    step_max_m: float = 0.18
-    step_width_m: float = 0.30
-    """Tread depth of stairs (legged_gym: 0.31 m, here on the 0.05 m box grid)."""
-    num_obstacles: int = 20
-    obstacle_max_m: float = 0.20
-    """Obstacle height at d = 1."""
+    types: TileTypesCfg = field(default_factory=TileTypesCfg)
+    """Each tile type's parameters (``--env.terrain.types.stairs-up.step-max-m 0.2``)."""
     curriculum: bool = True
     """Move robots between levels at reset (``vmts.terrain.curriculum``: promote a robot that lived its
     episode, left the tile's centre and tracked its commands; demote one credited < half its command)."""
@@ -152,21 +120,11 @@ def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
     cells = cfg.tile_size_m / res
     if not cfg.tile_size_m > 0 or abs(cells - round(cells)) > 1e-6:
         raise ConfigError(f"terrain.tile_size_m {cfg.tile_size_m!r} must be a positive multiple of {res} m")
-    rough = cfg.rough_res_m / res
-    if not rough >= 1 - 1e-6 or abs(rough - round(rough)) > 1e-6 or abs(cells / rough - round(cells / rough)) > 1e-6:
-        raise ConfigError(
-            f"terrain.rough_res_m {cfg.rough_res_m!r} must be a multiple of horizontal_res_m {res!r} "
-            f"that divides tile_size_m {cfg.tile_size_m!r}"
-        )
     if abs(res / box - round(res / box)) > 1e-6:
         raise ConfigError(f"terrain.box_res_m {box!r} must divide horizontal_res_m {res!r}")
-    needs_stairs = any(cfg.proportions.get(t, 0) > 0 for t in ("stairs_up", "stairs_down"))
-    min_tile = 2 * (cfg.platform_half_m + 2 * cfg.step_width_m + 0.5)
-    if needs_stairs and cfg.tile_size_m < min_tile:
-        raise ConfigError(
-            f"terrain.tile_size_m {cfg.tile_size_m} is too small for a staircase: it needs >= {min_tile} m "
-            f"(platform {2 * cfg.platform_half_m} m, two {cfg.step_width_m} m steps and a 0.5 m rim per side)"
-        )
+    for name in TERRAIN_TYPES:  # the types the grid builds check their parameters
+        if cfg.proportions.get(name, 0) > 0:
+            cfg.types.of(name).check(cfg, name)
     if cfg.promote_distance_m is not None and not (
         isinstance(cfg.promote_distance_m, int | float) and 0.0 < cfg.promote_distance_m <= 0.5 * cfg.tile_size_m
     ):
@@ -200,3 +158,35 @@ def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
             f"got {list(cfg.difficulties)}"
         )
     return cfg
+
+
+LEGACY_TYPE_FIELDS: dict[str, tuple[tuple[str, str], ...]] = {
+    "max_slope": (("slope_up", "max_slope"), ("slope_down", "max_slope")),
+    "rough_min_m": (("rough", "min_m"),),
+    "rough_max_m": (("rough", "max_m"),),
+    "rough_res_m": (("rough", "res_m"),),
+    "step_min_m": (("stairs_up", "step_min_m"), ("stairs_down", "step_min_m")),
+    "step_max_m": (("stairs_up", "step_max_m"), ("stairs_down", "step_max_m")),
+    "step_width_m": (("stairs_up", "step_width_m"), ("stairs_down", "step_width_m")),
+    "num_obstacles": (("obstacles", "count"),),
+    "obstacle_max_m": (("obstacles", "max_m"),),
+}
+"""Flat per-type fields of the terrain config before each type had its own, and where each went."""
+
+
+def upgrade_terrain_dict(stored: dict) -> dict:
+    """A stored terrain config (checkpoint, config.json) in today's layout.
+
+    The flat per-type fields of older checkpoints move into ``types`` (``LEGACY_TYPE_FIELDS``); a
+    current one is returned as is.
+    """
+    if not any(k in stored for k in LEGACY_TYPE_FIELDS):
+        return stored
+    out = {k: v for k, v in stored.items() if k not in LEGACY_TYPE_FIELDS}
+    types: dict[str, dict] = {name: dict(v) for name, v in out.get("types", {}).items()}
+    for old, places in LEGACY_TYPE_FIELDS.items():
+        if old in stored:
+            for name, key in places:
+                types.setdefault(name, {})[key] = stored[old]
+    out["types"] = types
+    return out

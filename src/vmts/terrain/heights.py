@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from vmts.errors import ConfigError
-from vmts.terrain.generator import Tile
+from vmts.terrain.tile import Tile
 
 
 def box_raster(tile: Tile, tile_size_m: float, res_m: float) -> np.ndarray:

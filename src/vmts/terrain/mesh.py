@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vmts.terrain.generator import Tile, frame_boxes
+from vmts.terrain.tile import Tile, frame_boxes
 
 _BOX_FACES = np.array(
     [

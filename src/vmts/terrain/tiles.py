@@ -17,9 +17,10 @@ import torch
 
 from vmts.terrain.config import TERRAIN_TYPES, TerrainCfg, validate_terrain_cfg
 from vmts.terrain.curriculum import update_levels
-from vmts.terrain.generator import Tile, column_types, frame_boxes, generate_tiles, hfield_data
+from vmts.terrain.generator import column_types, generate_tiles
 from vmts.terrain.heights import TileHeights, box_raster
 from vmts.terrain.mesh import tile_mesh
+from vmts.terrain.tile import Tile, frame_boxes, hfield_data
 
 
 class TileTerrain:

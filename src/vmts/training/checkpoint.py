@@ -152,7 +152,8 @@ def load_train_cfg(checkpoint: str | Path) -> tuple[TrainCfg, dict]:
     Checkpoints written before the method registry hold no method: they are ``blind``; those written
     before heading commands trained with uniform yaw-rate commands and keep them; those written before
     the paper's 4 gate categories and the gate's category prior keep the 7 tile types and no prior, and
-    those written before the tracking test of promotion keep legged_gym's half-tile promotion distance.
+    those written before the tracking test of promotion keep legged_gym's half-tile promotion distance,
+    and the flat per-type terrain fields of older ones move to their tile types' configs.
     """
     data = load_checkpoint(checkpoint)
     data.setdefault("_path", str(checkpoint))
@@ -161,12 +162,15 @@ def load_train_cfg(checkpoint: str | Path) -> tuple[TrainCfg, dict]:
 
 def train_cfg_of(data: dict) -> TrainCfg:
     """The training config of a loaded checkpoint (see :func:`load_train_cfg` for old checkpoints)."""
+    from vmts.terrain.config import upgrade_terrain_dict
     from vmts.training.cfg_io import from_dict
     from vmts.training.config import TrainCfg
     from vmts.training.methods import get_method
 
-    cfg = from_dict(TrainCfg, data["train_cfg"])
     stored = data["train_cfg"]
+    if "terrain" in stored.get("env", {}):  # older checkpoints: the tile types' parameters as flat fields
+        stored = {**stored, "env": {**stored["env"], "terrain": upgrade_terrain_dict(stored["env"]["terrain"])}}
+    cfg = from_dict(TrainCfg, stored)
     if "heading_command" not in stored.get("env", {}).get("commands", {}):
         cfg.env.commands.heading_command = False
     if "terrain_categories" not in stored.get("env", {}):
