@@ -9,17 +9,21 @@ from vmts.errors import ConfigError
 from vmts.terrain.tile_types import TERRAIN_TYPES, TileTypesCfg
 from vmts.validation import check_once
 
+DEFAULT_SHARES: dict[str, float] = {
+    "plane": 0.1,
+    "slope_up": 0.1,
+    "slope_down": 0.1,
+    "rough": 0.15,
+    "stairs_up": 0.2,
+    "stairs_down": 0.2,
+    "obstacles": 0.15,
+}
+"""Default share of the grid's columns per type; a type not named here has none until one is set."""
+
 
 def _default_proportions() -> dict[str, float]:
-    return {
-        "plane": 0.1,
-        "slope_up": 0.1,
-        "slope_down": 0.1,
-        "rough": 0.15,
-        "stairs_up": 0.2,
-        "stairs_down": 0.2,
-        "obstacles": 0.15,
-    }
+    """Every type's default share, so that each has its own option (``--env.terrain.proportions.rough``)."""
+    return {t: DEFAULT_SHARES.get(t, 0.0) for t in TERRAIN_TYPES}
 
 
 @dataclass
