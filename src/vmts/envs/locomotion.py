@@ -18,12 +18,12 @@ from vmts.envs.builders import make_backend, make_depth_camera, soft_joint_limit
 from vmts.envs.commands import heading_yaw_rate, sample_commands
 from vmts.envs.config import EnvCfg, validate_env_cfg
 from vmts.envs.events import due, episode_log, push_velocities
-from vmts.envs.feet import FeetTracker
-from vmts.envs.gait import gait_phase, gait_reference, phase_observation
+from vmts.envs.feet import FeetStep, FeetTracker
+from vmts.envs.gait import gait_phase, phase_observation
 from vmts.envs.nan_guard import finite_rows, sanitized
 from vmts.envs.randomization import sample_physics
+from vmts.envs.reward_inputs import gather_reward_inputs
 from vmts.envs.reward_terms import RewardSum
-from vmts.envs.rewards import RewardInputs
 from vmts.envs.rng import RngStreams
 from vmts.envs.spawn import spawn_lift
 from vmts.envs.terminations import base_height_over_ground, termination_causes
@@ -112,7 +112,7 @@ class LocomotionEnv(TerrainLevels, VecEnv):
         self._reset_envs(torch.arange(n, device=dev), curriculum=False)
         self._refresh_base_state(*self.sim.joint_state())
         self._update_heading_commands()
-        self.phase_obs = phase_observation(self._phase())
+        self.phase_obs = phase_observation(self.gait_phase())
         if self.camera is not None:  # [N, L, D]: D measured on the policy group, not kept by hand
             probe = torch.Generator(device=dev)  # not rng.noise: the camera must not shift the noise draws
             width = obs_lib.compute_group(self, self.obs_groups["policy"], probe).shape[1]
@@ -182,7 +182,7 @@ class LocomotionEnv(TerrainLevels, VecEnv):
             self.base_pos_w[:, :2] - self.last_base_xy, yaw, self.commands[:, :2], self.dt
         )
         self.commanded_m += torch.linalg.norm(self.commands[:, :2], dim=1) * self.dt
-        inputs = self._reward_inputs(state)
+        inputs = gather_reward_inputs(self, state, *self._advance_trackers(state))
         causes = termination_causes(
             self.cfg.termination, state.link_contact_force, self.projected_gravity_b, self.base_height
         )
@@ -208,7 +208,7 @@ class LocomotionEnv(TerrainLevels, VecEnv):
         self.last_base_xy = self.base_pos_w[:, :2].clone()
         self._resample_and_push()
         self._update_heading_commands()
-        self.phase_obs = phase_observation(self._phase())
+        self.phase_obs = phase_observation(self.gait_phase())
         self.last_joint_vel = self.joint_vel.clone()
         if self.camera is not None:  # just-reset envs were captured by the reset
             count = torch.where(dones, -1, self.episode_length_buf)
@@ -226,7 +226,8 @@ class LocomotionEnv(TerrainLevels, VecEnv):
         return obs, rewards, dones, self.extras
 
     # ------------------------------------------------------------------ state
-    def _phase(self) -> torch.Tensor:
+    def gait_phase(self) -> torch.Tensor:
+        """[N] each robot's gait phase in [0, 1) (the 0.5 s clock from its episode's start)."""
         return gait_phase(self.episode_length_buf.float() * self.dt, self.cfg.gait_period_s)
 
     def _refresh_base_state(self, qpos: torch.Tensor, qvel: torch.Tensor, ids: torch.Tensor | None = None) -> None:
@@ -253,48 +254,20 @@ class LocomotionEnv(TerrainLevels, VecEnv):
             self.ground_heights[ids] = self.terrain.height(pts, ids)
         self.base_height = base_height_over_ground(self.base_pos_w[:, 2], self.ground_heights)
 
-    def _reward_inputs(self, state: SimState) -> RewardInputs:
-        """Contact bookkeeping and everything the reward terms read."""
+    def _advance_trackers(self, state: SimState) -> tuple[torch.Tensor, FeetStep, torch.Tensor, torch.Tensor]:
+        """Advance what the step keeps for the next: the feet tracker, the base's last velocity and acceleration.
+
+        Returns the [N, 2] foot heights over the ground (m), the feet's step, and the [N, 2] base
+        acceleration of this step and of the last one (m/s^2).
+        """
         thr = self.cfg.rewards.contact_force_threshold_n
         foot_height = state.foot_pos_w[:, :, 2] - FOOT_RADIUS_M - self.terrain.height(state.foot_pos_w[:, :, :2])
         feet = self.feet.update(state.foot_force, foot_height, self.dt, thr)
-
-        stance_ref, swing_shape = gait_reference(self._phase())
-        foot_rel_w = state.foot_pos_w - self.base_pos_w[:, None, :]
-        quat2 = self.base_quat[:, None, :].expand(-1, 2, -1)
         lin_vel_xy = self.base_lin_vel_b[:, :2]
         lin_acc_xy = (lin_vel_xy - self.last_lin_vel_xy) / self.dt
-        inputs = RewardInputs(
-            base_lin_vel_b=self.base_lin_vel_b,
-            base_ang_vel_b=self.base_ang_vel_b,
-            projected_gravity_b=self.projected_gravity_b,
-            base_height_m=self.base_height,
-            joint_pos_rad=self.joint_pos,
-            joint_vel=self.joint_vel,
-            joint_acc=(self.joint_vel - self.last_joint_vel) / self.dt,
-            joint_torque=state.joint_torque,
-            actions=self.actions,
-            last_actions=self.last_actions,
-            commands=self.commands,
-            foot_pos_b=quat_rotate_inverse(quat2, foot_rel_w),
-            foot_height_m=foot_height,
-            foot_vel_w=state.foot_vel_w,
-            foot_force=state.foot_force,
-            foot_contact=feet.contact,
-            first_contact=feet.first_contact,
-            air_time_s=feet.air_time_s,
-            last_air_time_s=self.feet.last_air_time,
-            last_swing_height_m=self.feet.last_swing_height,
-            reference_stance=stance_ref,
-            foot_height_target_m=self.cfg.rewards.params.feet_height_max_m * swing_shape,
-            num_collisions=(state.link_contact_force > thr).sum(dim=1),
-            base_lin_acc_xy=lin_acc_xy,
-            last_base_lin_acc_xy=self.last_lin_acc_xy,
-            terminated=torch.zeros(self.num_envs, dtype=torch.bool, device=self.device),
-            joint_pos_limits=self.soft_joint_limits,
-        )
+        last_lin_acc_xy = self.last_lin_acc_xy
         self.last_lin_vel_xy, self.last_lin_acc_xy = lin_vel_xy.clone(), lin_acc_xy
-        return inputs
+        return foot_height, feet, lin_acc_xy, last_lin_acc_xy
 
     # ------------------------------------------------------------------ resets and events
     def _log_episodes(self, ids: torch.Tensor) -> None:
