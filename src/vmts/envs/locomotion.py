@@ -227,7 +227,7 @@ class LocomotionEnv(TerrainLevels, VecEnv):
 
     # ------------------------------------------------------------------ state
     def gait_phase(self) -> torch.Tensor:
-        """[N] each robot's gait phase in [0, 1) (the 0.5 s clock from its episode's start)."""
+        """[N] each robot's gait phase in [0, 1): its episode time over ``cfg.gait_period_s``."""
         return gait_phase(self.episode_length_buf.float() * self.dt, self.cfg.gait_period_s)
 
     def _refresh_base_state(self, qpos: torch.Tensor, qvel: torch.Tensor, ids: torch.Tensor | None = None) -> None:
