@@ -79,7 +79,7 @@ def check_output(path: str | Path, suffixes: tuple[str, ...], what: str, json_ke
     return p
 
 
-def atomic_write(path: str | Path, write: Callable[[Path], None]) -> Path:
+def atomic_write(path: str | Path, write: Callable[[Path], object]) -> Path:
     """Write a file through ``write(tmp)`` on a temporary path of the same suffix, then rename it.
 
     The folder is created if needed; on any error the temporary file is removed and the old file

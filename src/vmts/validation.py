@@ -28,7 +28,7 @@ def check_once(check: Callable[[C], C]) -> Callable[[C], C]:
     content, that is the config itself. Instances without a ``__dict__`` (slotted classes) are always
     checked.
     """
-    name = f"{check.__module__}.{check.__qualname__}"
+    name = f"{check.__module__}.{getattr(check, '__qualname__', repr(check))}"
 
     @functools.wraps(check)
     def wrapper(cfg: C) -> C:

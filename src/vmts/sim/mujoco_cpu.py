@@ -156,7 +156,8 @@ class MujocoCpuSim:
             self._ctrl[:] = np.where(use_old[..., None], self._ctrl[:, -1:, :], new[:, None, :])
         expected_time = self._state[:, 0] + self.decimation * self.model.opt.timestep
         queue = itertools.count()  # next() is atomic under the GIL: each chunk is taken once
-        helpers = [self._workers.submit(self._step_chunks, w, queue) for w in range(1, self.nthread)]
+        pool = self._workers
+        helpers = [] if pool is None else [pool.submit(self._step_chunks, w, queue) for w in range(1, self.nthread)]
         self._step_chunks(0, queue)
         for h in helpers:
             h.result()

@@ -17,8 +17,8 @@ OFFSCREEN_MAX = (1280, 720)
 class TerrainGeometry(Protocol):
     """What the scene builder needs from a terrain."""
 
-    def add_to_spec(self, spec: mujoco.MjSpec) -> None:
-        """Add the terrain's geoms to the world body of ``spec``."""
+    def add_to_spec(self, spec: mujoco.MjSpec, tile_id: int = 0) -> None:
+        """Add the terrain's geoms (of tile ``tile_id``, for a tile terrain) to the world body of ``spec``."""
 
 
 def build_scene(
@@ -33,10 +33,7 @@ def build_scene(
         if not timestep_s > 0:
             raise ConfigError(f"timestep_s must be > 0, got {timestep_s!r}")
         spec.option.timestep = timestep_s
-    if tile_id is None:
-        terrain.add_to_spec(spec)
-    else:
-        terrain.add_to_spec(spec, tile_id)  # type: ignore[call-arg]
+    terrain.add_to_spec(spec, 0 if tile_id is None else tile_id)
     light = spec.worldbody.add_light()
     light.pos = [0.0, 0.0, 5.0]
     light.dir = [0.0, 0.2, -1.0]

@@ -18,8 +18,8 @@ class FlatTerrain:
         self.device = torch.device(device)
         self.num_envs = num_envs
 
-    def add_to_spec(self, spec: mujoco.MjSpec) -> None:
-        """Add the ground plane (collides with the robot only, see p1.xml)."""
+    def add_to_spec(self, spec: mujoco.MjSpec, tile_id: int = 0) -> None:
+        """Add the ground plane (collides with the robot only, see p1.xml); one ground for every ``tile_id``."""
         g = spec.worldbody.add_geom()
         g.name = "ground"
         g.type = mujoco.mjtGeom.mjGEOM_PLANE

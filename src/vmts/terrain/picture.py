@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 import torch
@@ -18,6 +19,9 @@ from vmts.outputs import atomic_write, check_output
 from vmts.terrain.config import TERRAIN_TYPES, TerrainCfg, validate_terrain_cfg
 from vmts.terrain.generator import column_types
 from vmts.terrain.tiles import TileTerrain
+
+if TYPE_CHECKING:
+    from mpl_toolkits.mplot3d import Axes3D
 
 
 def _curriculum_cfg() -> TerrainCfg:
@@ -78,10 +82,10 @@ def draw_world(cfg: TerrainPictureCfg) -> Path:
     types = column_types(tc)
 
     fig = plt.figure(figsize=(19, 8))
-    ax = fig.add_axes([0.08, 0.1, 0.47, 0.8])
+    ax = fig.add_axes((0.08, 0.1, 0.47, 0.8))
     size = tc.tile_size_m
     vmin, vmax = float(np.percentile(world, 1)), float(np.percentile(world, 99))
-    im = ax.imshow(world, origin="lower", cmap="terrain", extent=[0, cols * size, 0, rows * size], vmin=vmin, vmax=vmax)
+    im = ax.imshow(world, origin="lower", cmap="terrain", extent=(0, cols * size, 0, rows * size), vmin=vmin, vmax=vmax)
     for c in range(1, cols):
         ax.axvline(c * size, color="k", lw=0.4)
     for r in range(1, rows):
@@ -98,7 +102,7 @@ def draw_world(cfg: TerrainPictureCfg) -> Path:
     for k, t in enumerate(shown):
         col = types.index(t)
         img = tile_height_image(terrain, level * cols + col, 0.1)
-        ax3 = fig.add_axes([0.58 + 0.105 * (k % 4), 0.52 - 0.42 * (k // 4), 0.11, 0.4], projection="3d")
+        ax3 = cast("Axes3D", fig.add_axes((0.58 + 0.105 * (k % 4), 0.52 - 0.42 * (k // 4), 0.11, 0.4), projection="3d"))
         n = img.shape[0]
         g = np.linspace(-size / 2, size / 2, n)
         gx, gy = np.meshgrid(g, g)

@@ -102,11 +102,12 @@ def observation_layout(env: LocomotionEnv) -> dict[str, list[list]]:
 
     layout = {name: [[t, k] for t, k in group_layout(env, group)] for name, group in env.obs_groups.items()}
     camera = getattr(env, "camera", None)
-    if camera is not None:  # the student's groups: image rows and columns, history frames and their size
+    history = getattr(env, "proprio_history", None)
+    if camera is not None and history is not None:  # the student's groups: image rows and columns, history frames
         layout["depth"] = [["rows", camera.cfg.height], ["cols", camera.cfg.width]]
         if camera.cfg.frames != 1:
             layout["depth"].append(["frames", camera.cfg.frames])
-        frames = env.proprio_history.shape[1:]
+        frames = history.shape[1:]
         layout["proprio_history"] = [["frames", int(frames[0])], ["frame", int(frames[1])]]
     return layout
 

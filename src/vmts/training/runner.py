@@ -10,6 +10,7 @@ import threading
 import time
 from datetime import datetime
 from pathlib import Path
+from typing import Any
 
 import torch
 from torch.utils.tensorboard import SummaryWriter
@@ -266,7 +267,7 @@ class Trainer:
                 self.writer.flush()  # metrics.csv is flushed row by row
         return last
 
-    def _catch_stop_signals(self) -> dict[int, object]:
+    def _catch_stop_signals(self) -> dict[int, Any]:
         """Install the stop handlers (main thread only); returns the handlers they replace."""
         if threading.current_thread() is not threading.main_thread():
             return {}

@@ -10,7 +10,7 @@ played and exported without the teacher file.
 from __future__ import annotations
 
 import copy
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 from vmts.errors import ConfigError
 from vmts.training.checkpoint import (
@@ -26,6 +26,7 @@ from vmts.training.methods import METHODS, get_method
 if TYPE_CHECKING:
     from vmts.algorithms.distillation import BarlowTwinsDistillation
     from vmts.envs.locomotion import LocomotionEnv
+    from vmts.policies.student import DepthStudent
 
 STUDENT_NUM_ENVS = 256
 """Robots of a student run (each renders a depth image; the paper's students use fewer envs than teachers)."""
@@ -84,7 +85,7 @@ def load_teacher(alg: BarlowTwinsDistillation, env: LocomotionEnv, cfg: TrainCfg
     check_compatible(data, path, m.teacher_method, env, get_method(m.teacher_method).actor_groups)
     alg.load(data, {"teacher": True}, strict=True)
     if cfg.student.init_from_teacher:
-        alg.get_policy().init_head_from(alg.teacher)
+        cast("DepthStudent", alg.get_policy()).init_head_from(alg.teacher)  # rsl_rl types it as an MLPModel
 
 
 def _teacher_checkpoint(method: str, path: str) -> tuple[TrainCfg, dict]:
