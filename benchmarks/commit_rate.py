@@ -24,7 +24,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from machine import write_results
+from vmts.measurements import default_out, write_results
 
 REPO = Path(__file__).resolve().parents[1]
 LINE = re.compile(r"collect ([0-9.]+)s, learn ([0-9.]+)s")
@@ -58,7 +58,7 @@ def main() -> None:
     ap.add_argument("--iters", type=int, default=10)
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--train-args", default="", help="more options of vmts train, one string")
-    ap.add_argument("--out", default="")
+    ap.add_argument("--out", default=default_out(__file__))
     args = ap.parse_args()
     if args.iters < 3:
         ap.error(f"--iters must be >= 3 (the first two are warm-up), got {args.iters}")

@@ -20,8 +20,8 @@ import time
 from pathlib import Path
 
 import torch
-from machine import write_results
 
+from vmts.measurements import default_out, write_results
 from vmts.training.checkpoint import load_checkpoint, train_cfg_of
 from vmts.training.runner import Trainer
 
@@ -67,7 +67,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("checkpoints", nargs="+")
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--out", default="logs/benchmarks/denormals.json")
+    ap.add_argument("--out", default=default_out(__file__))
     args = ap.parse_args()
     torch.set_num_threads(1)
     results = {}

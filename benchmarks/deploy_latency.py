@@ -24,7 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from machine import write_results
+from vmts.measurements import default_out, write_results
 
 POLICIES = {
     "vmts_student": ("results/students/vmts_student/model_600.pt", "sim"),
@@ -112,7 +112,7 @@ def measure(name: str, checkpoint: str, depth: str, seconds: float, domain: int)
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=60.0)
-    ap.add_argument("--out", default="")
+    ap.add_argument("--out", default=default_out(__file__))
     args = ap.parse_args()
     results = {}
     for name, (ckpt, _) in POLICIES.items():

@@ -12,18 +12,16 @@ actions at ``--student-envs`` envs.
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import time
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 
 import mujoco
 import numpy as np
 import torch
 
 from vmts.envs import EnvCfg, LocomotionEnv
+from vmts.measurements import default_out, write_results
 
 
 def student_cfg(n: int) -> EnvCfg:
@@ -80,14 +78,8 @@ def main() -> None:
     ap.add_argument("--envs", type=int, nargs="+", default=[64, 256, 1024])
     ap.add_argument("--student-envs", type=int, default=256)
     ap.add_argument("--reps", type=int, default=10)
-    ap.add_argument("--out", default="logs/benchmarks/depth_bench.json")
+    ap.add_argument("--out", default=default_out(__file__))
     args = ap.parse_args()
-    machine = {
-        "cpu": platform.processor() or platform.machine(),
-        "cores": os.cpu_count(),
-        "torch_threads": torch.get_num_threads(),
-    }
-    print(f"machine: {machine}")
     rows = []
     for n in args.envs:
         env = LocomotionEnv(student_cfg(n))
@@ -133,10 +125,7 @@ def main() -> None:
             f"student env ({n} envs, depth every {env.camera.cfg.update_period_steps} steps, legs {legs}): "
             f"{sps:.0f} policy steps/s"
         )
-    out = {"machine": machine, "rays": rows, "student_env": student}
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    write_results(args.out, vars(args), rays=rows, student_env=student)
 
 
 if __name__ == "__main__":

@@ -15,13 +15,12 @@ from __future__ import annotations
 
 import argparse
 import glob
-import json
 import time
 from pathlib import Path
 
 import torch
-from machine import machine_info
 
+from vmts.measurements import default_out, write_results
 from vmts.training.runner import build_algorithm_for
 from vmts.training.students import load_teacher, student_train_cfg
 
@@ -81,27 +80,20 @@ def main() -> None:
     ap.add_argument("--method", default="vmts_student")
     ap.add_argument("--envs", type=int, default=256)
     ap.add_argument("--iters", type=int, default=4)
-    ap.add_argument("--out", default="logs/benchmarks/distillation/run.json")
+    ap.add_argument("--out", default=default_out(__file__))
     args = ap.parse_args()
     if args.iters < 1 or args.envs < 1:
         raise SystemExit(f"--iters and --envs must be >= 1, got {args.iters}, {args.envs}")
     if not args.teacher:
         raise SystemExit("no teacher checkpoint: pass --teacher CKPT")
     r = measure(args.method, args.teacher, args.envs, args.iters)
-    out = {
-        "settings": {"num_envs": args.envs, "steps_per_env": 24, "iters": args.iters, "teacher": args.teacher},
-        "machine": machine_info(),
-        "result": r,
-    }
+    settings = {"num_envs": args.envs, "steps_per_env": 24, "iters": args.iters, "teacher": args.teacher}
     print(
         f"{r['method']}: {r['samples_per_s']} samples/s | per iteration: env {r['env_s']:.2f} s, "
         f"student act {r['student_act_s']:.2f} s, teacher label {r['teacher_label_s']:.2f} s, "
         f"update {r['update_s']:.2f} s"
     )
-    print(json.dumps(out["settings"]), json.dumps(out["machine"]))
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    write_results(args.out, settings, result=r)
 
 
 if __name__ == "__main__":

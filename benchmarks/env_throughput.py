@@ -17,11 +17,8 @@ from __future__ import annotations
 import argparse
 import csv
 import gc
-import json
 import os
-import platform
 import time
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -30,6 +27,7 @@ from mujoco import rollout
 
 from vmts.envs import EnvCfg, LocomotionEnv
 from vmts.envs.rewards import REWARD_TERMS
+from vmts.measurements import default_out, write_results
 from vmts.training.config import preset
 from vmts.training.runner import Trainer
 
@@ -118,19 +116,11 @@ def main() -> None:
     ap.add_argument("--envs", type=int, nargs="+", default=[256, 1024, 4096])
     ap.add_argument("--seconds", type=float, default=4.0, help="target wall time per measurement")
     ap.add_argument("--train-iters", type=int, default=8, help="PPO iterations per network size (>= 3)")
-    ap.add_argument("--out", default="logs/benchmarks/env_throughput.json")
+    ap.add_argument("--out", default=default_out(__file__))
     args = ap.parse_args()
     if args.train_iters < 3:
         ap.error(f"--train-iters must be >= 3 (the first 2 iterations are warm-up), got {args.train_iters}")
 
-    machine = {
-        "cpu": platform.processor() or platform.machine(),
-        "cores": os.cpu_count(),
-        "python": platform.python_version(),
-        "torch": torch.__version__,
-        "torch_threads": torch.get_num_threads(),
-    }
-    print(f"machine: {machine}")
     results = []
     for n in args.envs:
         gc.collect()
@@ -164,20 +154,8 @@ def main() -> None:
             f"(collect {t['collect_s']} s + update {t['update_s']} s per iteration, "
             f"update {100 * t['update_fraction']:.0f}%)"
         )
-    out = {
-        "settings": {
-            "decimation": 4,
-            "sim_dt_s": 0.005,
-            "reward_terms": len(REWARD_TERMS),
-            "train_iters": args.train_iters,
-        },
-        "machine": machine,
-        "env": results,
-        "training": training,
-    }
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    settings = {"decimation": 4, "sim_dt_s": 0.005, "reward_terms": len(REWARD_TERMS), "train_iters": args.train_iters}
+    write_results(args.out, settings, env=results, training=training)
 
 
 if __name__ == "__main__":

@@ -25,10 +25,10 @@ import time
 from pathlib import Path
 
 import torch
-from machine import machine_info
 from training_rate import timed_training
 
 from vmts.envs import EnvCfg, LocomotionEnv
+from vmts.measurements import default_out, machine_info
 from vmts.training.config import preset
 
 
@@ -106,12 +106,12 @@ def main() -> None:
     ap.add_argument("--sizes", nargs="+", type=int, default=None)
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--budget-s", type=float, default=0.0, help="start no new size after this many s (0: no limit)")
-    ap.add_argument("--out", default="")
+    ap.add_argument("--out", default=default_out(__file__))
     args = ap.parse_args()
     t_start = time.perf_counter()
     gpu = args.device.startswith("cuda")
     sizes = args.sizes or ([1024, 4096, 8192] if gpu else [8, 32])
-    out = args.out or ("results/gpu_bench.json" if gpu else "results/gpu_bench_cpu_device.json")
+    out = args.out  # written after each size, so that a run cut by its time limit keeps what it measured
     rows: list[dict] = []
     result = {
         "settings": {"device": args.device, "sizes": sizes, "seconds": args.seconds, "decimation": 4},

@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import argparse
 
-from machine import write_results
 from training_rate import timed_training
 
+from vmts.measurements import default_out, write_results
 from vmts.training.config import preset
 from vmts.training.methods import METHODS
 
@@ -45,7 +45,7 @@ def main() -> None:
     ap.add_argument("--iters", type=int, default=6)
     # the camera-free RL methods by default; PIE (a depth image per robot) with: --methods pie --envs 256
     ap.add_argument("--methods", nargs="+", default=[n for n, m in METHODS.items() if not m.depth_frames])
-    ap.add_argument("--out", default="logs/benchmarks/methods_bench.json")
+    ap.add_argument("--out", default=default_out(__file__))
     args = ap.parse_args()
     unknown = [m for m in args.methods if m not in METHODS and m not in VARIANTS]
     if unknown:

@@ -25,10 +25,10 @@ import argparse
 import json
 
 import torch
-from machine import write_results
 from update_cost import timed
 
 from vmts.envs.locomotion import LocomotionEnv
+from vmts.measurements import default_out, write_results
 from vmts.training.config import preset
 from vmts.training.methods import apply_method
 from vmts.training.runner import build_algorithm_for
@@ -60,7 +60,7 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=6144)
     ap.add_argument("--reps", type=int, default=20)
     ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--out", default="logs/benchmarks/routing_cost.json")
+    ap.add_argument("--out", default=default_out(__file__))
     args = ap.parse_args()
     if min(args.batch, args.reps, args.rounds) < 1:
         raise SystemExit(f"--batch, --reps and --rounds must be >= 1, got {args.batch}, {args.reps}, {args.rounds}")

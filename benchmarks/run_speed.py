@@ -17,9 +17,8 @@ import json
 import statistics
 from pathlib import Path
 
-from machine import write_results
-
 from vmts.evaluation.curves import read_metrics
+from vmts.measurements import default_out, write_results
 
 
 def window(text: str) -> tuple[int, int]:
@@ -63,7 +62,7 @@ def main() -> None:
         type=window,
         default=[(2, 500), (501, 1000), (1001, 1500), (1501, 2000), (2001, 2500), (2501, 3000)],
     )
-    ap.add_argument("--out", default="logs/benchmarks/run_speed.json")
+    ap.add_argument("--out", default=default_out(__file__))
     args = ap.parse_args()
     rows = [run_speed(r, args.windows) for r in args.runs]
     for r in rows:

@@ -24,11 +24,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import torch
-from machine import write_results
 from mujoco import rollout
 
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.evaluation.policy import load_policy, load_train_cfg
+from vmts.measurements import write_results
 
 VARIANTS: dict[str, dict[str, object]] = {
     "base": {},

@@ -20,9 +20,6 @@ Robots start on curriculum levels 0-5 and move with the curriculum as in trainin
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -31,6 +28,7 @@ import torch
 
 from vmts.envs import EnvCfg, LocomotionEnv
 from vmts.evaluation.policy import load_policy, load_train_cfg
+from vmts.measurements import default_out, write_results
 from vmts.sim import build_scene
 from vmts.terrain import TERRAIN_TYPES, TerrainCfg, TileTerrain
 from vmts.terrain.generator import generate_tiles
@@ -113,16 +111,10 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=5.0, help="timed seconds per regime and world")
     ap.add_argument("--policy", default=newest_checkpoint("results/terrain_blind"), help="checkpoint ('' = none)")
     ap.add_argument("--per-type", action=argparse.BooleanOptionalAction, default=True, help="rows per terrain type")
-    ap.add_argument("--out", default="logs/benchmarks/terrain_bench.json")
+    ap.add_argument("--out", default=default_out(__file__))
     args = ap.parse_args()
     if args.policy and not Path(args.policy).is_file():
         ap.error(f"--policy {args.policy!r} is not a file (pass --policy '' to skip the policy regime)")
-    machine = {
-        "cpu": platform.processor() or platform.machine(),
-        "cores": os.cpu_count(),
-        "torch_threads": torch.get_num_threads(),
-    }
-    print(f"machine: {machine}")
     print(f"settings: {args.envs} envs, {args.seconds} s per regime, policy {args.policy or 'none'}")
     cfg = TerrainCfg(kind="curriculum")
     t0 = time.perf_counter()
@@ -158,24 +150,22 @@ def main() -> None:
     }
     for key, value in ratios.items():
         print(f"curriculum / flat, {key.replace('_', ' ')}: {100 * value:.1f}%")
-    out = {
-        "settings": {
-            "num_envs": args.envs,
-            "seconds": args.seconds,
-            "policy": args.policy,
-            "world": [cfg.num_levels, cfg.num_cols],
-            "tile_m": cfg.tile_size_m,
-        },
-        "machine": machine,
-        "generation_s": round(gen_s, 3),
-        "compile_s": round(compile_s, 4),
-        "height_query_points_per_s": round(hq),
-        "worlds": rows,
-        "terrain_over_flat": ratios,
+    settings = {
+        "num_envs": args.envs,
+        "seconds": args.seconds,
+        "policy": args.policy,
+        "world": [cfg.num_levels, cfg.num_cols],
+        "tile_m": cfg.tile_size_m,
     }
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    write_results(
+        args.out,
+        settings,
+        generation_s=round(gen_s, 3),
+        compile_s=round(compile_s, 4),
+        height_query_points_per_s=round(hq),
+        worlds=rows,
+        terrain_over_flat=ratios,
+    )
 
 
 if __name__ == "__main__":

@@ -14,9 +14,6 @@ building and solving, and kinematics.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import time
 from pathlib import Path
 
@@ -24,6 +21,7 @@ import mujoco
 
 from vmts.envs import EnvCfg, LocomotionEnv
 from vmts.evaluation.policy import load_policy, load_train_cfg
+from vmts.measurements import default_out, write_results
 from vmts.terrain import TERRAIN_TYPES
 
 TIMERS = {
@@ -72,12 +70,11 @@ def main() -> None:
     ap.add_argument("--envs", type=int, default=64)
     ap.add_argument("--steps", type=int, default=20, help="timed physics steps per robot")
     ap.add_argument("--policy", default="results/terrain_blind/model_2096.pt")
-    ap.add_argument("--out", default="logs/benchmarks/terrain_timers.json")
+    ap.add_argument("--out", default=default_out(__file__))
     args = ap.parse_args()
     if not Path(args.policy).is_file():
         ap.error(f"--policy {args.policy!r} is not a file")
-    machine = {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count()}
-    print(f"machine: {machine}; {args.envs} robots x {args.steps} physics steps per world, policy {args.policy}")
+    print(f"{args.envs} robots x {args.steps} physics steps per world, policy {args.policy}")
     mujoco.set_mjcb_time(lambda: time.perf_counter() * 1e3)  # ms, MuJoCo's timer unit
     rows = {}
     try:
@@ -86,10 +83,7 @@ def main() -> None:
             print(f"  {world:12s} " + " ".join(f"{k} {v}" for k, v in r.items()))
     finally:
         mujoco.set_mjcb_time(None)
-    out = {"settings": vars(args), "machine": machine, "unit": "us per physics step", "worlds": rows}
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    write_results(args.out, vars(args), unit="us per physics step", worlds=rows)
 
 
 if __name__ == "__main__":

@@ -35,10 +35,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import torch
-from machine import write_results
 from mujoco import rollout
 
 from vmts.envs import locomotion
+from vmts.measurements import default_out, write_results
 from vmts.training.config import preset
 from vmts.training.runner import Trainer
 
@@ -229,7 +229,7 @@ def main(argv: list[str] | None = None, run: Callable[..., dict] = measure) -> N
     ap.add_argument("--profile-iters", type=int, default=3, help="iterations with timers around the parts")
     ap.add_argument("--raw-steps", type=int, default=60, help="policy steps of the raw MuJoCo measurement")
     ap.add_argument("--repeats", type=int, default=3, help="fresh trainers, one after another")
-    ap.add_argument("--out", default="")
+    ap.add_argument("--out", default=default_out(__file__))
     args = ap.parse_args(argv)
     for name in ("iters", "profile_iters", "raw_steps", "repeats"):
         if getattr(args, name) < 1:

@@ -21,10 +21,10 @@ import json
 import time
 
 import torch
-from machine import write_results
 from torch import nn
 
 from vmts.envs.locomotion import LocomotionEnv
+from vmts.measurements import default_out, write_results
 from vmts.policies.experts import ExpertLinear
 from vmts.training.config import preset
 from vmts.training.methods import METHODS, apply_method
@@ -104,7 +104,7 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=6144)
     ap.add_argument("--reps", type=int, default=20)
     ap.add_argument("--no-compile", action="store_true")
-    ap.add_argument("--out", default="logs/benchmarks/update_cost.json")
+    ap.add_argument("--out", default=default_out(__file__))
     args = ap.parse_args()
     unknown = [m for m in args.methods if m not in METHODS or METHODS[m].depth_frames or METHODS[m].is_student]
     if unknown:

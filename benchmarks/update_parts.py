@@ -17,8 +17,9 @@ import argparse
 import time
 
 import torch
-from machine import write_results
 from torch import nn
+
+from vmts.measurements import default_out, write_results
 
 
 def mlp(inputs: int, outputs: int) -> nn.Sequential:
@@ -61,7 +62,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--out", default="")
+    ap.add_argument("--out", default=default_out(__file__))
     args = ap.parse_args()
     if args.steps < 1 or args.repeats < 1:
         ap.error(f"--steps and --repeats must be >= 1, got {args.steps}, {args.repeats}")

@@ -62,7 +62,7 @@ class TerrainCfg:
     promote_distance_m: float | None = None
     """Distance (m) a robot must end from its spawn, and be credited along its commands, to be
     promoted; None = out of the flat centre, twice ``platform_half_m`` (legged_gym: half a tile,
-    which the paper's commands rarely carry a robot; see ``benchmarks/curriculum_rule.py``)."""
+    which the paper's commands rarely carry a robot; see ``analysis/curriculum_rule.py``)."""
     promote_tracking: float = 0.5
     """Share of its commanded distance a robot must be credited along the commands to be promoted
     (one half, the field's demotion line: ``vmts.terrain.curriculum``)."""

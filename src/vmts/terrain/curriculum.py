@@ -4,7 +4,7 @@ legged_gym (Rudin et al. 2022) and Isaac Lab promote a robot that ended more tha
 spawn and demote one whose straight-line distance from the spawn is below half the commanded
 distance. With this project's commands (the paper's ranges: at most 0.5 m/s forward, re-aimed every
 10 s, heading commands) a robot that tracks every command perfectly ends past half an 8 m tile in
-only 36% of its episodes (``benchmarks/curriculum_rule.py``), so the curriculum holds competent
+only 36% of its episodes (``analysis/curriculum_rule.py``), so the curriculum holds competent
 walkers on easy rows; and with a yaw-rate command a perfect tracker walks an arc whose chord is
 far below its path length, so the straight-line test demotes robots for tracking well.
 
@@ -30,7 +30,7 @@ promoted or demoted, never held. A stricter share holds competent walkers back: 
 level 0, two committed VMTS teachers (778 and 1600 iterations; paper-protocol velocity errors
 0.19 m/s) are credited a median 0.68-0.69 and 0.73-0.75 of their asked distance, and would be
 promoted in 12-17% and 29-40% of their episodes at 3/4, in 60-63% and 65-67% at 1/2
-(``benchmarks/curriculum_policy.py``, ``results/teachers/curriculum_policy/``).
+(``analysis/curriculum_policy.py``, ``results/teachers/curriculum_policy/``).
 """
 
 from __future__ import annotations

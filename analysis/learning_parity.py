@@ -1,6 +1,6 @@
 """Learning curves and training speed of runs made with two versions of the code, side by side.
 
-Run:  python benchmarks/learning_parity.py --runs BEFORE_RUN_DIR AFTER_RUN_DIR [...] --labels before after [...]
+Run:  python analysis/learning_parity.py --runs BEFORE_RUN_DIR AFTER_RUN_DIR [...] --labels before after [...]
           [--out results/training_loop/learning_parity.json]
 
 Each run folder's ``metrics.csv`` (written by ``vmts train``) gives the mean episode length over
@@ -17,9 +17,9 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from machine import write_results
 
 from vmts.evaluation.curves import read_metrics as vmts_read_metrics
+from vmts.measurements import write_results
 
 
 def read_metrics(run: Path) -> dict[str, np.ndarray]:

@@ -1,6 +1,6 @@
 """How often can the terrain curriculum promote a robot? Ideal trackers under the real sampler and rule.
 
-Run:  python benchmarks/curriculum_rule.py [--robots 4000] [--seeds 3] [--out results/teachers/curriculum_rule.json]
+Run:  python analysis/curriculum_rule.py [--robots 4000] [--seeds 3] [--out results/teachers/curriculum_rule.json]
 
 A robot that tracks every command of the env's sampler exactly (no physics: see
 :func:`vmts.envs.commands.ideal_tracker_episodes`) walks 20 s episodes from the tile centre; the
@@ -29,10 +29,10 @@ from dataclasses import replace
 from pathlib import Path
 
 import torch
-from machine import machine_info
 
 from vmts.envs.commands import ideal_tracker_episodes
 from vmts.envs.config import CommandsCfg
+from vmts.measurements import machine_info
 from vmts.outputs import atomic_write_text
 from vmts.terrain import TerrainCfg
 from vmts.terrain.curriculum import update_levels

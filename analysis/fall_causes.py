@@ -2,11 +2,11 @@
 
 Run:  vmts eval --checkpoint RUN/model_1400.pt --terrain-level 6 --num-envs 140 --num-seeds 3 \\
           --output results/teachers/fall_causes/NAME_level6.json        (one per policy, ~2 min each)
-      python benchmarks/fall_causes.py --evals results/teachers/fall_causes/*_level6.json \\
+      python analysis/fall_causes.py --evals results/teachers/fall_causes/*_level6.json \\
           [--out results/teachers/fall_causes/table.md]
 
 Every eval JSON's ``fell_by_<cause>`` is the share of its robots that fell with that cause true
-(``vmts.envs.locomotion.TERMINATION_CAUSES``; a fall can have several, so the shares of a row can
+(``vmts.envs.terminations.TERMINATION_CAUSES``; a fall can have several, so the shares of a row can
 sum to more than the share that fell). Prints, per JSON (label: its file name up to ``_level``), the
 survival time, the share that fell and the share per cause over all robots, then survival (s) /
 share fallen by tilt per terrain type, with each JSON's settings.
@@ -18,7 +18,7 @@ import argparse
 import json
 from pathlib import Path
 
-from vmts.envs.locomotion import TERMINATION_CAUSES
+from vmts.envs.terminations import TERMINATION_CAUSES
 from vmts.outputs import atomic_write_text
 
 

@@ -1,6 +1,6 @@
 """Can the routing terms route the VMTS teacher's gate? The gate alone, on real observations.
 
-Run:  python benchmarks/gate_landscape.py [--steps 2000] [--seeds 0 1 2]
+Run:  python analysis/gate_landscape.py [--steps 2000] [--seeds 0 1 2]
           [--out results/teachers/routing/gate_landscape.json]
 
 It collects observations of the CPU-terrain preset's robots on the curriculum (1024 robots, 48 steps
@@ -23,9 +23,9 @@ import argparse
 import json
 
 import torch
-from machine import write_results
 
 from vmts.envs.locomotion import LocomotionEnv
+from vmts.measurements import write_results
 from vmts.policies.experts import batch_routing_information, gate_entropy, load_balance_loss
 from vmts.terrain.categories import CATEGORY_MAPS
 from vmts.training.config import preset
@@ -118,7 +118,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--out", default="logs/benchmarks/gate_landscape.json")
+    ap.add_argument("--out", default="logs/analysis/gate_landscape.json")
     args = ap.parse_args()
     if args.steps < 1:
         raise SystemExit(f"--steps must be >= 1, got {args.steps}")

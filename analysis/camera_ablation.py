@@ -1,6 +1,6 @@
 """Does the student use its camera? Its eval with real depth, with a blinded camera and with flat ground seen.
 
-Run:  python benchmarks/camera_ablation.py [--run results/students/vmts_student] [--levels 0 6]
+Run:  python analysis/camera_ablation.py [--run results/students/vmts_student] [--levels 0 6]
 
 Reads ``eval_level<L>.json`` (real depth), ``eval_level<L>_far_depth.json`` (``vmts eval --depth far``:
 every pixel at the far clip) and ``eval_level<L>_flat_depth.json`` (``--depth flat``: the image of flat

@@ -1,6 +1,6 @@
 """Tables of a comparison from the eval JSONs that ``vmts eval`` wrote into each run's results folder.
 
-Run:  python benchmarks/teacher_table.py [--runs results/teachers/vmts_teacher results/teachers/ts_teacher
+Run:  python analysis/teacher_table.py [--runs results/teachers/vmts_teacher results/teachers/ts_teacher
                                           results/teachers/blind] [--levels 0 3 6]
 
 Expects ``<run>/eval_level<L>.json`` (``vmts eval --checkpoint ... --terrain-level L --output ...``) in every

@@ -1,6 +1,6 @@
 """A markdown table of ``vmts eval --protocol paper`` results, per terrain type, side by side.
 
-Run:  python benchmarks/protocol_table.py --evals NAME=EVAL.json [NAME=EVAL.json ...] [--out TABLE.md]
+Run:  python analysis/protocol_table.py --evals NAME=EVAL.json [NAME=EVAL.json ...] [--out TABLE.md]
 
 Each cell is the mean over the eval's seeds +- the 95% half-width over seeds (``policy_ci95``) of the
 survival time (s, of the protocol's 100 s) and of the linear-velocity error (m/s); the first row is all

@@ -1,6 +1,6 @@
 """Does more training move a policy's level-L survival? One run's checkpoints, evaluated alike.
 
-Run:  python benchmarks/survival_by_iteration.py --checkpoints RUN/model_700.pt RUN/model_1400.pt ...
+Run:  python analysis/survival_by_iteration.py --checkpoints RUN/model_700.pt RUN/model_1400.pt ...
           [--level 6] [--envs 140] [--seeds 3] [--out results/.../survival_by_iteration.json]
 
 Evaluates every checkpoint with the tile protocol (``vmts eval --terrain-level L --num-seeds S``, the
@@ -15,10 +15,9 @@ import argparse
 import json
 from pathlib import Path
 
-from machine import machine_info
-
 from vmts.evaluation.curves import read_metrics
 from vmts.evaluation.evaluate import EvalCfg, evaluate
+from vmts.measurements import machine_info
 from vmts.outputs import atomic_write_text
 
 

@@ -1,9 +1,9 @@
 """How often does the curriculum promote a *trained* policy? Its episodes, read by the real rule.
 
-Run:  python benchmarks/curriculum_policy.py CHECKPOINT [--robots 512] [--level 0] [--seeds 2]
+Run:  python analysis/curriculum_policy.py CHECKPOINT [--robots 512] [--level 0] [--seeds 2]
           [--out results/teachers/curriculum_policy.json]
 
-``benchmarks/curriculum_rule.py`` measures ideal trackers; this one runs a checkpoint's deterministic
+``analysis/curriculum_rule.py`` measures ideal trackers; this one runs a checkpoint's deterministic
 actor in its own training env (curriculum terrain, randomized physics and pushes, the training
 command sampler), every robot placed on ``--level`` of its column, for one episode. At each robot's
 first reset it records what the curriculum rule reads (:func:`vmts.terrain.curriculum.update_levels`):
@@ -22,10 +22,10 @@ import time
 from pathlib import Path
 
 import torch
-from machine import machine_info
 
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.evaluation.policy import load_policy, load_train_cfg
+from vmts.measurements import machine_info
 from vmts.outputs import atomic_write_text
 from vmts.terrain.config import TERRAIN_TYPES, TerrainCfg
 

@@ -1,6 +1,6 @@
 """``vmts sim2sim`` of the committed VMTS student and Blind on every shipped course, both actuator models.
 
-Run:  python benchmarks/sim2sim_table.py [--trials 3] [--out results/deploy/sim2sim]
+Run:  python analysis/sim2sim_table.py [--trials 3] [--out results/deploy/sim2sim]
 
 Exports each checkpoint, runs ``vmts sim2sim --course all --actuator A --trials T`` for A in servo
 and pd_1khz (depth from MuJoCo's renderer; ``--depth raycast`` without OpenGL) and writes
@@ -17,8 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from machine import machine_info
-
+from vmts.measurements import machine_info
 from vmts.outputs import atomic_write_text
 
 POLICIES = {

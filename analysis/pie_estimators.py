@@ -1,6 +1,6 @@
 """PIE's estimator accuracy on held-out rollouts, beside its training curve.
 
-Run:  python benchmarks/pie_estimators.py --checkpoint RUN/model_N.pt [--envs 64] [--seconds 10] [--level 3]
+Run:  python analysis/pie_estimators.py --checkpoint RUN/model_N.pt [--envs 64] [--seconds 10] [--level 3]
 
 Walks the checkpoint's policy on an unseen seed (tile protocol, every robot on ``--level``) and prints
 the RMSE of the base-velocity, foot-clearance and height-map estimates against the simulator's truth
@@ -14,10 +14,9 @@ import argparse
 import json
 from pathlib import Path
 
-from machine import machine_info
-
 from vmts.evaluation.curves import _plt, read_metrics
 from vmts.evaluation.estimators import estimator_accuracy
+from vmts.measurements import machine_info
 from vmts.outputs import atomic_write, atomic_write_text
 
 TERMS = ("velocity", "clearance", "height_map", "next_frame", "kl")
