@@ -6,6 +6,7 @@ import os
 import socket
 from pathlib import Path
 
+import pytest
 import torch
 import torch.multiprocessing as mp
 
@@ -37,6 +38,7 @@ def _rank(rank: int, world: int, port: int, out: str) -> None:
     torch.save({"params": params, "obs": first_obs}, Path(out) / f"rank{rank}.pt")
 
 
+@pytest.mark.slow  # two processes over gloo
 def test_two_ranks_hold_identical_parameters_after_an_update(tmp_path):
     mp.spawn(_rank, args=(2, _free_port(), str(tmp_path)), nprocs=2, join=True)
     a, b = (torch.load(tmp_path / f"rank{r}.pt", weights_only=True) for r in (0, 1))

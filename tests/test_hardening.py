@@ -16,6 +16,7 @@ from vmts.training.config import preset
 from vmts.training.runner import Trainer, build_algorithm_for
 
 
+@pytest.mark.slow  # a training in a subprocess, signalled
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
 def test_preemption_signal_saves_a_checkpoint_and_exits_nonzero(sig, tmp_path):
     argv = [sys.executable, "-m", "vmts.cli", "train", "--preset", "smoke", "--max-iterations", "100000"]

@@ -202,6 +202,7 @@ def terrain_checkpoint(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow  # the paper protocol's worlds, two seeds
 def test_paper_protocol_end_to_end_with_two_seeds(terrain_checkpoint):
     out = evaluate(EvalCfg(terrain_checkpoint, protocol="paper", num_envs=14, duration_s=0.1, num_seeds=2))
     assert out["protocol"] == "paper" and out["seeds"] == [1, 2]

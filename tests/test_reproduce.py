@@ -29,6 +29,7 @@ def _files(root: Path) -> dict[str, tuple[int, int]]:
     return {str(p.relative_to(root)): (p.stat().st_size, p.stat().st_mtime_ns) for p in root.rglob("*") if p.is_file()}
 
 
+@pytest.mark.slow  # about 20 s: four tiny trainings and a cut one
 def test_interrupted_stage_goes_on_and_finished_stages_are_skipped(tmp_path, monkeypatch, capsys):
     results = tmp_path / "paper"
     argv = ["reproduce", "--preset", "smoke", "--iterations", "2", "--results", str(results)]

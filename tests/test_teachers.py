@@ -350,6 +350,7 @@ def _toy_routing(routing_coef: float, balance_coef: float, seed: int) -> float:
         return float(batch_routing_information(moe(x, t)[1], t))
 
 
+@pytest.mark.slow  # trains toy gates for 400 steps each, over several seeds
 def test_toy_gate_routes_by_category_with_the_routing_terms_and_may_collapse_without():
     seeds = (0, 2, 5)
     plain = [_toy_routing(0.0, 0.0, s) for s in seeds]
