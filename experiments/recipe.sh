@@ -12,11 +12,13 @@ VMTS=${VMTS:-vmts}
 newest() { ls "$OUT"/model_*.pt 2> /dev/null | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2; }
 last=$(newest)
 if [ -z "$last" ]; then
+  status=0  # a run stopped early (experiments/stop.sh) is kept too: the next sitting resumes it
   $VMTS train --preset cpu_terrain --method "$METHOD" --max-iterations 100000 --max-minutes "$MINUTES" \
-    --log-root logs/recipe --experiment "$METHOD"
+    --log-root logs/recipe --experiment "$METHOD" || status=$?
   run=$(ls -d logs/recipe/"$METHOD"/*/ | tail -1)
   mkdir -p "$OUT"
   cp -r "$run"/* "$OUT"/
+  [ "$status" = 0 ] || exit "$status"
 else
   # the minutes left: the run's own clock is the last wall_s of its metrics.csv
   spent=$(python3 -c "
