@@ -40,7 +40,8 @@ from vmts.terrain.curriculum import credited_progress
 _GRAVITY_W = torch.tensor([0.0, 0.0, -1.0])
 
 
-class LocomotionEnv(TerrainLevels, VecEnv):
+class LocomotionEnv(TerrainLevels, VecEnv):  # ty: ignore[incompatible-mutable-override]
+    # (the mixin names the env's own types of cfg and device, narrower than VecEnv's declarations)
     """N P1 robots tracking random velocity commands.
 
     Args:
@@ -68,8 +69,7 @@ class LocomotionEnv(TerrainLevels, VecEnv):
         self.terrain = make_terrain(cfg.terrain, n, dev, self.rng.curriculum)
         scene = build_scene(self.terrain, cfg.robot, timestep_s=cfg.sim_dt_s)
         self.sim = make_backend(cfg, scene, dev)
-        self._has_tiles = isinstance(self.terrain, TileTerrain)
-        if self._has_tiles:
+        if isinstance(self.terrain, TileTerrain):
             self.sim.set_worlds(build_tile_models(self.terrain, cfg.robot, timestep_s=cfg.sim_dt_s))
         model = self.sim.model
         self.env_origins = self.terrain.env_origins(n, dev)
@@ -135,17 +135,18 @@ class LocomotionEnv(TerrainLevels, VecEnv):
             self.cfg.height_map, self.base_pos_w[:, 2], self.ground_heights, self.rng.noise
         )
         groups = {k: obs_lib.compute_group(self, self.obs_groups[k], self.rng.noise) for k in self._computed_groups}
-        if self.camera is not None:
+        history = self.proprio_history  # kept beside the camera (the students' and PIE's groups)
+        if self.camera is not None and history is not None:
             if update_history:
-                self.proprio_history = torch.cat([self.proprio_history[:, 1:], groups["policy"][:, None]], dim=1)
+                history = self.proprio_history = torch.cat([history[:, 1:], groups["policy"][:, None]], dim=1)
             elif self._history_fresh.any():  # reset outside a step: its first o_t, as a reset in a step gets
-                self.proprio_history[self._history_fresh, -1] = groups["policy"][self._history_fresh]
+                history[self._history_fresh, -1] = groups["policy"][self._history_fresh]
             self._history_fresh[:] = False
             # top-level groups (rsl_rl's models read top-level groups): [N, F, H, W] and [N, L, D]
             if "depth" in self.observed_groups:
                 groups["depth"] = self.camera.observation()
             if "proprio_history" in self.observed_groups:
-                groups["proprio_history"] = self.proprio_history.clone()
+                groups["proprio_history"] = history.clone()
         observed = {k: groups[k] for k in self.observed_groups}
         return TensorDict(observed, batch_size=[self.num_envs], device=self.device)
 

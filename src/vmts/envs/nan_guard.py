@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import cast
 
 import torch
 from tensordict import TensorDict
@@ -37,7 +38,7 @@ def finite_rows(obs: TensorDict) -> torch.Tensor:
     sum clears every row at once (the usual case); only a non-finite one (or an overflow of huge
     finite values) looks at each row.
     """
-    leaves = list(obs.values(include_nested=True, leaves_only=True))
+    leaves = cast(list[torch.Tensor], list(obs.values(include_nested=True, leaves_only=True)))
     if torch.isfinite(torch.stack([v.sum() for v in leaves]).sum()):
         return torch.ones(obs.batch_size[0], dtype=torch.bool, device=obs.device)
     ok = torch.ones(obs.batch_size[0], dtype=torch.bool, device=obs.device)

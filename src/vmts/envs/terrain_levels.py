@@ -7,17 +7,18 @@ from typing import TYPE_CHECKING
 import torch
 
 from vmts.errors import ConfigError
+from vmts.terrain import TileTerrain
 
 if TYPE_CHECKING:
     from vmts.envs.config import EnvCfg
     from vmts.sim import PhysicsBackend
-    from vmts.terrain import FlatTerrain, TileTerrain
+    from vmts.terrain import FlatTerrain
 
 
 class TerrainLevels:
     """Mixin of :class:`~vmts.envs.locomotion.LocomotionEnv`: its methods that move robots on the grid.
 
-    It reads the env's ``cfg``, ``terrain``, ``sim``, ``num_envs``, ``device`` and ``_has_tiles``, and
+    It reads the env's ``cfg``, ``terrain``, ``sim``, ``num_envs`` and ``device``, and
     resets through ``_reset_envs``, ``_refresh_base_state`` and ``_update_heading_commands``.
     """
 
@@ -26,7 +27,6 @@ class TerrainLevels:
     sim: PhysicsBackend
     num_envs: int
     device: torch.device
-    _has_tiles: bool
 
     def _reset_envs(self, ids: torch.Tensor, curriculum: bool = True) -> None: ...
     def _refresh_base_state(self, qpos: torch.Tensor, qvel: torch.Tensor, ids: torch.Tensor | None = None) -> None: ...
@@ -53,8 +53,10 @@ class TerrainLevels:
         Raises:
             ConfigError: the terrain has no levels, or ``levels``/``columns`` has another shape or leaves the grid.
         """
-        own = getattr(self.terrain, "levels", None)
-        if own is None or levels.shape != own.shape or (columns is not None and columns.shape != own.shape):
+        terrain = self.terrain
+        same = columns is None or columns.shape == levels.shape
+        if not (isinstance(terrain, TileTerrain) and levels.shape == terrain.levels.shape and same):
+            own = getattr(terrain, "levels", None)
             shapes = tuple(levels.shape) if columns is None else (tuple(levels.shape), tuple(columns.shape))
             raise ConfigError(
                 f"terrain levels/columns of shape {shapes} do not fit this env "
@@ -64,14 +66,15 @@ class TerrainLevels:
         for name, v, hi in (("levels", levels, tc.num_levels), ("columns", columns, tc.num_cols)):
             if v is not None and v.numel() and not (int(v.min()) >= 0 and int(v.max()) < hi):
                 raise ConfigError(f"terrain {name} must be in [0, {hi}), got {v.tolist()}")
+        own = terrain.levels
         own[:] = levels.to(own.device)
         if columns is not None:
-            self.terrain.cols[:] = columns.to(own.device)
+            terrain.cols[:] = columns.to(own.device)
         self._reset_envs(torch.arange(self.num_envs, device=self.device), curriculum=False)
         self._refresh_base_state(*self.sim.joint_state())
         self._update_heading_commands()
 
     def assign_tiles(self, ids: torch.Tensor) -> None:
         """Put envs into the MuJoCo worlds of their (possibly new, after the curriculum) tiles."""
-        if self._has_tiles:
+        if isinstance(self.terrain, TileTerrain):
             self.sim.set_world(ids.tolist(), self.terrain.tile_ids[ids].tolist())
