@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+from typing import Any
 
 from rsl_rl.algorithms import PPO
 from rsl_rl.env import VecEnv
@@ -20,7 +21,7 @@ from vmts.algorithms.estimator_ppo import EstimatorPPO
 from vmts.algorithms.ppo import MaskedPPO
 from vmts.errors import ConfigError
 
-ALGORITHMS: dict[str, type] = {
+ALGORITHMS: dict[str, Any] = {  # classes with rsl_rl's construct_algorithm
     "PPO": MaskedPPO,
     "EstimatorPPO": EstimatorPPO,
     "BarlowTwinsDistillation": BarlowTwinsDistillation,

@@ -20,6 +20,8 @@ as encoding every step.
 
 from __future__ import annotations
 
+from typing import Any, cast
+
 import torch
 from rsl_rl.algorithms import Distillation
 from torch import nn
@@ -37,6 +39,11 @@ class BarlowTwinsDistillation(Distillation):
         bt_lambda: lambda, the weight of its redundancy-reduction term.
         *args, **kwargs: rsl_rl's ``Distillation`` arguments.
     """
+
+    student: Any
+    """The depth student (``vmts.policies.student.DepthStudent``; rsl_rl types it as its base model)."""
+    teacher: Any
+    """The frozen teacher (a ``vmts.policies.teachers`` model)."""
 
     def __init__(self, *args, bt_coef: float = 0.0, bt_lambda: float = DEFAULT_LAMBDA, **kwargs) -> None:
         super().__init__(*args, **kwargs)
@@ -85,7 +92,7 @@ class BarlowTwinsDistillation(Distillation):
                     self.student.reset(dones)
                     self.teacher.reset(dones)
                     self.student.detach_hidden_state(dones)
-                self._step(loss)
+                self._step(cast(torch.Tensor, loss))  # the window's summed loss (windows are never empty)
                 loss = 0.0
         self.last_hidden_states = (self.student.get_hidden_state(), self.teacher.get_hidden_state())
         self.student.detach_hidden_state()

@@ -13,9 +13,11 @@ fifth of the copying (measured in ``benchmarks/training_loop.py``).
 from __future__ import annotations
 
 from collections.abc import Generator
+from typing import cast
 
 import torch
 from rsl_rl.storage import RolloutStorage
+from tensordict import TensorDict
 
 from vmts.errors import ConfigError
 
@@ -56,12 +58,12 @@ def ordered_mini_batches(
     returns = gather(storage.returns)
     log_prob = gather(storage.actions_log_prob)
     advantages = gather(storage.advantages)
-    params = tuple(gather(p) for p in storage.distribution_params)  # type: ignore[union-attr]
+    params = tuple(gather(p) for p in storage.distribution_params or ())
     for _ in range(num_epochs):
         for i in range(num_mini_batches):
             s = slice(i * mini_batch_size, (i + 1) * mini_batch_size)
             yield RolloutStorage.Batch(
-                observations=observations[s],  # type: ignore[arg-type]
+                observations=cast(TensorDict, observations)[s],
                 actions=actions[s],
                 values=values[s],
                 advantages=advantages[s],

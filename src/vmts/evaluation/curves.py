@@ -131,10 +131,11 @@ def gate_table(m: dict[str, list[float]], window: float) -> tuple[list[str], lis
     start = int(len(m["iteration"]) * (1 - window))
     types, rows = [], []
     for name in TERRAIN_TYPES:
-        cols = [m.get(f"Gate/{name}/expert_{k}") for k in experts]
-        if any(c is None for c in cols):
+        found = [m.get(f"Gate/{name}/expert_{k}") for k in experts]
+        cols = [c for c in found if c is not None]
+        if len(cols) < len(found):
             continue
-        vals = [[v for v in c[start:] if not math.isnan(v)] for c in cols]  # type: ignore[index]
+        vals = [[v for v in c[start:] if not math.isnan(v)] for c in cols]
         if all(vals):
             types.append(name)
             rows.append([sum(v) / len(v) for v in vals])
@@ -151,9 +152,10 @@ def plot_gates(m: dict[str, list[float]], out: Path, window: float, title: str) 
     plt = _plt()
     types, rows = gate_table(m, window)
     start = int(len(m["iteration"]) * (1 - window))
-    loads = [m.get(f"Gate/load/expert_{k}") for k in range(len(rows[0]) if rows else 0)]
-    if rows and all(c is not None for c in loads):  # a last row: every expert's marginal load
-        vals = [[v for v in c[start:] if not math.isnan(v)] for c in loads]  # type: ignore[index]
+    found = [m.get(f"Gate/load/expert_{k}") for k in range(len(rows[0]) if rows else 0)]
+    loads = [c for c in found if c is not None]
+    if rows and len(loads) == len(found):  # a last row: every expert's marginal load
+        vals = [[v for v in c[start:] if not math.isnan(v)] for c in loads]
         if all(vals):
             types, rows = [*types, "load (all)"], [*rows, [sum(v) / len(v) for v in vals]]
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(10, 3.8), gridspec_kw={"width_ratios": [1.2, 1]})

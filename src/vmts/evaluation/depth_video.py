@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 import torch
@@ -27,6 +28,9 @@ from vmts.evaluation.video import make_renderer, write_image, write_video
 from vmts.outputs import VIDEO_SUFFIXES, check_output
 from vmts.sim.scene import OFFSCREEN_MAX
 from vmts.terrain import TERRAIN_TYPES
+
+if TYPE_CHECKING:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 
 @dataclass
@@ -134,7 +138,7 @@ def action_strip(
         bar.set_label("depth (m)", fontsize=8)
         bar.ax.tick_params(labelsize=7)
     fig.canvas.draw()
-    image = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    image = np.asarray(cast("FigureCanvasAgg", fig.canvas).buffer_rgba())[..., :3].copy()  # the Agg backend
     plt.close(fig)
     return image
 
@@ -174,6 +178,8 @@ def record_depth(cfg: DepthVideoCfg) -> list[Path]:
     env.commands[:] = torch.tensor(cfg.command)
 
     cam = env.camera
+    if cam is None:  # turned on above; an env without one is a bug
+        raise RuntimeError("vmts depth: the env has no depth camera")
     width = int(cfg.height * 4 / 3)
     renderer = make_renderer(env.sim.model_of(0), width, cfg.height)
     scenes, depths, frame_steps, actions, feet = [], [], [], [], []

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import math
+from typing import Any, cast
 
 import torch
 
@@ -38,7 +39,7 @@ def estimator_accuracy(
     count = 0
     try:
         policy = load_policy(data, train_cfg, env)
-        actor = policy.actor  # type: ignore[attr-defined]
+        actor = cast(Any, policy).actor  # the checkpoint's actor (load_policy's _ActorPolicy)
         lin_vel_scale = env.cfg.obs_scales.lin_vel
         alive = torch.ones(env.num_envs, dtype=torch.bool)
         obs = env.get_observations()

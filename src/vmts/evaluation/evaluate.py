@@ -28,6 +28,7 @@ import math
 import platform
 import sys
 from dataclasses import asdict, dataclass
+from typing import TypeVar
 
 import torch
 
@@ -112,13 +113,22 @@ def resolved(cfg: EvalCfg) -> EvalCfg:
 MAX_SEEDS = 100
 """Most seeds one evaluation runs."""
 
+T = TypeVar("T")
+
+
+def filled(value: T | None) -> T:
+    """A setting of a :func:`resolved` config (None there means "the protocol's default" before it)."""
+    if value is None:
+        raise RuntimeError("an EvalCfg setting is still None: the config was not resolved")
+    return value
+
 
 def eval_env_cfg(base: EnvCfg, cfg: EvalCfg, seed: int | None = None) -> EnvCfg:
     """The training env config turned into the evaluation one (for ``seed``, default ``cfg.seed``)."""
     cfg = resolved(cfg)
-    base.num_envs = cfg.num_envs
+    base.num_envs = filled(cfg.num_envs)
     base.seed = cfg.seed if seed is None else seed
-    base.episode_length_s = cfg.duration_s + 1.0  # no timeout inside the window
+    base.episode_length_s = filled(cfg.duration_s) + 1.0  # no timeout inside the window
     base.randomization.enabled = cfg.randomize_physics
     if not cfg.pushes:
         base.randomization.push_interval_s = 0.0
@@ -157,7 +167,7 @@ def build_eval_env(env_cfg: EnvCfg, cfg: EvalCfg, proportions: dict[str, float])
     """
     env = LocomotionEnv(env_cfg, device="cpu")
     if cfg.protocol == "paper":
-        counts = robot_counts(proportions, resolved(cfg).num_envs)
+        counts = robot_counts(proportions, filled(resolved(cfg).num_envs))
         columns, levels = paper_placement(counts, env_cfg.terrain.num_levels, env.device)
         env.set_terrain_levels(levels, columns)
     elif cfg.terrain_level >= 0 and env_cfg.terrain.kind != "flat":
@@ -257,7 +267,7 @@ def evaluate(cfg: EvalCfg) -> dict:
             f"--depth {cfg.depth!r} is for methods with a camera; checkpoint of method {train_cfg.method!r} has none"
         )
     checked = eval_env_cfg(copy.deepcopy(train_cfg.env), cfg)  # every setting is refused before the first run
-    seeds = [cfg.seed + k for k in range(cfg.num_seeds)]
+    seeds = [cfg.seed + k for k in range(filled(cfg.num_seeds))]
     runs: dict[str, list[dict]] = {"policy": [], "zero_action": []}
     for seed in seeds:
         env_cfg = copy.deepcopy(checked)  # the seed is the only difference between the seeds' envs
@@ -283,7 +293,7 @@ def evaluate(cfg: EvalCfg) -> dict:
     result["terrain"] = asdict(train_cfg.env.terrain)
     if cfg.protocol == "paper":
         result["eval_terrain"] = asdict(checked.terrain)
-        result["robot_counts"] = robot_counts(train_cfg.env.terrain.proportions, cfg.num_envs)
+        result["robot_counts"] = robot_counts(train_cfg.env.terrain.proportions, filled(cfg.num_envs))
     result["machine"] = f"{platform.node()} {platform.processor() or platform.machine()}"
     return result
 
@@ -300,7 +310,7 @@ def _run(cfg: EvalCfg, train_cfg: TrainCfg, data: dict, env_cfg: EnvCfg, zero_ac
             policy = load_policy(data, train_cfg, env)
             if cfg.depth == "far":
                 policy = _FarDepth(policy)
-        return rollout_metrics(env, policy, cfg.duration_s)
+        return rollout_metrics(env, policy, filled(cfg.duration_s))
     finally:
         env.close()
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Any, Protocol
 
 import torch
 from tensordict import TensorDict
@@ -52,6 +52,9 @@ def load_policy(data: dict, train_cfg: TrainCfg, env: LocomotionEnv) -> Policy:
 
 class _ActorPolicy:
     """The deterministic actor of a checkpoint; recurrent actors keep their state between calls."""
+
+    actor: Any
+    """The rsl_rl model (its ``reset`` and forward are the model class's own)."""
 
     def __init__(self, actor: torch.nn.Module) -> None:
         self.actor = actor

@@ -7,6 +7,7 @@ Light on purpose (mujoco, numpy, imageio): ``vmts play`` and ``vmts depth`` use 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -45,10 +46,11 @@ def write_video(path: Path, frames: list[np.ndarray], fps: int) -> Path:
     import imageio.v2 as imageio
 
     def write(tmp: Path) -> None:
+        save: Any = imageio.mimsave  # its stubs know no per-format keywords (fps, macro_block_size)
         if tmp.suffix.lower() == ".gif":
-            imageio.mimsave(tmp, frames, fps=fps)
+            save(tmp, frames, fps=fps)
         else:
-            imageio.mimsave(tmp, [_pad8(f) for f in frames], fps=fps, macro_block_size=1)
+            save(tmp, [_pad8(f) for f in frames], fps=fps, macro_block_size=1)
 
     return atomic_write(path, write)
 
