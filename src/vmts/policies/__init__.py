@@ -1,4 +1,4 @@
-"""Policy models (rsl_rl model interface): the privileged teachers now, the depth student next.
+"""Policy models (rsl_rl model interface): the privileged teachers, the depth student and PIE's actor.
 
 Every model subclasses rsl_rl's ``MLPModel`` and is built by ``class_name`` from the method
 registry (``vmts.training.methods``), so rsl_rl's PPO and Distillation drive them unchanged.

@@ -21,6 +21,7 @@ public locomotion MoE does): PPO's log-probability, entropy and KL stay exact.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import torch
 from rsl_rl.modules import MLP
@@ -91,7 +92,8 @@ class ExpertAttention(nn.Module):
     def _block_diagonal(self, x: torch.Tensor) -> torch.Tensor:
         """[K, H, d] per-head blocks -> [H d, H K]: block h holds x[:, h, :]^T, zeros elsewhere."""
         k, h, d = x.shape
-        blocks = x.permute(1, 2, 0)[:, :, None, :] * self.head_mask[:, None, :, None]  # [H, d, H, K]
+        mask = self.head_mask  # a buffer: [H, H] identity
+        blocks = x.permute(1, 2, 0)[:, :, None, :] * mask[:, None, :, None]  # ty: ignore[not-subscriptable]
         return blocks.reshape(h * d, h * k)
 
     def forward(self, query: torch.Tensor) -> torch.Tensor:
@@ -183,7 +185,8 @@ class MixtureOfExperts(nn.Module):
                 h = layer(h)
         if h.dim() == 2:  # no hidden layer: every expert reads s_t itself
             h = h[:, None].expand(-1, a.shape[1], -1)
-        return self.experts[-1].mixed(h, a), a
+        # the experts' output layer (an ExpertLinear) mixed by the gate; no cast: TorchScript compiles this
+        return self.experts[-1].mixed(h, a), a  # ty: ignore[not-callable]
 
     def expert_encodings(self, s: torch.Tensor) -> torch.Tensor:
         """[B, K, encoding_dim] every expert's own encoding z_k of s_t [B, D] (z_T = sum_k a_k z_k)."""
@@ -255,6 +258,7 @@ class AddAuxiliaryLoss(torch.autograd.Function):
         return x.view_as(x)
 
     @staticmethod
-    def backward(ctx: torch.autograd.function.FunctionCtx, grad: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:  # noqa: D102
+    def backward(ctx: Any, grad: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:  # noqa: D102  # ty: ignore[incompatible-method-override]
+        # (one gradient per output, as torch's autograd documents it, where its stub says *grad_outputs)
         (aux,) = ctx.saved_tensors
         return grad, torch.ones_like(aux)

@@ -14,6 +14,8 @@ encoding it at every step that shows it:
 
 from __future__ import annotations
 
+from typing import cast
+
 import torch
 from torch import nn
 
@@ -46,7 +48,7 @@ class HeldFrameCache:
             if bool(changed.all()):
                 latents = encoder(images)
             else:
-                latents = self._latents.clone()  # type: ignore[union-attr]
+                latents = cast(torch.Tensor, self._latents).clone()  # set with _images, which is set
                 if bool(changed.any()):
                     latents[changed] = encoder(images[changed])
         self._images, self._latents, self._versions = images.clone(), latents, versions

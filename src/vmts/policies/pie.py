@@ -44,6 +44,7 @@ acting and export need none of them.
 from __future__ import annotations
 
 import copy
+from typing import Any, cast
 
 import torch
 from rsl_rl.models import MLPModel
@@ -52,6 +53,7 @@ from tensordict import TensorDict
 from torch import nn
 
 from vmts.errors import ConfigError
+from vmts.policies.deterministic import deterministic_output
 from vmts.policies.experts import AddAuxiliaryLoss
 from vmts.policies.held_frames import HeldFrameCache, encode_held_frames
 from vmts.policies.student import DepthEncoder
@@ -79,6 +81,9 @@ class PIEActor(MLPModel):
         vae_dim, terrain_dim: Sizes of the implicit VAE latent and the terrain latent.
         loss_weights: Weights of "velocity", "clearance", "height_map", "next_frame", "kl".
     """
+
+    obs_normalizer: Any
+    """rsl_rl's running normalizer of o_t (or an identity)."""
 
     is_recurrent: bool = False
 
@@ -227,7 +232,7 @@ class PIEActor(MLPModel):
         for k, term in terms.items():
             self._loss_sums[k] = self._loss_sums.get(k, 0.0) + float(term.detach())
         self._loss_count += 1
-        return total  # type: ignore[return-value]
+        return cast(torch.Tensor, total)  # a sum of tensor terms (at least the PPO one)
 
     def estimates(self, obs: TensorDict) -> dict[str, torch.Tensor]:
         """The estimator outputs of a batch, in the units of their targets (no loss, no gradient).
@@ -255,7 +260,7 @@ class PIEActor(MLPModel):
     def update_normalization(self, obs: TensorDict) -> None:
         """Update the o_t normalizer from a batch of observations."""
         if self.obs_normalization:
-            self.obs_normalizer.update(obs[self._groups[0]].reshape(-1, self.obs_dim))  # type: ignore[operator]
+            self.obs_normalizer.update(obs[self._groups[0]].reshape(-1, self.obs_dim))
 
     def as_onnx(self, verbose: bool = False) -> nn.Module:
         """The deterministic actor for ONNX: (o_t, history, depth) -> actions."""
@@ -269,6 +274,16 @@ class PIEActor(MLPModel):
 class _OnnxPIE(nn.Module):
     """One deterministic step of PIE's actor (normalizer inside, no estimator decoders)."""
 
+    obs_normalizer: nn.Module
+    depth_encoder: nn.Module
+    history_encoder: nn.Module
+    fusion: nn.Module
+    mlp: nn.Module
+    velocity_head: nn.Module
+    clearance_head: nn.Module
+    vae_head: nn.Module
+    terrain_head: nn.Module
+
     is_recurrent: bool = False
 
     def __init__(self, model: PIEActor) -> None:
@@ -277,7 +292,7 @@ class _OnnxPIE(nn.Module):
             setattr(self, name, copy.deepcopy(getattr(model, name)))
         for name in ("velocity_head", "clearance_head", "vae_head", "terrain_head"):
             setattr(self, name, copy.deepcopy(getattr(model, name)))
-        self.deterministic_output = model.distribution.as_deterministic_output_module()
+        self.deterministic_output = deterministic_output(model)
         self.obs_dim, self.history_length, self.depth_shape = model.obs_dim, model.history_length, model.depth_shape
 
     def forward(self, obs: torch.Tensor, history: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:

@@ -29,6 +29,7 @@ numbers as encoding every step.
 from __future__ import annotations
 
 import copy
+from typing import Any, cast
 
 import torch
 from rsl_rl.models import MLPModel
@@ -37,6 +38,7 @@ from tensordict import TensorDict
 from torch import nn
 
 from vmts.errors import ConfigError
+from vmts.policies.deterministic import deterministic_output
 from vmts.policies.held_frames import HeldFrameCache
 
 
@@ -78,7 +80,7 @@ class DepthEncoder(nn.Module):
         )
         # channels-last convolutions run 2.5x faster forward and backward on a CPU (oneDNN);
         # the parameters keep that layout through state-dict loads, copies and .to(device)
-        self.conv.to(memory_format=torch.channels_last)
+        self.conv.to(memory_format=torch.channels_last)  # ty: ignore[no-matching-overload]  (torch's stubs lack it)
         with torch.no_grad():
             flat = self.conv(torch.zeros(1, frames, height, width)).shape[1]
         self.fc = nn.Sequential(nn.Linear(flat, hidden_dim), nn.ELU(), nn.Linear(hidden_dim, output_dim))
@@ -111,6 +113,9 @@ class DepthStudent(MLPModel):
         fusion_dim: Size of the fused input of the GRU.
         rnn_hidden_dim: GRU hidden size.
     """
+
+    obs_normalizer: Any
+    """rsl_rl's running normalizer of o_t (or an identity)."""
 
     is_recurrent: bool = True
 
@@ -219,7 +224,7 @@ class DepthStudent(MLPModel):
     def encode(self, obs: TensorDict) -> torch.Tensor:
         """[B, encoding_dim] z_S of one step (advances the hidden state like a forward pass)."""
         self.get_latent(obs)
-        return self.last_encoding  # type: ignore[return-value]
+        return cast(torch.Tensor, self.last_encoding)  # set by get_latent
 
     def reset(self, dones: torch.Tensor | None = None, hidden_state: HiddenState = None) -> None:
         """Zero the GRU state of done envs (all envs without ``dones``; or set it to ``hidden_state``)."""
@@ -236,7 +241,7 @@ class DepthStudent(MLPModel):
     def update_normalization(self, obs: TensorDict) -> None:
         """Update the o_t normalizer from a batch of observations."""
         if self.obs_normalization:
-            self.obs_normalizer.update(obs[self._groups[0]].reshape(-1, self.obs_dim))  # type: ignore[operator]
+            self.obs_normalizer.update(obs[self._groups[0]].reshape(-1, self.obs_dim))
 
     def as_onnx(self, verbose: bool = False) -> nn.Module:
         """The deterministic student for ONNX: (o_t, history, depth, h_in) -> (actions, h_out)."""
@@ -284,7 +289,7 @@ class _OnnxStudent(nn.Module):
         self.gru = copy.deepcopy(model.rnn.rnn)
         self.to_encoding = copy.deepcopy(model.to_encoding)
         self.mlp = copy.deepcopy(model.mlp)
-        self.deterministic_output = model.distribution.as_deterministic_output_module()
+        self.deterministic_output = deterministic_output(model)
         self.obs_dim, self.history_length, self.depth_shape = model.obs_dim, model.history_length, model.depth_shape
         self.hidden_dim = model.rnn.rnn.hidden_size
 

@@ -15,6 +15,7 @@ any observation batch is ``encode(obs)`` (the next phase aligns the student's en
 from __future__ import annotations
 
 import copy
+from typing import Any
 
 import torch
 from rsl_rl.models import MLPModel
@@ -23,6 +24,7 @@ from tensordict import TensorDict
 from torch import nn
 
 from vmts.errors import ConfigError
+from vmts.policies.deterministic import deterministic_output
 from vmts.policies.experts import AddAuxiliaryLoss, MixtureOfExperts, batch_routing_information, load_balance_loss
 
 
@@ -49,7 +51,7 @@ class _GroupSelect(nn.Module):
         """[B, D_all] -> [B, D_selected]."""
         if self.contiguous:
             return x.narrow(-1, self.start, self.dim)
-        return x.index_select(-1, self.index)
+        return x.index_select(-1, self.index)  # ty: ignore[invalid-argument-type]  (a buffer; TorchScript reads no class annotations here)
 
 
 class _MLPEncoder(nn.Module):
@@ -91,6 +93,10 @@ class PrivilegedTeacher(MLPModel):
         encoding_dim: Size of z_T.
 
     """
+
+    encoder: Any
+    """Privileged groups -> z_T (built by the subclass's ``_build_encoder``; the MoE's also reads the category)."""
+    obs_normalizer: nn.Module
 
     def __init__(
         self,
@@ -163,11 +169,9 @@ class TSTeacher(PrivilegedTeacher):
 
     """
 
-    def __init__(
-        self, *args: object, encoder_hidden_dims: tuple[int, ...] | list[int] = (128,), **kwargs: object
-    ) -> None:
+    def __init__(self, *args: Any, encoder_hidden_dims: tuple[int, ...] | list[int] = (128,), **kwargs: Any) -> None:
         self._encoder_hidden_dims = tuple(encoder_hidden_dims)
-        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        super().__init__(*args, **kwargs)
 
     def _build_encoder(
         self, sizes: dict[str, int], groups: list[str], proprio_group: str, activation: str
@@ -199,7 +203,7 @@ class MoETeacher(PrivilegedTeacher):
 
     def __init__(
         self,
-        *args: object,
+        *args: Any,
         category_group: str = "terrain_type",
         num_experts: int = 4,
         expert_hidden_dims: tuple[int, ...] | list[int] = (64,),
@@ -209,9 +213,9 @@ class MoETeacher(PrivilegedTeacher):
         load_balance_coef: float = 0.0,
         routing_coef: float = 0.0,
         category_prior_std: float = 0.0,
-        **kwargs: object,
+        **kwargs: Any,
     ) -> None:
-        self._moe_args = dict(
+        self._moe_args: dict[str, Any] = dict(
             category_group=category_group,
             num_experts=num_experts,
             expert_hidden_dims=tuple(expert_hidden_dims),
@@ -220,7 +224,7 @@ class MoETeacher(PrivilegedTeacher):
             num_heads=num_heads,
             category_prior_std=category_prior_std,
         )
-        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        super().__init__(*args, **kwargs)
         self.load_balance_coef = float(load_balance_coef)
         self.routing_coef = float(routing_coef)
         self.last_gate: torch.Tensor | None = None
@@ -273,7 +277,7 @@ class MoETeacher(PrivilegedTeacher):
     @property
     def num_experts(self) -> int:
         """K."""
-        return self._moe_args["num_experts"]  # type: ignore[return-value]
+        return int(self._moe_args["num_experts"])
 
     def gate(self, obs: TensorDict) -> torch.Tensor:
         """[B, K] expert weights of a batch of observations."""
@@ -292,7 +296,7 @@ class _ExportTeacher(nn.Module):
         self.proprio = copy.deepcopy(model.proprio)
         self.encoder = copy.deepcopy(model.encoder)
         self.mlp = copy.deepcopy(model.mlp)
-        self.deterministic_output = model.distribution.as_deterministic_output_module()
+        self.deterministic_output = deterministic_output(model)
         self.input_size = model.obs_dim
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
