@@ -23,7 +23,7 @@ import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, cast
 
 import mujoco
 import numpy as np
@@ -159,17 +159,20 @@ class Controller:
             return "waiting for " + ", ".join(missing)
         if self.mode == "wait" and not self.armed():
             return "waiting for the operator's start"
-        values = {"joint position": x.q, "joint velocity": x.dq, "IMU quaternion": x.quat_wxyz, "gyro": x.gyro}
+        # every input below has arrived (checked above): the state's arrays with its time, the IMU's with its
+        q, dq, quat = cast(np.ndarray, x.q), cast(np.ndarray, x.dq), cast(np.ndarray, x.quat_wxyz)
+        values = {"joint position": q, "joint velocity": dq, "IMU quaternion": quat, "gyro": cast(np.ndarray, x.gyro)}
         values["command"] = x.command
-        ages = {"state": now - x.state_t, "imu": now - x.imu_t}
+        ages = {"state": now - cast(float, x.state_t), "imu": now - cast(float, x.imu_t)}
         if self.runner.meta.depth is not None:
-            values["depth"] = np.nan_to_num(x.depth_m, nan=0.0, posinf=0.0)  # no return is fine, NaN pixels too
-            ages["depth"] = now - x.depth_t
+            depth = cast(np.ndarray, x.depth_m)
+            values["depth"] = np.nan_to_num(depth, nan=0.0, posinf=0.0)  # no return is fine, NaN pixels too
+            ages["depth"] = now - cast(float, x.depth_t)
         try:
-            height = self.kinematics.base_height(x.quat_wxyz, x.q) if np.isfinite(x.quat_wxyz).all() else None
+            height = self.kinematics.base_height(quat, q) if np.isfinite(quat).all() else None
         except ValueError:
             height = None
-        return check_inputs(self.safety, values, ages, x.quat_wxyz, height)
+        return check_inputs(self.safety, values, ages, quat, height)
 
     # ------------------------------------------------------------------ one period
     def tick(self) -> JointCommand | None:
@@ -199,7 +202,7 @@ class Controller:
         s = self.safety
         if self.mode == "stand":
             a = min(1.0, (now - self.mode_t) / s.stand_s)
-            target = (1 - a) * self.stand_from + a * self.default_q
+            target = (1 - a) * cast(np.ndarray, self.stand_from) + a * self.default_q  # set on entering stand
             q, dq = np.asarray(x.q, dtype=np.float64), np.asarray(x.dq, dtype=np.float64)
             target = clip_targets(target, q, dq, s.stand_kp, s.stand_kd, self.runner.meta.effort_limit_n_m, self.limits)
             cmd = JointCommand(target, np.zeros(n), np.zeros(n), np.full(n, s.stand_kp), np.full(n, s.stand_kd))

@@ -49,8 +49,10 @@ SEGMENT_KEYS = {
     "stairs": {"count", "rise_m", "tread_m"},
 }
 COURSE_KEYS = {"name", "description", "command", "duration_s", "width_m", "segments"}
-LIMITS = {"rise_m": 0.5, "angle_deg": 45.0, "length_m": 50.0, "count": 30, "tread_m": (0.1, 2.0), "total_m": 100.0}
+LIMITS: dict[str, float] = {"rise_m": 0.5, "angle_deg": 45.0, "length_m": 50.0, "count": 30, "total_m": 100.0}
 """What a course may ask of the P1: steps of at most 0.5 m, ramps up to 45 deg, 100 m in all."""
+TREAD_RANGE_M = (0.1, 2.0)
+"""A stair tread's depth, from and to (m)."""
 
 BEHIND_M = 1.0
 """Level ground behind the start (the robot spawns 1 m from the course's back edge)."""
@@ -184,7 +186,7 @@ def parse_course(raw: dict, where: str = "course") -> Course:
         else:
             count = int(_number(seg, "count", w, 1, LIMITS["count"]))
             rise = _number(seg, "rise_m", w, -LIMITS["rise_m"], LIMITS["rise_m"])
-            lo, hi = LIMITS["tread_m"]
+            lo, hi = TREAD_RANGE_M
             tread = _number(seg, "tread_m", w, lo, hi)
             for k in range(count):
                 pieces.append(Piece(x, x, z, z + rise))

@@ -24,11 +24,13 @@ from collections import deque
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
 from vmts.deploy.controller import Controller
 from vmts.deploy.depth import resample_depth
+from vmts.deploy.metadata import DepthSpec
 from vmts.deploy.runner import PolicyRunner
 from vmts.deploy.safety import SafetyCfg
 from vmts.errors import ConfigError
@@ -193,7 +195,8 @@ def deploy(cfg: DeployCfg) -> dict:
                     got = camera.latest()
                     if got is not None and got[1] != last_frame_t:
                         frame, last_frame_t = got
-                        link.set(depth_m=resample_depth(frame, camera.intrinsics, m.depth), depth_t=last_frame_t)
+                        spec = cast(DepthSpec, m.depth)  # a camera is opened only for a vision policy
+                        link.set(depth_m=resample_depth(frame, camera.intrinsics, spec), depth_t=last_frame_t)
                 sent = controller.tick()
             except Exception as exc:  # anything unforeseen: damping first, the error after
                 failure = failure or exc

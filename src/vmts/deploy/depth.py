@@ -12,6 +12,8 @@ latency timing of ``policy.json``.
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from vmts.deploy.metadata import DepthSpec, Intrinsics
@@ -88,7 +90,7 @@ class DepthInput:
             self.latest = frame_m
             self.image[:] = normalized_image(frame_m, s)[None, None]
             return self.image
-        shown = self.latest if s.latency_frames == 1 else frame_m
+        shown = cast(np.ndarray, self.latest) if s.latency_frames == 1 else frame_m  # set by the first frame
         self.latest = frame_m
         self.image = np.concatenate([self.image[:, 1:], normalized_image(shown, s)[None, None]], axis=1)
         return self.image

@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import time
 from multiprocessing import resource_tracker, shared_memory
+from typing import cast
 
 import numpy as np
 
@@ -42,7 +43,7 @@ class DepthWriter:
             self.shm = shared_memory.SharedMemory(name=name, create=True, size=size)
         self.header = np.ndarray((HEADER,), dtype=np.float64, buffer=self.shm.buf)
         shape = (intrinsics.height, intrinsics.width)
-        self.frame = np.ndarray(shape, dtype=np.float32, buffer=self.shm.buf[HEADER * 8 :])
+        self.frame = np.ndarray(shape, dtype=np.float32, buffer=cast(memoryview, self.shm.buf)[HEADER * 8 :])
         k = intrinsics
         self.header[:] = [0, 0, k.width, k.height, k.fx, k.fy, k.cx, k.cy]
 
@@ -74,11 +75,11 @@ class DepthReader:
         except FileNotFoundError as exc:
             raise ConfigError(f"no depth camera at shared memory {name!r}: start the camera side first") from exc
         with contextlib.suppress(Exception):  # the reader does not own the block: the tracker must not remove it
-            resource_tracker.unregister(self.shm._name, "shared_memory")
+            resource_tracker.unregister(self.shm._name, "shared_memory")  # ty: ignore[missing-attribute]
         self.header = np.ndarray((HEADER,), dtype=np.float64, buffer=self.shm.buf)
         _, _, w, h, fx, fy, cx, cy = self.header.tolist()
         self.intrinsics = Intrinsics(int(w), int(h), fx, fy, cx, cy)
-        self.frame = np.ndarray((int(h), int(w)), dtype=np.float32, buffer=self.shm.buf[HEADER * 8 :])
+        self.frame = np.ndarray((int(h), int(w)), dtype=np.float32, buffer=cast(memoryview, self.shm.buf)[HEADER * 8 :])
 
     def latest(self) -> tuple[np.ndarray, float] | None:
         """A copy of the latest frame (m) and its capture time, or None before the first frame."""

@@ -21,6 +21,7 @@ import json
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any, cast
 
 import torch
 
@@ -55,7 +56,7 @@ def export_policy(cfg: ExportCfg) -> dict[str, Path]:
     env_cfg.num_envs, env_cfg.nthread = 1, 1
     env = LocomotionEnv(env_cfg, device="cpu")
     try:
-        actor = load_policy(data, train_cfg, env).actor
+        actor = cast(Any, load_policy(data, train_cfg, env)).actor  # the rsl_rl model, with its as_onnx
         module = actor.as_onnx(verbose=False).eval()
         meta = deployment_metadata(env, train_cfg, module, data)
     finally:
@@ -67,7 +68,7 @@ def export_policy(cfg: ExportCfg) -> dict[str, Path]:
     return {"onnx": onnx_path, "json": json_path}
 
 
-def write_onnx(module: torch.nn.Module, path: Path) -> None:
+def write_onnx(module: Any, path: Path) -> None:
     """Export ``module`` (with ``get_dummy_inputs``, ``input_names``, ``output_names``) to one ONNX file."""
     tmp = path.with_name(f".{path.stem}.tmp.onnx")
     try:
@@ -86,10 +87,12 @@ def write_onnx(module: torch.nn.Module, path: Path) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def deployment_metadata(env, train_cfg, module: torch.nn.Module, data: dict) -> dict:
+def deployment_metadata(env, train_cfg, module: Any, data: dict) -> dict:
     """Everything besides the graph that a robot needs to run the policy (schema: ``vmts.deploy.metadata``).
 
     Every quantity names its unit, frame, order and formula, so a deployer never reads the source.
+    ``module`` is the model's ONNX wrapper (its ``as_onnx``: ``input_names``, ``output_names``,
+    ``get_dummy_inputs``).
     """
     from vmts.deploy.metadata import SCHEMA_VERSION
     from vmts.envs.observations import group_layout
@@ -198,7 +201,7 @@ def _observation_doc(env, method) -> dict:
     }
 
 
-def _vision_doc(env, module: torch.nn.Module) -> dict:
+def _vision_doc(env, module: Any) -> dict:
     """``history``, ``hidden_state`` and ``depth`` of a vision policy."""
     from vmts.robots.p1 import P1
     from vmts.sensors.depth_camera import focal_from_hfov

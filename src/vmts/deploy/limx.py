@@ -127,7 +127,7 @@ class LimxLink:
                 a = np.nan_to_num(np.clip(np.asarray(axes[:3], dtype=np.float64), -1.0, 1.0))
                 stick = (a[1], a[0], a[2])
                 self.x.command = np.array(
-                    [v * (hi if v > 0 else -lo) for v, (lo, hi) in zip(stick, self.joystick_ranges, strict=True)]
+                    [v * (hi if v > 0 else -lo) for v, (lo, hi) in zip(stick, self.joystick_ranges or (), strict=True)]
                 )
                 self.joy_t = time.monotonic()
             if len(buttons) > max(JOY_STOP) and all(buttons[b] == 1 for b in JOY_STOP):

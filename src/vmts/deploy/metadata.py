@@ -136,6 +136,16 @@ def _kind_name(kind: type | tuple[type, ...]) -> str:
     return names.get(kind, kind.__name__)
 
 
+def _two(v: tuple[float, ...]) -> tuple[float, float]:
+    """A pair that :func:`_numbers` checked to have 2 entries."""
+    return v[0], v[1]
+
+
+def _three(v: tuple[float, ...]) -> tuple[float, float, float]:
+    """A triple that :func:`_numbers` checked to have 3 entries."""
+    return v[0], v[1], v[2]
+
+
 def _numbers(d: dict, key: str, where: str, n: int | None = None) -> tuple[float, ...]:
     values = _get(d, key, where, list)
     bad = [v for v in values if not (isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v))]
@@ -223,7 +233,7 @@ def read_policy_metadata(
     if not _get(gait, "period_s", f"{where}.gait", float) > 0:
         raise MetadataError(f"{where}.gait.period_s must be > 0, got {gait['period_s']!r}")
     cmd = _get(raw, "commands", where, dict)
-    ranges = {k: tuple(_numbers(cmd, k, f"{where}.commands", 2)) for k in ("lin_vel_x", "lin_vel_y", "ang_vel_yaw")}
+    ranges = {k: _two(_numbers(cmd, k, f"{where}.commands", 2)) for k in ("lin_vel_x", "lin_vel_y", "ang_vel_yaw")}
     history = 0
     depth = None
     hidden = None
@@ -257,7 +267,7 @@ def read_policy_metadata(
             far_m=clip[1],
             update_period_steps=_get(d, "update_period_steps", w, int),
             latency_frames=_get(d, "latency_frames", w, int),
-            mount_pos_m=tuple(_numbers(_get(d, "camera", w, dict), "mount_pos_m", f"{w}.camera", 3)),
+            mount_pos_m=_three(_numbers(_get(d, "camera", w, dict), "mount_pos_m", f"{w}.camera", 3)),
             mount_pitch_rad=float(_get(_get(d, "camera", w, dict), "mount_pitch_rad", f"{w}.camera", float)),
         )
         if shapes["depth"] != [1, depth.frames, depth.height, depth.width]:
@@ -287,7 +297,7 @@ def read_policy_metadata(
         control_dt_s=float(_get(raw, "control_dt_s", where, float)),
         gait_period_s=float(_get(gait, "period_s", f"{where}.gait", float)),
         obs_scales=scales,
-        command_scale=_numbers(cmd, "scale", f"{where}.commands", 3),
+        command_scale=_three(_numbers(cmd, "scale", f"{where}.commands", 3)),
         command_ranges=ranges,
         input_names=input_names,
         obs_size=obs_size,

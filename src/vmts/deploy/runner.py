@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -107,7 +108,7 @@ class PolicyRunner:
         self.last_action = np.zeros(len(m.joint_names), dtype=np.float32)
         self.history = np.zeros((1, max(m.history_length, 1), m.obs_size), dtype=np.float32)
         self.hidden = np.zeros(m.hidden_state_shape, dtype=np.float32) if m.hidden_state_shape else None
-        if self.depth is not None:
+        if m.depth is not None:
             self.depth = DepthInput(m.depth)
         self.inputs: dict[str, np.ndarray] = {}
         """The graph's inputs at the last step (tests and logs read them)."""
@@ -153,7 +154,7 @@ class PolicyRunner:
             feed["depth"] = self.depth.update(self.k, depth_m)
         if self.hidden is not None:
             feed["h_in"] = self.hidden
-        outputs = dict(zip(self._outputs, self.session.run(None, feed), strict=True))
+        outputs: dict[str, Any] = dict(zip(self._outputs, self.session.run(None, feed), strict=True))
         raw = outputs["actions"][0]
         if not np.isfinite(raw).all():
             raise ConfigError(f"the policy's action is not finite at step {self.k}: {raw.tolist()}")

@@ -119,7 +119,7 @@ def build_model(
     else:  # training's servos, with the policy's gains: force = kp (q* - q) - kd dq
         spec.option.timestep = meta.raw.get("sim_dt_s", 0.005)
         kp, kd = getattr(meta, "kp", None), getattr(meta, "kd", None)
-        if kp is not None:
+        if kp is not None and kd is not None:
             for act in spec.actuators:
                 act.gainprm[0], act.biasprm[1], act.biasprm[2] = kp, -kp, -kd
     add_course_to_spec(spec, course)

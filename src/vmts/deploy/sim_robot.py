@@ -19,6 +19,7 @@ import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import mujoco
 import numpy as np
@@ -26,7 +27,7 @@ import numpy as np
 from vmts.deploy.courses import load_course
 from vmts.deploy.depth import Intrinsics
 from vmts.deploy.depth_link import DepthWriter, block_name
-from vmts.deploy.metadata import read_policy_metadata
+from vmts.deploy.metadata import PolicyMetadata, read_policy_metadata
 from vmts.deploy.sim2sim import DEPTH_SOURCES, CameraMount, DepthSource, _fall_cause, build_model
 from vmts.errors import ConfigError
 from vmts.outputs import atomic_write_text, check_folder
@@ -89,7 +90,7 @@ def run_sim_robot(cfg: SimRobotCfg) -> dict:
     meta = read_policy_metadata(cfg.policy) if cfg.policy else None
     mount = CameraMount.of_policy(meta) if meta is not None else None
     camera = sensor_camera(cfg, mount) if mount is not None else None
-    model = build_model(course, meta or _BlindMeta(), "pd_1khz", camera=camera, gantry=True)
+    model = build_model(course, meta or cast(PolicyMetadata, _BlindMeta()), "pd_1khz", camera=camera, gantry=True)
     data = mujoco.MjData(model)
     jq = [model.joint(j).qposadr[0] for j in JOINT_NAMES]
     jv = [model.joint(j).dofadr[0] for j in JOINT_NAMES]
@@ -138,7 +139,7 @@ def run_sim_robot(cfg: SimRobotCfg) -> dict:
                 lag = sim_t - (time.monotonic() - wall0)
                 if lag > 0:
                     time.sleep(lag)
-            if writer is not None and step % camera_period == 0:
+            if writer is not None and depth is not None and step % camera_period == 0:
                 mujoco.mj_forward(model, data)  # the camera's pose of the state just reached
                 writer.publish(depth.frame(data))
             if released_at is not None and fall is None:
