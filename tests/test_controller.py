@@ -143,7 +143,7 @@ def test_a_vision_policy_waits_for_its_depth_frame(policy_exports):
     _fresh(link, clock.t)
     _run(c, link, clock, 0.1)
     assert c.mode == "wait" and not link.sent
-    h, w = c.runner.meta.depth.height, c.runner.meta.depth.width
+    h, w = c.runner.meta.depth.intrinsics.height, c.runner.meta.depth.intrinsics.width
     link.x.depth_m, link.x.depth_t = np.ones((h, w), dtype=np.float32), clock.t
     _run(c, link, clock, 0.002)
     assert c.mode == "stand"

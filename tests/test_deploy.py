@@ -30,7 +30,7 @@ def test_projected_gravity_hand_values():
 
 
 def test_depth_input_normalizes_invalid_pixels_as_far_and_follows_the_refresh_timing():
-    spec = DepthSpec(1, 3, 2, 1.0, 1.0, 1.0, 0.5, 0.0, 2.0, 5, 1, (0.1, 0.0, 0.0), 1.0)
+    spec = DepthSpec(1, Intrinsics(3, 2, 1.0, 1.0, 1.0, 0.5), 0.0, 2.0, 5, 1, (0.1, 0.0, 0.0), 1.0)
     frame = np.array([[0.0, 1.0, 3.0], [np.nan, 0.5, 2.0]], dtype=np.float32)
     np.testing.assert_allclose(normalized_image(frame, spec), [[0.5, 0.0, 0.5], [0.5, -0.25, 0.5]])
     dep = DepthInput(spec)
@@ -47,24 +47,24 @@ def test_depth_input_normalizes_invalid_pixels_as_far_and_follows_the_refresh_ti
 
 
 def test_resample_depth_maps_a_wider_sensor_onto_the_policy_pinhole():
-    spec = DepthSpec(1, 4, 4, 2.0, 2.0, 1.5, 1.5, 0.0, 2.0, 5, 1, (0.1, 0.0, 0.0), 1.0)
+    policy = Intrinsics(4, 4, 2.0, 2.0, 1.5, 1.5)
     sensor = Intrinsics(8, 8, 4.0, 4.0, 3.5, 3.5)  # the same FOV at twice the resolution
     frame = np.arange(64, dtype=np.float32).reshape(8, 8)
-    out = resample_depth(frame, sensor, spec)
+    out = resample_depth(frame, sensor, policy)
     # policy pixel u -> ray (u - 1.5) / 2 -> sensor pixel 4 (u - 1.5) / 2 + 3.5 = 2u + 0.5 -> rint
     cols = np.rint(2 * np.arange(4) + 0.5).astype(int)
     np.testing.assert_array_equal(out, frame[np.ix_(cols, cols)])
     narrow = Intrinsics(8, 4, 4.0, 4.0, 3.5, 1.5)  # half the vertical view: outer rows have no return
-    out = resample_depth(np.ones((4, 8), dtype=np.float32), narrow, spec)
+    out = resample_depth(np.ones((4, 8), dtype=np.float32), narrow, policy)
     assert (out[0] == 0).all() and (out[-1] == 0).all() and (out[1:3] == 1).all()
     with pytest.raises(ValueError, match="expected the sensor's"):
-        resample_depth(np.ones((3, 3)), sensor, spec)
+        resample_depth(np.ones((3, 3)), sensor, policy)
 
 
 def test_reader_names_the_bad_field(policy_exports, tmp_path):
     _, folder = policy_exports["vmts_student"]
     meta = read_policy_metadata(folder)
-    assert meta.method == "vmts_student" and meta.depth.width == 24 and meta.history_length == 4
+    assert meta.method == "vmts_student" and meta.depth.intrinsics.width == 24 and meta.history_length == 4
     raw = json.loads((folder / "policy.json").read_text())
 
     def broken(change) -> str:

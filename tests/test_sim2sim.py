@@ -89,8 +89,9 @@ def test_the_scene_camera_sees_flat_ground_at_its_analytic_depth(policy_exports,
     d = meta.depth
     p = d.mount_pitch_rad
     cam_z = h + d.mount_pos_m[2]
-    v, u = np.meshgrid(np.arange(d.height), np.arange(d.width), indexing="ij")
-    ray = np.stack([np.ones_like(u, float), -(u - d.cx) / d.fx, -(v - d.cy) / d.fy], -1)  # camera frame
+    k = d.intrinsics
+    v, u = np.meshgrid(np.arange(k.height), np.arange(k.width), indexing="ij")
+    ray = np.stack([np.ones_like(u, float), -(u - k.cx) / k.fx, -(v - k.cy) / k.fy], -1)  # camera frame
     down = ray[..., 0] * math.sin(p) - ray[..., 2] * math.cos(p)  # -world z of the pitched ray (unnormalized)
     expected = np.where(down > 0, cam_z / np.maximum(down, 1e-9), np.inf)  # z-depth: x of the ray scaled
     seen = expected < 1.5

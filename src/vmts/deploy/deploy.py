@@ -196,7 +196,8 @@ def deploy(cfg: DeployCfg) -> dict:
                     if got is not None and got[1] != last_frame_t:
                         frame, last_frame_t = got
                         spec = cast(DepthSpec, m.depth)  # a camera is opened only for a vision policy
-                        link.set(depth_m=resample_depth(frame, camera.intrinsics, spec), depth_t=last_frame_t)
+                        policy_k = spec.intrinsics
+                        link.set(depth_m=resample_depth(frame, camera.intrinsics, policy_k), depth_t=last_frame_t)
                 sent = controller.tick()
             except Exception as exc:  # anything unforeseen: damping first, the error after
                 failure = failure or exc

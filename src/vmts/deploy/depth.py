@@ -20,7 +20,7 @@ from vmts.deploy.metadata import DepthSpec, Intrinsics
 from vmts.errors import ConfigError
 
 
-def resample_depth(frame_m: np.ndarray, sensor: Intrinsics, spec: DepthSpec) -> np.ndarray:
+def resample_depth(frame_m: np.ndarray, sensor: Intrinsics, policy: Intrinsics) -> np.ndarray:
     """[H, W] z-depth (m) on the policy's pinhole from a [h, w] sensor frame of the same optical centre.
 
     Pixels of the sensor that have no return (0 or not finite) stay 0; policy pixels outside the
@@ -33,12 +33,13 @@ def resample_depth(frame_m: np.ndarray, sensor: Intrinsics, spec: DepthSpec) -> 
         raise ConfigError(
             f"depth frame of shape {frame_m.shape}, expected the sensor's {(sensor.height, sensor.width)}"
         )
-    v, u = np.meshgrid(np.arange(spec.height), np.arange(spec.width), indexing="ij")
+    k = policy
+    v, u = np.meshgrid(np.arange(k.height), np.arange(k.width), indexing="ij")
     # the policy pixel's ray (x_n, y_n) = ((u - cx) / fx, (v - cy) / fy) lands on the sensor pixel
-    su = np.rint((u - spec.cx) / spec.fx * sensor.fx + sensor.cx).astype(int)
-    sv = np.rint((v - spec.cy) / spec.fy * sensor.fy + sensor.cy).astype(int)
+    su = np.rint((u - k.cx) / k.fx * sensor.fx + sensor.cx).astype(int)
+    sv = np.rint((v - k.cy) / k.fy * sensor.fy + sensor.cy).astype(int)
     inside = (su >= 0) & (su < sensor.width) & (sv >= 0) & (sv < sensor.height)
-    out = np.zeros((spec.height, spec.width), dtype=np.float32)
+    out = np.zeros((k.height, k.width), dtype=np.float32)
     out[inside] = frame_m[sv[inside], su[inside]]
     return np.where(np.isfinite(out), out, 0.0).astype(np.float32)
 
@@ -66,7 +67,7 @@ class DepthInput:
     def __init__(self, spec: DepthSpec) -> None:
         self.spec = spec
         self.latest: np.ndarray | None = None
-        self.image = np.zeros((1, spec.frames, spec.height, spec.width), dtype=np.float32)
+        self.image = np.zeros((1, spec.frames, spec.intrinsics.height, spec.intrinsics.width), dtype=np.float32)
 
     def due(self, k: int) -> bool:
         """Whether policy step ``k`` (0 first) consumes a new frame."""
@@ -83,8 +84,9 @@ class DepthInput:
             return self.image
         if frame_m is None:
             raise ConfigError(f"policy step {k} needs a depth frame (every {s.update_period_steps} steps), got none")
-        if frame_m.shape != (s.height, s.width):
-            raise ConfigError(f"depth frame of shape {frame_m.shape}, expected {(s.height, s.width)} (policy.json)")
+        shape = (s.intrinsics.height, s.intrinsics.width)
+        if frame_m.shape != shape:
+            raise ConfigError(f"depth frame of shape {frame_m.shape}, expected {shape} (policy.json)")
         frame_m = np.array(frame_m, dtype=np.float32)  # a copy: drivers reuse their frame buffers
         if k == 0:
             self.latest = frame_m

@@ -58,13 +58,8 @@ class DepthSpec:
 
     frames: int
     """Frames in the input, oldest first."""
-    width: int
-    height: int
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-    """Pinhole intrinsics (pixels) of the image the policy reads."""
+    intrinsics: Intrinsics
+    """The pinhole (pixels) of the image the policy reads: its width, height, focal lengths, centre."""
     near_m: float
     far_m: float
     """Clip range; a pixel without a return reads as ``far_m``."""
@@ -74,11 +69,6 @@ class DepthSpec:
     """0: the frame captured at that step; 1: the one captured a period earlier."""
     mount_pos_m: tuple[float, float, float]
     mount_pitch_rad: float
-
-    @property
-    def intrinsics(self) -> Intrinsics:
-        """The policy's pinhole."""
-        return Intrinsics(self.width, self.height, self.fx, self.fy, self.cx, self.cy)
 
 
 @dataclass(frozen=True)
@@ -257,12 +247,14 @@ def read_policy_metadata(
         clip = _numbers(d, "clip_m", w, 2)
         depth = DepthSpec(
             frames=_get(d, "frames", w, int),
-            width=_get(d, "width", w, int),
-            height=_get(d, "height", w, int),
-            fx=float(_get(intr, "fx", f"{w}.intrinsics", float)),
-            fy=float(_get(intr, "fy", f"{w}.intrinsics", float)),
-            cx=float(_get(intr, "cx", f"{w}.intrinsics", float)),
-            cy=float(_get(intr, "cy", f"{w}.intrinsics", float)),
+            intrinsics=Intrinsics(
+                width=_get(d, "width", w, int),
+                height=_get(d, "height", w, int),
+                fx=float(_get(intr, "fx", f"{w}.intrinsics", float)),
+                fy=float(_get(intr, "fy", f"{w}.intrinsics", float)),
+                cx=float(_get(intr, "cx", f"{w}.intrinsics", float)),
+                cy=float(_get(intr, "cy", f"{w}.intrinsics", float)),
+            ),
             near_m=clip[0],
             far_m=clip[1],
             update_period_steps=_get(d, "update_period_steps", w, int),
@@ -270,12 +262,13 @@ def read_policy_metadata(
             mount_pos_m=_three(_numbers(_get(d, "camera", w, dict), "mount_pos_m", f"{w}.camera", 3)),
             mount_pitch_rad=float(_get(_get(d, "camera", w, dict), "mount_pitch_rad", f"{w}.camera", float)),
         )
-        if shapes["depth"] != [1, depth.frames, depth.height, depth.width]:
+        k = depth.intrinsics
+        if shapes["depth"] != [1, depth.frames, k.height, k.width]:
             raise MetadataError(
                 f"{where}.inputs[depth].shape is {shapes['depth']}, "
-                f"expected [1, {depth.frames}, {depth.height}, {depth.width}] (depth.frames, height, width)"
+                f"expected [1, {depth.frames}, {k.height}, {k.width}] (depth.frames, height, width)"
             )
-        sizes_ok = depth.frames >= 1 and depth.width >= 1 and depth.height >= 1 and depth.fx > 0 and depth.fy > 0
+        sizes_ok = depth.frames >= 1 and k.width >= 1 and k.height >= 1 and k.fx > 0 and k.fy > 0
         timing_ok = depth.update_period_steps >= 1 and depth.latency_frames in (0, 1)
         if not (sizes_ok and timing_ok and 0 <= clip[0] < clip[1]):
             raise MetadataError(
