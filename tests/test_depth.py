@@ -1,10 +1,10 @@
 import math
 import warnings
 
-import mujoco
 import numpy as np
 import pytest
 import torch
+from depth_reference import TERRAIN_AND_LEGS, mj_ray_depth
 
 from vmts.envs import EnvCfg, LocomotionEnv
 from vmts.sensors.depth_camera import DepthCamera, DepthCameraCfg, focal_from_hfov, validate_depth_cfg
@@ -66,19 +66,11 @@ def test_every_pixel_matches_mj_ray():
         env.step(torch.zeros(7, 6))
     cam, cfg = env.camera, env.camera.cfg
     depth = cam.capture(env.terrain.mesh_index(), env.base_pos_w, env.base_quat)
-    pos, rot = cam.pose(env.base_pos_w, env.base_quat)
-    only_terrain = np.array([1, 0, 0, 0, 0, 0], np.uint8)
-    geom = np.zeros(1, np.int32)
+    pos, rot = (t.double().numpy() for t in cam.pose(env.base_pos_w, env.base_quat))
     for e in range(7):
-        m, data = env.sim.model_of(e), env.sim.data_of(e)
-        f = float(cam.focal_px[e])
-        for p in range(cfg.width * cfg.height):
-            u, v = p % cfg.width - 0.5 * (cfg.width - 1), p // cfg.width - 0.5 * (cfg.height - 1)
-            dc = np.array([1.0, -u / f, -v / f])
-            dc /= np.linalg.norm(dc)
-            t = mujoco.mj_ray(m, data, pos[e].double().numpy(), rot[e].double().numpy() @ dc, only_terrain, 1, -1, geom)
-            ref = cfg.far_m if (t < 0 or t > cam.max_range_m) else t * dc[0]
-            assert abs(ref - float(depth[e].flatten()[p])) < 1e-3, (e, p)
+        m, data, f = env.sim.model_of(e), env.sim.data_of(e), float(cam.focal_px[e])
+        ref, _ = mj_ray_depth(m, data, pos[e], rot[e], f, (cfg.width, cfg.height), cfg.far_m, cam.max_range_m)
+        np.testing.assert_allclose(depth[e].flatten().double().numpy(), ref, atol=1e-3, err_msg=f"env {e}")
     env.close()
 
 
@@ -205,18 +197,12 @@ def test_legs_in_the_image_match_mj_ray():
     cam = env.camera
     base_pos, base_quat = state.qpos[:, :3], state.qpos[:, 3:7]
     depth = cam.capture(torch.tensor([0]), base_pos, base_quat, None, (state.leg_pos_w, state.leg_axis_w))[0]
-    pos, rot = cam.pose(base_pos, base_quat)
-    m, data = env.sim.model_of(0), env.sim.data_of(0)
-    terrain_and_legs = np.array([1, 0, 1, 0, 0, 0], np.uint8)
-    geom, f, leg_pixels = np.zeros(1, np.int32), float(cam.focal_px[0]), 0
-    w, h = cam.cfg.width, cam.cfg.height
-    for p in range(w * h):
-        dc = np.array([1.0, -(p % w - 0.5 * (w - 1)) / f, -(p // w - 0.5 * (h - 1)) / f])
-        dc /= np.linalg.norm(dc)
-        t = mujoco.mj_ray(m, data, pos[0].double().numpy(), rot[0].double().numpy() @ dc, terrain_and_legs, 1, -1, geom)
-        ref = cam.cfg.far_m if (t < 0 or t > cam.max_range_m) else t * dc[0]
-        leg_pixels += int(t >= 0 and m.geom_group[geom[0]] != 0)  # group 0: terrain
-        assert abs(ref - float(depth.flatten()[p])) < 1e-3, p
+    pos, rot = (t[0].double().numpy() for t in cam.pose(base_pos, base_quat))
+    m, data, c = env.sim.model_of(0), env.sim.data_of(0), cam.cfg
+    size = (c.width, c.height)
+    ref, hit = mj_ray_depth(m, data, pos, rot, float(cam.focal_px[0]), size, c.far_m, cam.max_range_m, TERRAIN_AND_LEGS)
+    np.testing.assert_allclose(depth.flatten().double().numpy(), ref, atol=1e-3)
+    leg_pixels = int(sum(g >= 0 and m.geom_group[g] != 0 for g in hit))  # group 0: terrain
     assert leg_pixels > 10  # the legs really are in the image
     env.close()
 

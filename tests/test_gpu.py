@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import os
 
-import mujoco
 import numpy as np
 import pytest
 import torch
+from depth_reference import mj_ray_depth
 
 from vmts.envs import EnvCfg, LocomotionEnv
 from vmts.robots.p1 import P1
@@ -103,15 +103,11 @@ def test_depth_on_the_device_matches_mj_ray_on_the_host():
     depth = cam.capture(env.terrain.mesh_index(), env.base_pos_w, env.base_quat).cpu()
     assert str(cam.raycaster.device).startswith(DEVICE.split(":")[0])  # rendered on the device under test
     pos, rot = (t.cpu().double().numpy() for t in cam.pose(env.base_pos_w, env.base_quat))
-    only_terrain, geom = np.array([1, 0, 0, 0, 0, 0], np.uint8), np.zeros(1, np.int32)
+    pixels = range(0, cfg.width * cfg.height, 5)
     for e in range(N):
-        m, data = env.sim.model_of(e), env.sim.data_of(e)
-        f = float(cam.focal_px[e])
-        for p in range(0, cfg.width * cfg.height, 5):
-            u, v = p % cfg.width - 0.5 * (cfg.width - 1), p // cfg.width - 0.5 * (cfg.height - 1)
-            dc = np.array([1.0, -u / f, -v / f])
-            dc /= np.linalg.norm(dc)
-            t = mujoco.mj_ray(m, data, pos[e], rot[e] @ dc, only_terrain, 1, -1, geom)
-            ref = cfg.far_m if (t < 0 or t > cam.max_range_m) else t * dc[0]
-            assert abs(ref - float(depth[e].flatten()[p])) < 1e-3, (env.terrain.type_names[e], p)
+        m, data, f = env.sim.model_of(e), env.sim.data_of(e), float(cam.focal_px[e])
+        size = (cfg.width, cfg.height)
+        ref, _ = mj_ray_depth(m, data, pos[e], rot[e], f, size, cfg.far_m, cam.max_range_m, pixels=pixels)
+        got = depth[e].flatten()[list(pixels)].double().numpy()
+        np.testing.assert_allclose(got, ref, atol=1e-3, err_msg=env.terrain.type_names[e])
     env.close()
