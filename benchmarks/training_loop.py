@@ -158,6 +158,17 @@ def instrument(trainer: Trainer, timers: Timers) -> None:
     ):
         timers.wrap(env, name, label)
     timers.wrap(locomotion, "_finite_rows", "env: NaN guard (observation check)")
+    # today's names: the env's parts are functions and objects of their own modules
+    timers.wrap(env, "_advance_trackers", "env: reward inputs")
+    for name, label in (
+        ("gather_reward_inputs", "env: reward inputs"),
+        ("termination_causes", "env: terminations"),
+        ("finite_rows", "env: NaN guard (observation check)"),
+    ):
+        timers.wrap(locomotion, name, label)  # looked up as the module's globals at each call
+    reward_sum = getattr(locomotion, "RewardSum", None)
+    if reward_sum is not None:
+        timers.wrap(reward_sum, "__call__", "env: rewards")
     timers.wrap(env, "step", "env.step (total)")
     timers.wrap(alg, "act", "act (policy forward + sampling)")
     timers.wrap(alg, "process_env_step", "storage (process_env_step)")

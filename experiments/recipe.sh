@@ -12,10 +12,15 @@ VMTS=${VMTS:-vmts}
 newest() { ls "$OUT"/model_*.pt 2> /dev/null | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2; }
 last=$(newest)
 if [ -z "$last" ]; then
-  status=0  # a run stopped early (experiments/stop.sh) is kept too: the next sitting resumes it
+  before=$(ls -d logs/recipe/"$METHOD"/*/ 2> /dev/null || true)
+  status=0
   $VMTS train --preset cpu_terrain --method "$METHOD" --max-iterations 100000 --max-minutes "$MINUTES" \
     --log-root logs/recipe --experiment "$METHOD" || status=$?
-  run=$(ls -d logs/recipe/"$METHOD"/*/ | tail -1)
+  # a run stopped by a signal (experiments/stop.sh: 143; Ctrl-C: 130; SIGHUP: 129) is kept, and the next
+  # sitting resumes it; any other failure ends here
+  case $status in 0 | 129 | 130 | 143) ;; *) exit "$status" ;; esac
+  run=$( (ls -d logs/recipe/"$METHOD"/*/ 2> /dev/null || true) | grep -vxF "$before" | tail -1 || true)
+  [ -n "$run" ] || { echo "recipe.sh: the training made no run folder under logs/recipe/$METHOD" >&2; exit 1; }
   mkdir -p "$OUT"
   cp -r "$run"/* "$OUT"/
   [ "$status" = 0 ] || exit "$status"

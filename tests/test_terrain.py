@@ -353,3 +353,18 @@ def test_tile_type_parameters_are_checked_with_their_dotted_names():
     cfg.types.slope_down.max_slope = -0.1
     with pytest.raises(ValueError, match=r"terrain.types.slope_down.max_slope must be a number >= 0, got -0.1"):
         validate_terrain_cfg(cfg)
+
+
+def test_the_generated_world_is_the_one_of_before_the_tile_types():
+    """A 4 x 7 world of every type, hashed: the same bytes as the generator before each type had its own
+    config class (a refactor of the generator must not move a single vertex or draw)."""
+    import hashlib
+
+    cfg = TerrainCfg(kind="curriculum", num_levels=4, num_cols=7, seed=3)
+    h = hashlib.sha256()
+    for t in generate_tiles(cfg):
+        for a in (t.vertices_m, t.boxes, t.hfield_vertices_m, t.box_groups):
+            if a is not None:
+                h.update(np.ascontiguousarray(a).tobytes())
+        h.update(repr((t.type_index, t.level, t.ground, t.hfield_z_m, t.surround, t.floor_m)).encode())
+    assert h.hexdigest()[:16] == "e89a97a9ba783ce9"

@@ -105,6 +105,7 @@ def test_a_trainer_checks_each_config_once(tmp_path):
     assert counts == Counter(train=1, env=1, terrain=1)
 
 
+@pytest.mark.slow  # the paper protocol's worlds for two seeds
 def test_an_evaluation_checks_its_settings_once_and_each_seed_env_once(policy_exports):
     from vmts.evaluation.evaluate import EvalCfg, evaluate
 

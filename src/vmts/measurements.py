@@ -1,9 +1,11 @@
 """The machine a measurement ran on, and the one JSON layout of every benchmark and analysis result.
 
-Every script of ``benchmarks/`` (throughput and cost) and ``analysis/`` (what trained policies do)
-writes ``{"settings", "machine", ...its figures}`` through :func:`write_results`, to
-``logs/benchmarks/<script>.json`` unless ``--out`` names a file (the committed ones live under
-``results/``).
+The throughput and cost scripts of ``benchmarks/`` write ``{"settings", "machine", ...its figures}``
+through :func:`write_results` to ``logs/benchmarks/<script>.json`` unless ``--out`` names a file (the
+committed ones live under ``results/``); ``benchmarks/gpu.py`` writes the same layout itself after
+each size, so that a run cut by its time limit keeps what it measured. The scripts of ``analysis/``
+read runs and eval JSONs into tables and plots; those that measure something themselves record the
+machine with :func:`machine_info`.
 """
 
 from __future__ import annotations

@@ -6,7 +6,10 @@ the terrain it builds are entries of their own for the user who builds them alon
 makes a nested entry free: a check records the config's ``repr`` (a dataclass's repr holds every field,
 nested configs included) on the instance it passed, and a later call on a config with the same
 content returns at once. A config changed after its check differs in its repr and is checked again;
-a copy (``copy.deepcopy``, ``dataclasses.replace`` of equal fields) keeps the record with its content.
+a ``copy.deepcopy`` keeps the record with its content (``dataclasses.replace`` makes a new instance
+without it, which is checked once more). Checks that read the machine besides the config (free
+memory for the robots, a writable log folder) are skipped with the rest for an unchanged config: they
+ran when it entered.
 """
 
 from __future__ import annotations

@@ -47,7 +47,7 @@ class Tile:
     floor_m: float = 0.0
     """Height of the floor plane (``ground == "box"``)."""
     type_index: int = -1
-    """Index into ``TERRAIN_TYPES`` (set by ``generate_tiles``; -1 for a tile outside a world)."""
+    """Index into ``TERRAIN_TYPES`` (set by ``make_tile``; -1 for a tile outside a world)."""
     type_name: str = ""
     """The tile's type, ``TERRAIN_TYPES[type_index]``."""
     level: int = -1
