@@ -122,6 +122,25 @@ def test_sim2sim_command_walks_a_course_and_writes_its_json(policy_exports, tmp_
     out = json.loads((tmp_path / f"step_10cm_{actuator}.json").read_text())
     assert out["actuator"] == actuator and len(out["obstacles"]) == 2 and out["time_s"] <= 1.0
     assert set(out) >= {"distance_m", "fell", "fall_cause", "lin_vel_error_m_s", "foot_clearance_m", "crossed"}
+    assert len(out["swing_apexes"]) == out["swings"] and "foot_clearance_before_obstacles_m" in out
+
+
+def test_swing_clearance_splits_the_swings_before_obstacles_from_those_on_flat_ground():
+    from vmts.deploy.courses import Obstacle
+    from vmts.deploy.sim2sim import swing_clearance
+
+    step = Obstacle(0, "step", "step up 15 cm", 3.0, 3.0)
+    ramp = Obstacle(1, "ramp", "ramp up 20 deg", 6.0, 7.0)
+    apexes = [(0.5, 0.04), (1.5, 0.06), (2.5, 0.10), (2.9, 0.12), (3.5, 0.08), (5.5, 0.09), (9.0, 0.05)]
+    got = swing_clearance(apexes, [step, ramp])
+    # before: 2.5 and 2.9 (in [2.4, 3.0)) and 5.5 (in [5.4, 6.0)); away (>= 1 m from [3, 3] and [6, 7]):
+    # 0.5, 1.5 (< 2.0) and 9.0 (> 8.0); 3.5 is neither
+    assert got["swings_before_obstacles"] == 3 and got["foot_clearance_before_obstacles_m"] == pytest.approx(
+        0.31 / 3, abs=1e-4
+    )
+    assert got["swings_away"] == 3 and got["foot_clearance_away_m"] == pytest.approx(0.05)
+    none = swing_clearance([], [step])
+    assert none["foot_clearance_before_obstacles_m"] is None and none["swings_away"] == 0
 
 
 def test_sim2sim_bad_options_are_one_line(policy_exports, capsys):

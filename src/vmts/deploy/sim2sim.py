@@ -13,20 +13,23 @@ rays instead, for machines without OpenGL). The policy runs from its export fold
 The command is the course's (v_x, v_y) with the heading held at 0 (training's heading controller).
 Reported: distance, each obstacle crossed, the fall and its cause (the training's terminations:
 base or abad contact, tilt > 1 rad, base < 0.25 m over the ground), velocity tracking error and
-foot clearance (each swing's highest point over the ground under the foot); a JSON and a video.
+foot clearance (each swing's highest point over the ground under the foot: on average, before the
+obstacles and on flat ground away from them, and every swing's apex with where it was); a JSON and a
+video.
 """
 
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from vmts.deploy.courses import SHIPPED, Course, add_course_to_spec, load_course
+from vmts.deploy.courses import SHIPPED, Course, Obstacle, add_course_to_spec, load_course
 from vmts.deploy.depth import Intrinsics
 from vmts.deploy.metadata import PolicyMetadata
 from vmts.deploy.runner import PolicyRunner, RobotState
@@ -234,7 +237,7 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
     stiffness = float(meta.raw["commands"].get("heading_stiffness", 0.5))
     kp, kd, effort = meta.kp, meta.kd, meta.effort_limit_n_m
     runner.reset()
-    errors, clear_now, apexes = [], np.zeros(2), []
+    errors, clear_now, apex_x, apexes = [], np.zeros(2), np.zeros(2), []
     crossed: dict[int, float] = {}
     fall = None
     t = 0.0
@@ -274,10 +277,10 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
             h = float(pos[2] - course.ground_height(pos[0])) - 0.032  # the sphere's bottom
             if _sensor(model, data, f"{foot}_force")[0] > CONTACT_N:
                 if clear_now[i] > 0.01:
-                    apexes.append(float(clear_now[i]))
+                    apexes.append((float(apex_x[i]), float(clear_now[i])))
                 clear_now[i] = 0.0
-            else:
-                clear_now[i] = max(clear_now[i], h)
+            elif h > clear_now[i]:
+                clear_now[i], apex_x[i] = h, float(pos[0])
         x = float(data.qpos[0])
         for ob in course.obstacles:
             if ob.index not in crossed and x > ob.end_m + 0.3:
@@ -316,14 +319,43 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
         ],
         "crossed": sum(ob.index in crossed for ob in course.obstacles),
         "lin_vel_error_m_s": round(float(np.mean(errors)), 4) if errors else None,
-        "foot_clearance_m": round(float(np.mean(apexes)), 4) if apexes else None,
+        "foot_clearance_m": round(float(np.mean([a for _, a in apexes])), 4) if apexes else None,
         "swings": len(apexes),
+        **swing_clearance(apexes, course.obstacles),
+        "swing_apexes": [[round(x, 3), round(a, 4)] for x, a in apexes],
     }
     stem = f"{course.name}_{cfg.actuator}" + (f"_t{trial}" if cfg.trials > 1 else "")
     atomic_write_text(out / f"{stem}.json", json.dumps(summary, indent=2) + "\n")
     if frames:
         summary["video"] = str(write_video(out / f"{stem}.mp4", frames, fps=round(0.5 / meta.control_dt_s)))
     return summary
+
+
+APPROACH_M = 0.6
+"""A swing is "before an obstacle" when its apex lies within this distance before the obstacle's start."""
+AWAY_M = 1.0
+"""A swing is "away" (flat ground) when its apex lies this far or farther from every obstacle."""
+
+
+def swing_clearance(apexes: list[tuple[float, float]], obstacles: Sequence[Obstacle]) -> dict:
+    """Mean swing apex (m) before the obstacles and away from them, from (apex x, apex height) pairs.
+
+    The paper's figure of a student that raises its feet when it sees an obstacle: a swing whose
+    apex lies in [start - ``APPROACH_M``, start) of an obstacle is before it; one at least
+    ``AWAY_M`` from every obstacle's extent is on flat ground. Either is None without such swings.
+    """
+    before = [a for x, a in apexes if any(ob.start_m - APPROACH_M <= x < ob.start_m for ob in obstacles)]
+    away = [a for x, a in apexes if all(x < ob.start_m - AWAY_M or x > ob.end_m + AWAY_M for ob in obstacles)]
+
+    def mean(v: list[float]) -> float | None:
+        return round(float(np.mean(v)), 4) if v else None
+
+    return {
+        "foot_clearance_before_obstacles_m": mean(before),
+        "swings_before_obstacles": len(before),
+        "foot_clearance_away_m": mean(away),
+        "swings_away": len(away),
+    }
 
 
 def _fall_cause(model: mujoco.MjModel, data: mujoco.MjData, course: Course) -> str | None:
