@@ -125,6 +125,20 @@ def test_sim2sim_command_walks_a_course_and_writes_its_json(policy_exports, tmp_
     assert len(out["swing_apexes"]) == out["swings"] and "foot_clearance_before_obstacles_m" in out
 
 
+def test_a_blank_depth_window_feeds_frames_without_a_single_return(policy_exports, tmp_path, capsys):
+    _, folder = policy_exports["vmts_student"]
+    args = ["sim2sim", "--policy", str(folder), "--course", "flat", "--depth", "raycast", "--no-video"]
+    assert main([*args, "--duration-s", "0.6", "--blank-depth-s", "0", "0.6", "--output", str(tmp_path)]) == 0
+    out = json.loads((tmp_path / "flat_servo.json").read_text())
+    frame_s = 0.02 * 5  # a new frame every 5 policy steps of 20 ms (the export's timing)
+    assert out["blank_depth_s"] == [0.0, 0.6] and out["blank_depth_frames"] == round(0.6 / frame_s)
+    _, blind = policy_exports["blind"]
+    assert main(["sim2sim", "--policy", str(blind), "--blank-depth-s", "0", "1", "--output", str(tmp_path)]) == 2
+    assert "sees no depth" in capsys.readouterr().err
+    assert main([*args, "--blank-depth-s", "1", "0.5", "--output", str(tmp_path)]) == 2
+    assert "expected a window 0 <= start <= end" in capsys.readouterr().err
+
+
 def test_swing_clearance_splits_the_swings_before_obstacles_from_those_on_flat_ground():
     from vmts.deploy.courses import Obstacle
     from vmts.deploy.sim2sim import swing_clearance

@@ -67,6 +67,9 @@ class Sim2SimCfg:
     """Runs per course: trial 0 starts at the nominal pose, the others at a perturbed one (``seed``)."""
     seed: int = 0
     """Seed of the trials' start perturbations (lateral offset +-0.1 m, yaw +-0.1 rad, joints +-0.05 rad)."""
+    blank_depth_s: tuple[float, float] = (0.0, 0.0)
+    """A window [start, end) (s) in which every depth frame has no return at all (0 everywhere, what a
+    covered or failed D435i sends); (0, 0): none. A vision policy must not fall for it."""
 
 
 def check_sim2sim_cfg(cfg: Sim2SimCfg) -> list[Course]:
@@ -79,6 +82,9 @@ def check_sim2sim_cfg(cfg: Sim2SimCfg) -> list[Course]:
         raise ConfigError(f"--duration-s {cfg.duration_s!r} must be >= 0 (0 = the course's)")
     if not 1 <= cfg.trials <= 100:
         raise ConfigError(f"--trials {cfg.trials!r} must be in [1, 100]")
+    start, end = cfg.blank_depth_s
+    if not (math.isfinite(start) and math.isfinite(end) and 0 <= start <= end):
+        raise ConfigError(f"--blank-depth-s {start!r} {end!r}: expected a window 0 <= start <= end (s)")
     names = SHIPPED if cfg.course == "all" else (cfg.course,)
     return [load_course(n) for n in names]
 
@@ -238,6 +244,8 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
     kp, kd, effort = meta.kp, meta.kd, meta.effort_limit_n_m
     runner.reset()
     errors, clear_now, apex_x, apexes = [], np.zeros(2), np.zeros(2), []
+    blank_from, blank_to = cfg.blank_depth_s
+    blank_frames = 0
     crossed: dict[int, float] = {}
     fall = None
     t = 0.0
@@ -257,6 +265,8 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
         if depth is not None and runner.needs_depth:
             mujoco.mj_forward(model, data)  # the camera's pose of the state just reached
             frame = depth.frame(data)
+            if blank_from <= t < blank_to:  # the camera returns nothing: no pixel has a depth
+                frame, blank_frames = np.zeros_like(frame), blank_frames + 1
         target = runner.step(state, frame)
         for _ in range(substeps):
             if cfg.actuator == "pd_1khz":
@@ -322,6 +332,8 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
         "foot_clearance_m": round(float(np.mean([a for _, a in apexes])), 4) if apexes else None,
         "swings": len(apexes),
         **swing_clearance(apexes, course.obstacles),
+        "blank_depth_s": list(cfg.blank_depth_s),
+        "blank_depth_frames": blank_frames,
         "swing_apexes": [[round(x, 3), round(a, 4)] for x, a in apexes],
     }
     stem = f"{course.name}_{cfg.actuator}" + (f"_t{trial}" if cfg.trials > 1 else "")
@@ -383,6 +395,8 @@ def sim2sim(cfg: Sim2SimCfg) -> list[dict]:
     """Walk the configured course(s); one summary per course (JSONs and videos in the output folder)."""
     courses = check_sim2sim_cfg(cfg)
     runner = PolicyRunner(cfg.policy)
+    if cfg.blank_depth_s[1] > cfg.blank_depth_s[0] and runner.meta.depth is None:
+        raise ConfigError(f"--blank-depth-s: the policy in {cfg.policy!r} sees no depth; there is nothing to blank")
     out = output_folder(cfg)
     check_folder(out, "--output")
     out.mkdir(parents=True, exist_ok=True)
