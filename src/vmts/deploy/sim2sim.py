@@ -263,10 +263,13 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
         )
         frame = None
         if depth is not None and runner.needs_depth:
-            mujoco.mj_forward(model, data)  # the camera's pose of the state just reached
-            frame = depth.frame(data)
-            if blank_from <= t < blank_to:  # the camera returns nothing: no pixel has a depth
-                frame, blank_frames = np.zeros_like(frame), blank_frames + 1
+            if blank_from <= t < blank_to:  # the camera returns nothing: no pixel has a depth (none rendered)
+                pinhole = depth.spec
+                frame = np.zeros((pinhole.height, pinhole.width), dtype=np.float32)
+                blank_frames += 1
+            else:
+                mujoco.mj_forward(model, data)  # the camera's pose of the state just reached
+                frame = depth.frame(data)
         target = runner.step(state, frame)
         for _ in range(substeps):
             if cfg.actuator == "pd_1khz":
