@@ -129,6 +129,15 @@ CASES = {
         ["eval", "--checkpoint", "{ws}/run/model_1.pt", "--num-envs", "100000000"],
         ["100000000", "GiB"],
     ),
+    "train --env.randomization.explicit-pd-prob 1.5": (
+        ["train", "--preset", "smoke", "--log-root", "{ws}/logs", "--env.randomization.explicit-pd-prob", "1.5"],
+        ["explicit_pd_prob", "1.5", "[0, 1]"],
+    ),
+    "explicit PD robots on MuJoCo Warp": (
+        ["train", "--preset", "smoke", "--log-root", "{ws}/logs", "--env.randomization.explicit-pd-prob", "0.5"]
+        + ["--env.sim.backend", "mujoco_warp"],
+        ["explicit_pd_prob", "mujoco_cpu", "mujoco_warp"],
+    ),
     "terrain --terrain.num-levels 1000000": (
         ["terrain", "--terrain.num-levels", "1000000", "--output", "{ws}/t.png"],
         ["1000000", "2000"],

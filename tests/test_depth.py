@@ -356,3 +356,53 @@ def test_a_camera_with_artifacts_shows_no_return_as_far_and_drops_frames():
     assert torch.equal(cam.observation(), first)  # every frame lost: the policy keeps its first image
     with pytest.raises(ValueError, match=r"artifacts.blank_frame_prob must be a probability in \[0, 1\], got 1.5"):
         validate_depth_cfg(DepthCameraCfg(enabled=True, artifacts=DepthArtifactsCfg(blank_frame_prob=1.5)))
+
+
+def test_blank_stretches_last_the_frames_drawn_and_end_at_a_reset():
+    from vmts.sensors.depth_artifacts import BlankStretches, DepthArtifactsCfg
+
+    ids, g = torch.arange(3), torch.Generator().manual_seed(0)
+    assert BlankStretches(DepthArtifactsCfg(), 3, torch.device("cpu"), g).advance(ids) is None  # off: no draw
+    always = BlankStretches(DepthArtifactsCfg(blank_frame_prob=1.0, blank_frames=(4, 4)), 3, torch.device("cpu"), g)
+    seen = [always.advance(ids).tolist() for _ in range(4)]
+    assert seen == [[True] * 3] * 4 and always.left.tolist() == [0, 0, 0]  # one stretch of 4 frames, all blank
+    always.advance(ids)
+    always.reset(torch.tensor([1]))
+    assert always.left.tolist() == [3, 0, 3]
+    # p = 0.05, 1-10 frames: stretches start at ~1 in 20 of the working frames, ~5.5 frames each
+    cfg = DepthArtifactsCfg(blank_frame_prob=0.05, blank_frames=(1, 10))
+    runs = BlankStretches(cfg, 2000, torch.device("cpu"), torch.Generator().manual_seed(1))
+    blank = torch.stack([runs.advance(torch.arange(2000)) for _ in range(200)])  # [frames, envs]
+    share = blank.float().mean().item()
+    assert abs(share - 0.05 * 5.5 / (1 + 0.05 * 5.5)) < 0.01
+    starts = (blank[1:] & ~blank[:-1]).sum().item()
+    lengths = blank.sum().item() / (starts + blank[0].sum().item())
+    assert 5.0 < lengths < 6.0
+
+
+def test_a_blank_stretch_reaches_the_policy_as_far_frames():
+    from vmts.sensors.depth_artifacts import DepthArtifactsCfg
+
+    art = DepthArtifactsCfg(blank_frame_prob=1.0, blank_frames=(2, 2))
+    cfg = DepthCameraCfg(
+        enabled=True,
+        width=4,
+        height=4,
+        far_m=100.0,
+        noise_std_m=0.0,
+        latency_frames=0,
+        update_period_steps=1,
+        artifacts=art,
+    )
+    cam = DepthCamera(cfg, CountingCaster(), 1, torch.device("cpu"), torch.Generator().manual_seed(0))
+    ids, z3, q = torch.tensor([0]), torch.zeros(1, 3), torch.tensor([[1.0, 0, 0, 0]])
+    cam.reset(ids, ids, z3, q)  # the stretch's first frame
+    assert torch.equal(cam.observation(), torch.full((1, 1, 4, 4), 0.5))
+    cam.step(torch.tensor([1]), ids, z3, q)  # its second
+    assert torch.equal(cam.observation(), torch.full((1, 1, 4, 4), 0.5))
+    art.blank_frame_prob = 0.0  # no new stretch: the next frame is the caster's third render, 3 m
+    cam.blank.cfg = art
+    cam.step(torch.tensor([2]), ids, z3, q)
+    assert torch.allclose(cam.observation(), torch.full((1, 1, 4, 4), 3.0 / 100.0 - 0.5))
+    with pytest.raises(ValueError, match=r"artifacts.blank_frames must be integers 1 <= low <= high, got \(3, 2\)"):
+        validate_depth_cfg(DepthCameraCfg(enabled=True, artifacts=DepthArtifactsCfg(blank_frames=(3, 2))))

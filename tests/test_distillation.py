@@ -61,6 +61,16 @@ def test_teacher_stays_frozen_and_bit_identical(student_run):
         assert torch.equal(v, after[k]), k
 
 
+def test_a_student_run_trains_for_the_robot(teachers):
+    from vmts.sensors.depth_artifacts import D435I
+
+    cfg = student_train_cfg("vmts_student", teachers["vmts_teacher"])
+    assert cfg.env.depth_camera.enabled and cfg.env.depth_camera.artifacts == D435I
+    assert cfg.env.depth_camera.artifacts is not D435I  # a copy: flags never edit the module's set
+    assert cfg.env.randomization.explicit_pd_prob == 0.5
+    assert cfg.env.terrain.max_init_level == cfg.env.terrain.num_levels - 1 == 1
+
+
 def test_teacher_gets_no_gradient(teachers):
     cfg = _student_cfg("vmts_student_no_moe", teachers["ts_teacher"])
     env = LocomotionEnv(cfg.env)

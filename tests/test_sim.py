@@ -44,6 +44,34 @@ def test_per_env_gains_take_effect():
     sim.close()
 
 
+def test_explicit_pd_robots_step_with_euler_as_mujoco_does():
+    import mujoco
+
+    sim = _sim()
+    qpos = torch.tensor([[0, 0, 0.7, 1, 0, 0, 0, 0.1, -0.2, 0.3, 0, 0.2, -0.3]] * 2)
+    qvel = torch.zeros(2, 12)
+    qvel[:, 6:] = torch.tensor([2.0, -3.0, 4.0, -2.0, 3.0, -4.0])  # fast joints: the damping's part is large
+    sim.set_root_and_joints(torch.arange(2), qpos, qvel)
+    ones = np.ones(2)
+    sim.set_physical_params([0, 1], np.zeros(2), np.zeros((2, 3)), ones, ones, ones, np.array([False, True]))
+    integrators = [int(m.opt.integrator) for m in sim.models]
+    assert integrators == [int(sim.model.opt.integrator), mujoco.mjtIntegrator.mjINT_EULER]
+    target = torch.full((2, 6), 0.3)
+    s = sim.step(target)
+    for env, integrator in ((0, mujoco.mjtIntegrator.mjINT_IMPLICITFAST), (1, mujoco.mjtIntegrator.mjINT_EULER)):
+        model = sim.model.__copy__()
+        model.opt.integrator = integrator
+        data = mujoco.MjData(model)
+        data.qpos[:], data.qvel[:], data.ctrl[:] = qpos[env].numpy(), qvel[env].numpy(), 0.3
+        for _ in range(sim.decimation):
+            mujoco.mj_step(model, data)
+        np.testing.assert_allclose(s.qvel[env].numpy(), data.qvel, atol=1e-4)
+    assert (s.qvel[0, 6:] - s.qvel[1, 6:]).abs().max() > 1e-3  # the two laws differ
+    sim.set_physical_params([1], np.zeros(1), np.zeros((1, 3)), np.ones(1), np.ones(1), np.ones(1))
+    assert int(sim.models[1].opt.integrator) == int(sim.model.opt.integrator)  # None: back to the model's
+    sim.close()
+
+
 def test_friction_takes_effect():
     sim = _sim()
     qpos = torch.tensor([[0, 0, 0.66, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0.0]] * 2)
@@ -156,3 +184,19 @@ def test_cpu_backend_implements_the_backend_protocol():
     data = sim.data_of(1)
     assert sim.model_of(1).nq == data.qpos.shape[0]
     sim.close()
+
+
+def test_the_actuator_draw_leaves_the_other_parameters_as_they_were():
+    from vmts.envs.config import RandomizationCfg
+    from vmts.envs.randomization import sample_physics
+
+    def draw(p):
+        g = torch.Generator().manual_seed(3)
+        return sample_physics(RandomizationCfg(explicit_pd_prob=p), 4000, 0.005, g, torch.device("cpu"))
+
+    off, on = draw(0.0), draw(0.3)
+    assert not off.explicit_pd.any()
+    assert 0.27 < on.explicit_pd.float().mean().item() < 0.33
+    for name in ("payload_kg", "com_shift_m", "friction", "kp_factor", "kd_factor", "delay_substeps"):
+        assert torch.equal(getattr(off, name), getattr(on, name)), name
+    assert on.as_observation().shape == (4000, 8)  # the teachers' privileged layout

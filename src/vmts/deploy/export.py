@@ -101,6 +101,8 @@ def deployment_metadata(env, train_cfg, module: Any, data: dict) -> dict:
 
     method = get_method(train_cfg.method)
     c = env.cfg
+    r = c.randomization
+    explicit = float(r.explicit_pd_prob) if r.enabled else 0.0
     inputs = []
     for name, tensor in zip(module.input_names, module.get_dummy_inputs(), strict=True):
         entry: dict = {"name": name, "shape": list(tensor.shape)}
@@ -134,9 +136,22 @@ def deployment_metadata(env, train_cfg, module: Any, data: dict) -> dict:
             "velocity_limit_rad_s": P1.velocity_limit_rad_s,
             "actuator": (
                 f"trained with MuJoCo position servos: tau = clip(kp (q_target - q) - kd dq, +-effort_limit), "
-                f"implicitfast integration at {c.sim_dt_s} s, the target held for {c.decimation} physics steps; "
+                f"evaluated at every {c.sim_dt_s} s physics step, the target held for {c.decimation} of them; "
+                f"{explicit:.0%} of the robots had the law evaluated explicitly (Euler: the torque of each step "
+                "from its start state, as a motor driver computes it), the others implicitly (implicitfast); "
                 "kp and kd were randomized by the training's factors, and actions were delayed by up to "
-                f"{c.randomization.step_delay_s[1] * 1000:.0f} ms"
+                f"{r.step_delay_s[1] * 1000:.0f} ms"
+            ),
+            "actuator_training": {
+                "explicit_pd_share": explicit,
+                "kp_factor": list(r.kp_factor) if r.enabled else [1.0, 1.0],
+                "kd_factor": list(r.kd_factor) if r.enabled else [1.0, 1.0],
+                "delay_s": list(r.step_delay_s) if r.enabled else [0.0, 0.0],
+            },
+            "recommended_actuator": "pd_1khz",
+            "recommended_actuator_doc": (
+                "send q_target with kp and kd to the joint drivers, whose PD loops run at >= 1 kHz (vmts sim2sim "
+                "--actuator pd_1khz models them); the training's implicit servos are vmts sim2sim's servo"
             ),
         },
         "control_dt_s": env.dt,

@@ -90,6 +90,13 @@ class RandomizationCfg:
     have no restitution coefficient.)"""
     step_delay_s: tuple[float, float] = (0.0, 0.015)
     """Actuation latency, applied in whole 5 ms physics substeps (0..3)."""
+    explicit_pd_prob: float = 0.0
+    """Share of the robots (drawn at each reset) whose PD law the engine evaluates explicitly: the Euler
+    integrator, so each substep's torque comes from the state at its start, as a motor driver computes
+    it; the others' servos are integrated implicitly (implicitfast, the model's). The real P1's PD
+    loops run in its drivers: a policy trained on both works on both (``vmts sim2sim --actuator``).
+    CPU backend only (MuJoCo Warp shares one integrator across its worlds). Not in the privileged
+    observation, whose layout teachers were trained with."""
     push_interval_s: float = 8.0
     """Push every robot this often; <= 0 disables pushes."""
     push_vel_xy_m_s: float = 0.5
@@ -294,6 +301,13 @@ def validate_env_cfg(cfg: EnvCfg) -> EnvCfg:
         _check_range(f"randomization.{name}", getattr(r, name))
     for axis, rng in zip("xyz", r.com_shift_m, strict=True):
         _check_range(f"randomization.com_shift_m[{axis}]", rng)
+    if not 0.0 <= r.explicit_pd_prob <= 1.0:
+        raise ConfigError(f"randomization.explicit_pd_prob must be a probability in [0, 1], got {r.explicit_pd_prob!r}")
+    if r.explicit_pd_prob > 0 and cfg.sim.backend != "mujoco_cpu":
+        raise ConfigError(
+            f"randomization.explicit_pd_prob {r.explicit_pd_prob!r} needs the mujoco_cpu backend (one integrator per "
+            f"robot); {cfg.sim.backend!r} steps every world with one"
+        )
     if r.friction[0] < 0:
         raise ConfigError(f"randomization.friction must be >= 0, got {r.friction!r}")
     if r.step_delay_s[1] >= cfg.sim_dt_s * cfg.decimation:

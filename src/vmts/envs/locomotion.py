@@ -310,6 +310,7 @@ class LocomotionEnv(TerrainLevels, VecEnv):  # ty: ignore[incompatible-mutable-o
             params.friction.cpu().numpy(),
             params.kp_factor.cpu().numpy(),
             params.kd_factor.cpu().numpy(),
+            params.explicit_pd.cpu().numpy() if self.cfg.randomization.explicit_pd_prob > 0 else None,
         )
         self.privileged_params[ids] = params.as_observation()
         self.delay_substeps[ids] = params.delay_substeps

@@ -41,12 +41,17 @@ class DepthArtifactsCfg:
     dropped_frame_prob: float = 0.0
     """Probability that a due frame never reaches the policy (it keeps the one it had)."""
     blank_frame_prob: float = 0.0
-    """Probability that a frame has no return anywhere (a covered or saturated camera)."""
+    """Probability that a stretch of frames without a return anywhere (a covered or saturated camera)
+    starts at a frame that reaches the policy."""
+    blank_frames: tuple[int, int] = (1, 1)
+    """Length range (frames, inclusive) of a blank stretch, drawn uniformly per stretch (a frame lasts
+    ``update_period_steps`` policy steps: 0.1 s at the defaults)."""
 
     @property
     def enabled(self) -> bool:
         """Whether any artifact is on."""
-        return any(getattr(self, f.name) for f in fields(self) if f.name not in ("edge_threshold_m", "hole_size_px"))
+        shapes = ("edge_threshold_m", "hole_size_px", "blank_frames")
+        return any(getattr(self, f.name) for f in fields(self) if f.name not in shapes)
 
 
 D435I = DepthArtifactsCfg(
@@ -57,10 +62,13 @@ D435I = DepthArtifactsCfg(
     holes_per_frame=2,
     hole_size_px=(2, 8),
     dropped_frame_prob=0.05,
-    blank_frame_prob=0.02,
+    blank_frame_prob=0.005,
+    blank_frames=(1, 30),
 )
 """The student recipe's artifacts: a D435i indoors, 2% single-pixel dropouts, half of the edge pixels
-lost, up to two holes, one frame in 20 late and one in 50 blank."""
+lost, up to two holes, one frame in 20 late, and blank stretches of 0.1-3 s (one starts at one frame
+in 200: about 7% of the frames are blank). The stretches teach the student to walk on its
+proprioception while the camera returns nothing; single blank frames would not."""
 
 
 @check_once
@@ -78,9 +86,12 @@ def validate_artifacts(cfg: DepthArtifactsCfg) -> DepthArtifactsCfg:
         raise ConfigError(
             f"depth camera artifacts.holes_per_frame must be an integer in [0, 16], got {cfg.holes_per_frame!r}"
         )
-    lo, hi = cfg.hole_size_px
-    if not 1 <= lo <= hi:
-        raise ConfigError(f"depth camera artifacts.hole_size_px must be 1 <= low <= high, got {cfg.hole_size_px!r}")
+    for name in ("hole_size_px", "blank_frames"):
+        lo, hi = getattr(cfg, name)
+        if not (isinstance(lo, int) and isinstance(hi, int) and 1 <= lo <= hi):
+            raise ConfigError(
+                f"depth camera artifacts.{name} must be integers 1 <= low <= high, got {getattr(cfg, name)!r}"
+            )
     return cfg
 
 
@@ -99,8 +110,14 @@ def edge_pixels(depth_m: torch.Tensor, threshold_m: float) -> torch.Tensor:
     return edge
 
 
-def no_return_mask(depth_m: torch.Tensor, cfg: DepthArtifactsCfg, generator: torch.Generator) -> torch.Tensor:
-    """[K, H, W] pixels of [K, H, W] clean z-depth frames that get no return this frame."""
+def no_return_mask(
+    depth_m: torch.Tensor, cfg: DepthArtifactsCfg, generator: torch.Generator, blank: torch.Tensor | None = None
+) -> torch.Tensor:
+    """[K, H, W] pixels of [K, H, W] clean z-depth frames that get no return this frame.
+
+    ``blank``: [K] bool, the frames of a blank stretch (:class:`BlankStretches`); None draws each
+    frame blank on its own with ``blank_frame_prob``.
+    """
     k, h, w = depth_m.shape
     dev = depth_m.device
 
@@ -127,9 +144,49 @@ def no_return_mask(depth_m: torch.Tensor, cfg: DepthArtifactsCfg, generator: tor
             & (u < (left + size[..., 1])[..., None, None])
         )  # [K, n, H, W]
         mask |= (inside & present[..., None, None]).any(dim=1)
-    if cfg.blank_frame_prob > 0:
+    if blank is not None:
+        mask |= blank[:, None, None]
+    elif cfg.blank_frame_prob > 0:
         mask |= (rand(k) < cfg.blank_frame_prob)[:, None, None]
     return mask
+
+
+class BlankStretches:
+    """Which cameras are in a stretch of blank frames: per env, the frames of its stretch still to come.
+
+    Args:
+        cfg: The artifacts (``blank_frame_prob``, ``blank_frames``).
+        num_envs: Number of cameras.
+        device: Device of the counters.
+        generator: The camera's random stream (drawn only while ``blank_frame_prob`` > 0).
+    """
+
+    def __init__(self, cfg: DepthArtifactsCfg, num_envs: int, device: torch.device, generator: torch.Generator) -> None:
+        self.cfg, self.generator = cfg, generator
+        self.left = torch.zeros(num_envs, dtype=torch.long, device=device)
+        """[N] blank frames still to come in each camera's stretch (0: none under way)."""
+
+    def reset(self, env_ids: torch.Tensor) -> None:
+        """End the stretches of some cameras (a reset robot starts with a working camera)."""
+        self.left[env_ids] = 0
+
+    def advance(self, env_ids: torch.Tensor) -> torch.Tensor | None:
+        """[K] bool: whether the frames now reaching the policy of envs ``env_ids`` are blank (None: never).
+
+        A camera not in a stretch starts one with probability ``blank_frame_prob``, of a length drawn
+        from ``blank_frames``; this frame is its first.
+        """
+        p = self.cfg.blank_frame_prob
+        if p == 0:
+            return None
+        k, dev = len(env_ids), self.left.device
+        lo, hi = self.cfg.blank_frames
+        left = self.left[env_ids]
+        start = (left == 0) & (torch.rand(k, generator=self.generator, device=dev) < p)
+        length = lo + (torch.rand(k, generator=self.generator, device=dev) * (hi - lo + 1)).long().clamp_(max=hi - lo)
+        left = torch.where(start, length, left)
+        self.left[env_ids] = (left - 1).clamp_(min=0)
+        return left > 0
 
 
 def depth_noise_std(depth_m: torch.Tensor, base_std_m: float, cfg: DepthArtifactsCfg) -> torch.Tensor | float:

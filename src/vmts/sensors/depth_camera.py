@@ -31,7 +31,13 @@ import torch
 from vmts.errors import ConfigError
 from vmts.robots.p1 import P1
 from vmts.rotations import quat_rotate
-from vmts.sensors.depth_artifacts import DepthArtifactsCfg, depth_noise_std, no_return_mask, validate_artifacts
+from vmts.sensors.depth_artifacts import (
+    BlankStretches,
+    DepthArtifactsCfg,
+    depth_noise_std,
+    no_return_mask,
+    validate_artifacts,
+)
 from vmts.sensors.raycaster import MeshRaycaster
 from vmts.validation import check_once
 
@@ -185,7 +191,10 @@ class DepthCamera:
         """[N, H, W] last captured z-depth (m), before noise."""
         self.output = torch.full(shape, cfg.far_m, device=device)
         """[N, H, W] z-depth (m) the policy sees now (after latency), before noise."""
-        self.image = self._to_image(self.output).repeat(1, cfg.frames, 1, 1)
+        self.blank = BlankStretches(cfg.artifacts, n, device, generator)
+        """The stretches of blank frames under way (artifacts ``blank_frame_prob``)."""
+        no_blank = torch.zeros(n, dtype=torch.bool, device=device)
+        self.image = self._to_image(self.output, no_blank).repeat(1, cfg.frames, 1, 1)
         """[N, F, H, W] the policy's last F images (newest last): noisy, clipped, normalised (:meth:`observation`)."""
         self.randomize(torch.arange(n, device=device))
 
@@ -273,7 +282,8 @@ class DepthCamera:
         p_drop = self.cfg.artifacts.dropped_frame_prob
         if p_drop > 0:  # a late or lost frame: the policy keeps the image it had
             ids = ids[torch.rand(len(ids), generator=self.generator, device=self.device) >= p_drop]
-        self.image[ids] = torch.cat([self.image[ids, 1:], self._to_image(self.output[ids])], dim=1)
+        image = self._to_image(self.output[ids], self.blank.advance(ids))
+        self.image[ids] = torch.cat([self.image[ids, 1:], image], dim=1)
 
     def reset(
         self,
@@ -305,7 +315,8 @@ class DepthCamera:
             )
         self.latest[env_ids] = frame
         self.output[env_ids] = frame
-        self.image[env_ids] = self._to_image(frame).expand(-1, self.cfg.frames, -1, -1)
+        self.blank.reset(env_ids)
+        self.image[env_ids] = self._to_image(frame, self.blank.advance(env_ids)).expand(-1, self.cfg.frames, -1, -1)
 
     def observation(self) -> torch.Tensor:
         """[N, F, H, W] the policy's last F images, newest last: noisy, clipped, normalised to [-0.5, 0.5].
@@ -317,8 +328,11 @@ class DepthCamera:
         """
         return self.image.clone()
 
-    def _to_image(self, depth_m: torch.Tensor) -> torch.Tensor:
-        """[K, H, W] z-depth (m) -> [K, 1, H, W] noisy, clipped to [near, far], normalised to [-0.5, 0.5]."""
+    def _to_image(self, depth_m: torch.Tensor, blank: torch.Tensor | None = None) -> torch.Tensor:
+        """[K, H, W] z-depth (m) -> [K, 1, H, W] noisy, clipped to [near, far], normalised to [-0.5, 0.5].
+
+        ``blank``: [K] bool, frames without any return (a blank stretch); None: none.
+        """
         c, a = self.cfg, self.cfg.artifacts
         d = depth_m
         if c.noise_std_m > 0 or a.noise_std_per_m2 > 0:
@@ -326,5 +340,5 @@ class DepthCamera:
             d = d + torch.randn(d.shape, generator=self.generator, device=d.device) * std
         d = torch.clamp(d, c.near_m, c.far_m)
         if a.enabled:  # pixels without a return read as far, as on the robot
-            d = torch.where(no_return_mask(depth_m, a, self.generator), c.far_m, d)
+            d = torch.where(no_return_mask(depth_m, a, self.generator, blank), c.far_m, d)
         return ((d - c.near_m) / (c.far_m - c.near_m) - 0.5).unsqueeze(1)

@@ -63,6 +63,7 @@ class PhysicsBackend(Protocol):
         friction: np.ndarray,
         kp_factor: np.ndarray,
         kd_factor: np.ndarray,
+        explicit_pd: np.ndarray | None = None,
     ) -> None:
         """Per-env physical parameters (domain randomization)."""
         ...

@@ -130,7 +130,9 @@ class MujocoCpuSim:
             "friction": model.geom_friction[:, 0].max() * np.ones(num_envs),
             "kp_factor": np.ones(num_envs),
             "kd_factor": np.ones(num_envs),
+            "explicit_pd": np.zeros(num_envs, dtype=bool),
         }
+        self._integrator0 = int(model.opt.integrator)
         # Start every env from the model's keyframe-free default state.
         data = self._datas[0][0]
         mujoco.mj_resetData(model, data)
@@ -306,6 +308,7 @@ class MujocoCpuSim:
         friction: np.ndarray,
         kp_factor: np.ndarray,
         kd_factor: np.ndarray,
+        explicit_pd: np.ndarray | None = None,
     ) -> None:
         """Write per-env physical parameters into the envs' own models.
 
@@ -316,12 +319,15 @@ class MujocoCpuSim:
             friction: [K] sliding friction of every geom (MuJoCo uses the max of a pair).
             kp_factor: [K] multiplier of the PD stiffness.
             kd_factor: [K] multiplier of the PD damping.
+            explicit_pd: [K] bool, robots whose PD law is evaluated explicitly (Euler integrator: each
+                substep's torque from its start state); None: every robot's servos implicitly (the model's).
 
         """
         ids = np.asarray(env_ids, dtype=int)
         p = self._params
         p["payload_kg"][ids], p["com_shift_m"][ids], p["friction"][ids] = payload_kg, com_shift_m, friction
         p["kp_factor"][ids], p["kd_factor"][ids] = kp_factor, kd_factor
+        p["explicit_pd"][ids] = False if explicit_pd is None else explicit_pd
         for i in ids.tolist():
             self._apply_params(i)
 
@@ -333,6 +339,7 @@ class MujocoCpuSim:
         m.actuator_gainprm[:, 0] = self._gainprm0[:, 0] * p["kp_factor"][i]
         m.actuator_biasprm[:, 1] = self._biasprm0[:, 1] * p["kp_factor"][i]
         m.actuator_biasprm[:, 2] = self._biasprm0[:, 2] * p["kd_factor"][i]
+        m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER if p["explicit_pd"][i] else self._integrator0
 
     def set_worlds(self, worlds: Sequence[mujoco.MjModel]) -> None:
         """Register the worlds (same robot, other terrain) that ``set_world`` can move an env into.

@@ -301,8 +301,17 @@ class MujocoWarpSim:
         friction: np.ndarray,
         kp_factor: np.ndarray,
         kd_factor: np.ndarray,
+        explicit_pd: np.ndarray | None = None,
     ) -> None:
-        """Per-world physical parameters, as ``MujocoCpuSim.set_physical_params`` (same meaning, same units)."""
+        """Per-world physical parameters, as ``MujocoCpuSim.set_physical_params`` (same meaning, same units).
+
+        Raises:
+            ConfigError: ``explicit_pd`` asks for an explicit PD law: one integrator steps every world here.
+        """
+        if explicit_pd is not None and np.any(explicit_pd):
+            raise ConfigError(
+                "explicit PD robots need the mujoco_cpu backend: MuJoCo Warp steps every world with one integrator"
+            )
         ids_np = np.asarray(list(env_ids), dtype=np.int64)
         p = self._params
         p["payload_kg"][ids_np], p["com_shift_m"][ids_np], p["friction"][ids_np] = payload_kg, com_shift_m, friction

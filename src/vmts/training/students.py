@@ -1,9 +1,18 @@
 """Student runs: their config built from the teacher checkpoint, and the teacher loaded into the distillation.
 
-A student trains on its teacher's env (terrain, rewards, commands, randomization) with the depth
-camera on and ``STUDENT_NUM_ENVS`` robots, and copies the teacher's network sizes (encoding, action
-head, normalization), so that the teacher's weights load strictly and its action head fits the
-student. Everything a student needs is then in its own config: a student checkpoint is evaluated,
+A student trains on its teacher's env (terrain, rewards, commands, randomization) with
+``STUDENT_NUM_ENVS`` robots and copies its network sizes (encoding, action head, normalization), so
+that the teacher's weights load strictly and its action head fits the student. Three settings
+differ from the teacher's, for the robot's sake (each flag overrides them):
+
+- the depth camera is on and gives what a real D435i gives (``depth_artifacts.D435I``: invalid
+  pixels, holes, noise growing with depth, late frames, blank stretches of up to 3 s);
+- half of the robots have the motor drivers' explicit PD law (``STUDENT_EXPLICIT_PD_PROB``);
+- robots start on every row of the curriculum: DAgger labels the states the student visits, and
+  the rows it must learn to climb are those it would not reach from the bottom within a
+  distillation's budget (600 iterations left the earlier students on rows 0.4-0.5 on average).
+
+Everything a student needs is then in its own config: a student checkpoint is evaluated,
 played and exported without the teacher file.
 """
 
@@ -13,6 +22,7 @@ import copy
 from typing import TYPE_CHECKING, cast
 
 from vmts.errors import ConfigError
+from vmts.sensors.depth_artifacts import D435I
 from vmts.training.checkpoint import (
     CheckpointError,
     check_compatible,
@@ -30,6 +40,10 @@ if TYPE_CHECKING:
 
 STUDENT_NUM_ENVS = 256
 """Robots of a student run (each renders a depth image; the paper's students use fewer envs than teachers)."""
+
+STUDENT_EXPLICIT_PD_PROB = 0.5
+"""Share of a student run's robots whose PD law is evaluated explicitly (the motor drivers' law), the
+others' implicitly (the teacher's training): the exported policy is checked under both."""
 
 COPIED_FROM_TEACHER = ("teacher", "actor_hidden_dims", "obs_normalization", "init_noise_std")
 """Settings a student takes from its teacher's config (so the teacher loads and its head fits)."""
@@ -54,6 +68,10 @@ def student_train_cfg(method: str, teacher_checkpoint: str) -> TrainCfg:
     cfg.env = copy.deepcopy(theirs.env)
     cfg.env.num_envs = STUDENT_NUM_ENVS
     cfg.env.depth_camera.enabled = True
+    cfg.env.depth_camera.artifacts = copy.deepcopy(D435I)
+    cfg.env.terrain.max_init_level = cfg.env.terrain.num_levels - 1
+    if cfg.env.sim.backend == "mujoco_cpu":
+        cfg.env.randomization.explicit_pd_prob = STUDENT_EXPLICIT_PD_PROB
     for name in COPIED_FROM_TEACHER:
         setattr(cfg, name, copy.deepcopy(getattr(theirs, name)))
     cfg.teacher_checkpoint = teacher_checkpoint
