@@ -1,9 +1,10 @@
-"""``vmts sim2sim`` of the committed VMTS student and Blind on every shipped course, both actuator models.
+"""``vmts sim2sim`` of policies on every shipped course, both actuator models, and a blank depth stream.
 
-Run:  python analysis/sim2sim_table.py [--trials 3] [--out results/deploy/sim2sim]
+Run:  python analysis/sim2sim_table.py [--policies "LABEL=model_N.pt" ...] [--trials 3] [--out DIR]
 
 Exports each checkpoint, runs ``vmts sim2sim --course all --actuator A --trials T`` for A in servo
-and pd_1khz (depth from MuJoCo's renderer; ``--depth raycast`` without OpenGL) and writes
+and pd_1khz (depth from MuJoCo's renderer; ``--depth raycast`` without OpenGL), and for a policy with
+a camera ``--course flat`` with ``--blank-depth-s 2 4`` (2 s without a single valid pixel), and writes
 ``table.md``: per course, in how many trials each obstacle was crossed, the falls, and the mean
 distance, velocity error and foot clearance over the trials, beside the per-trial JSONs.
 """
@@ -20,11 +21,21 @@ from pathlib import Path
 from vmts.measurements import machine_info
 from vmts.outputs import atomic_write_text
 
-POLICIES = {
-    "VMTS student": "results/students/vmts_student/model_600.pt",
-    "Blind": "results/teachers/blind/model_1400.pt",
-}
+POLICIES = [
+    "VMTS student=results/students/vmts_student/model_600.pt",
+    "Blind=results/teachers/blind/model_1400.pt",
+]
+BLANK_S = ("2", "4")
+"""The blank-stream window of the flat course (s)."""
 VMTS = [sys.executable, "-m", "vmts.cli"]
+APEX_KEYS = ("foot_clearance_before_obstacles_m", "foot_clearance_away_m")
+"""The sim2sim JSON's mean swing apex in the approach to an obstacle and away from every obstacle (m)."""
+
+
+def _mean_cm(values: list[float | None]) -> str:
+    """Mean (cm) of the trials' values that exist; "-" where none does."""
+    got = [v for v in values if v is not None]
+    return f"{100 * sum(got) / len(got):.1f}" if got else "-"
 
 
 def main() -> None:
@@ -33,25 +44,35 @@ def main() -> None:
     ap.add_argument("--depth", default="renderer")
     ap.add_argument("--trials", type=int, default=3)
     ap.add_argument("--video", action="store_true", help="also write the videos (large)")
+    ap.add_argument("--policies", nargs="+", default=POLICIES, help="LABEL=CHECKPOINT pairs")
     args = ap.parse_args()
+    policies = dict(p.split("=", 1) for p in args.policies)
     t0 = time.perf_counter()
     rows = [
         "| policy | actuator | course | obstacles crossed (of trials) | falls | distance (m) | vel. error (m/s) "
-        "| clearance (cm) |"
+        "| clearance (cm) | apex before obstacles / away (cm) |"
     ]
-    rows.append("|---|---|---|---|---|---|---|---|")
-    for label, ckpt in POLICIES.items():
+    rows.append("|---|---|---|---|---|---|---|---|---|")
+    for label, ckpt in policies.items():
         folder = args.out / label.lower().replace(" ", "_")
         export = folder / "export"
         subprocess.run(
             [*VMTS, "export", "--checkpoint", ckpt, "--output", str(export)], check=True, capture_output=True
         )
-        for actuator in ("servo", "pd_1khz"):
-            cmd = [*VMTS, "sim2sim", "--policy", str(export), "--course", "all", "--actuator", actuator]
-            cmd += ["--depth", args.depth, "--trials", str(args.trials), "--output", str(folder)]
+        has_camera = json.loads((export / "policy.json").read_text()).get("depth") is not None
+        sittings = [("servo", "all", ()), ("pd_1khz", "all", ())]
+        if has_camera:
+            sittings += [(a, "flat", ("--blank-depth-s", *BLANK_S)) for a in ("servo", "pd_1khz")]
+        for actuator, courses, extra in sittings:
+            where = folder / "blank" if extra else folder
+            cmd = [*VMTS, "sim2sim", "--policy", str(export), "--course", courses, "--actuator", actuator]
+            cmd += ["--depth", args.depth, "--trials", str(args.trials), "--output", str(where), *extra]
             cmd += [] if args.video else ["--no-video"]
             print(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout, end="")
-            runs = json.loads((folder / f"summary_{actuator}.json").read_text())
+            runs = json.loads((where / f"summary_{actuator}.json").read_text())
+            if extra:
+                for r in runs:
+                    r["course"] = f"flat, no depth {BLANK_S[0]}-{BLANK_S[1]} s"
             for course in dict.fromkeys(r["course"] for r in runs):
                 rs = [r for r in runs if r["course"] == course]
                 n = len(rs)
@@ -68,7 +89,10 @@ def main() -> None:
                 dist = sum(r["distance_m"] for r in rs) / n
                 err = sum(r["lin_vel_error_m_s"] for r in rs) / n
                 cm = f"{100 * sum(clear) / len(clear):.1f}" if clear else "-"
-                rows.append(f"| {label} | {actuator} | {course} | {crossed} | {fell} | {dist:.2f} | {err:.3f} | {cm} |")
+                apex = " / ".join(_mean_cm([r.get(k) for r in rs]) for k in APEX_KEYS)
+                rows.append(
+                    f"| {label} | {actuator} | {course} | {crossed} | {fell} | {dist:.2f} | {err:.3f} | {cm} | {apex} |"
+                )
     text = "\n".join(rows) + f"\n\n{time.perf_counter() - t0:.0f} s on {machine_info()}\n"
     atomic_write_text(args.out / "table.md", text)
     print(text)

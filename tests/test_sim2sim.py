@@ -139,6 +139,29 @@ def test_a_blank_depth_window_feeds_frames_without_a_single_return(policy_export
     assert "expected a window 0 <= start <= end" in capsys.readouterr().err
 
 
+def test_invalid_pixels_reach_the_policy_as_zeros(policy_exports, tmp_path, monkeypatch, capsys):
+    from vmts.deploy.runner import PolicyRunner
+
+    seen = []
+    step = PolicyRunner.step
+
+    def spy(self, state, frame=None):
+        if frame is not None:
+            seen.append(frame.copy())
+        return step(self, state, frame)
+
+    monkeypatch.setattr(PolicyRunner, "step", spy)
+    _, folder = policy_exports["vmts_student"]
+    args = ["sim2sim", "--policy", str(folder), "--course", "flat", "--depth", "raycast", "--no-video"]
+    assert main([*args, "--duration-s", "0.4", "--invalid-pixel-prob", "0.3", "--output", str(tmp_path)]) == 0
+    frames = np.stack(seen)
+    assert 0.27 < (frames == 0).mean() < 0.33  # the floor fills the view: every zero is an invalid pixel
+    assert not np.array_equal(frames[0] == 0, frames[-1] == 0)  # drawn anew per frame
+    assert json.loads((tmp_path / "flat_servo.json").read_text())["invalid_pixel_prob"] == 0.3
+    assert main([*args, "--invalid-pixel-prob", "1.5", "--output", str(tmp_path)]) == 2
+    assert "expected a probability in [0, 1]" in capsys.readouterr().err
+
+
 def test_swing_clearance_splits_the_swings_before_obstacles_from_those_on_flat_ground():
     from vmts.deploy.courses import Obstacle
     from vmts.deploy.sim2sim import swing_clearance

@@ -70,6 +70,9 @@ class Sim2SimCfg:
     blank_depth_s: tuple[float, float] = (0.0, 0.0)
     """A window [start, end) (s) in which every depth frame has no return at all (0 everywhere, what a
     covered or failed D435i sends); (0, 0): none. A vision policy must not fall for it."""
+    invalid_pixel_prob: float = 0.0
+    """Share of each depth frame's pixels sent without a return (0), drawn anew per frame (``seed``,
+    trial): what a D435i gives on dark, shiny or sunlit surfaces."""
 
 
 def check_sim2sim_cfg(cfg: Sim2SimCfg) -> list[Course]:
@@ -85,6 +88,8 @@ def check_sim2sim_cfg(cfg: Sim2SimCfg) -> list[Course]:
     start, end = cfg.blank_depth_s
     if not (math.isfinite(start) and math.isfinite(end) and 0 <= start <= end):
         raise ConfigError(f"--blank-depth-s {start!r} {end!r}: expected a window 0 <= start <= end (s)")
+    if not 0.0 <= cfg.invalid_pixel_prob <= 1.0:
+        raise ConfigError(f"--invalid-pixel-prob {cfg.invalid_pixel_prob!r}: expected a probability in [0, 1]")
     names = SHIPPED if cfg.course == "all" else (cfg.course,)
     return [load_course(n) for n in names]
 
@@ -246,6 +251,7 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
     errors, clear_now, apex_x, apexes = [], np.zeros(2), np.zeros(2), []
     blank_from, blank_to = cfg.blank_depth_s
     blank_frames = 0
+    pixel_rng = np.random.default_rng([cfg.seed, trial, 1])
     crossed: dict[int, float] = {}
     fall = None
     t = 0.0
@@ -270,6 +276,8 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
             else:
                 mujoco.mj_forward(model, data)  # the camera's pose of the state just reached
                 frame = depth.frame(data)
+                if cfg.invalid_pixel_prob > 0:
+                    frame[pixel_rng.random(frame.shape) < cfg.invalid_pixel_prob] = 0.0
         target = runner.step(state, frame)
         for _ in range(substeps):
             if cfg.actuator == "pd_1khz":
@@ -337,6 +345,7 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
         **swing_clearance(apexes, course.obstacles),
         "blank_depth_s": list(cfg.blank_depth_s),
         "blank_depth_frames": blank_frames,
+        "invalid_pixel_prob": cfg.invalid_pixel_prob,
         "swing_apexes": [[round(x, 3), round(a, 4)] for x, a in apexes],
     }
     stem = f"{course.name}_{cfg.actuator}" + (f"_t{trial}" if cfg.trials > 1 else "")
@@ -400,6 +409,8 @@ def sim2sim(cfg: Sim2SimCfg) -> list[dict]:
     runner = PolicyRunner(cfg.policy)
     if cfg.blank_depth_s[1] > cfg.blank_depth_s[0] and runner.meta.depth is None:
         raise ConfigError(f"--blank-depth-s: the policy in {cfg.policy!r} sees no depth; there is nothing to blank")
+    if cfg.invalid_pixel_prob > 0 and runner.meta.depth is None:
+        raise ConfigError(f"--invalid-pixel-prob: the policy in {cfg.policy!r} sees no depth; it has no pixels")
     out = output_folder(cfg)
     check_folder(out, "--output")
     out.mkdir(parents=True, exist_ok=True)
