@@ -1,12 +1,15 @@
 """``vmts sim2sim`` of policies on every shipped course, both actuator models, and a blank depth stream.
 
 Run:  python analysis/sim2sim_table.py [--policies "LABEL=model_N.pt" ...] [--trials 3] [--out DIR]
+          [--invalid-pixel-prob P] [--covered]
 
 Exports each checkpoint, runs ``vmts sim2sim --course all --actuator A --trials T`` for A in servo
 and pd_1khz (depth from MuJoCo's renderer; ``--depth raycast`` without OpenGL), and for a policy with
 a camera ``--course flat`` with ``--blank-depth-s 2 4`` (2 s without a single valid pixel), and writes
 ``table.md``: per course, in how many trials each obstacle was crossed, the falls, and the mean
-distance, velocity error and foot clearance over the trials, beside the per-trial JSONs.
+distance, velocity error, foot clearance and swing apexes over the trials, beside the per-trial
+JSONs. ``--invalid-pixel-prob P`` runs every course again with that share of each frame's pixels sent
+as 0; ``--covered`` again with no depth at all (a camera policy as a blind one).
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ POLICIES = [
     "VMTS student=results/students/vmts_student/model_600.pt",
     "Blind=results/teachers/blind/model_1400.pt",
 ]
+ACTUATORS = ("servo", "pd_1khz")
 BLANK_S = ("2", "4")
 """The blank-stream window of the flat course (s)."""
 VMTS = [sys.executable, "-m", "vmts.cli"]
@@ -45,6 +49,8 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=3)
     ap.add_argument("--video", action="store_true", help="also write the videos (large)")
     ap.add_argument("--policies", nargs="+", default=POLICIES, help="LABEL=CHECKPOINT pairs")
+    ap.add_argument("--invalid-pixel-prob", type=float, default=0.0, help="camera policies: also every course so")
+    ap.add_argument("--covered", action="store_true", help="camera policies: also every course with no depth at all")
     args = ap.parse_args()
     policies = dict(p.split("=", 1) for p in args.policies)
     t0 = time.perf_counter()
@@ -60,19 +66,27 @@ def main() -> None:
             [*VMTS, "export", "--checkpoint", ckpt, "--output", str(export)], check=True, capture_output=True
         )
         has_camera = json.loads((export / "policy.json").read_text()).get("depth") is not None
-        sittings = [("servo", "all", ()), ("pd_1khz", "all", ())]
+        # (actuator, courses, extra options, subfolder, what the row's label adds)
+        sittings = [(a, "all", (), "", "") for a in ("servo", "pd_1khz")]
         if has_camera:
-            sittings += [(a, "flat", ("--blank-depth-s", *BLANK_S)) for a in ("servo", "pd_1khz")]
-        for actuator, courses, extra in sittings:
-            where = folder / "blank" if extra else folder
+            blank = ("--blank-depth-s", *BLANK_S)
+            sittings += [(a, "flat", blank, "blank", f", no depth {BLANK_S[0]}-{BLANK_S[1]} s") for a in ACTUATORS]
+            if args.invalid_pixel_prob > 0:
+                bad = ("--invalid-pixel-prob", str(args.invalid_pixel_prob))
+                what = f", {args.invalid_pixel_prob:.0%} invalid px"
+                sittings += [(a, "all", bad, "invalid", what) for a in ACTUATORS]
+            if args.covered:
+                covered = ("--blank-depth-s", "0", "1000")
+                sittings += [(a, "all", covered, "covered", ", camera covered") for a in ACTUATORS]
+        for actuator, courses, extra, sub, suffix in sittings:
+            where = folder / sub if sub else folder
             cmd = [*VMTS, "sim2sim", "--policy", str(export), "--course", courses, "--actuator", actuator]
             cmd += ["--depth", args.depth, "--trials", str(args.trials), "--output", str(where), *extra]
             cmd += [] if args.video else ["--no-video"]
             print(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout, end="")
             runs = json.loads((where / f"summary_{actuator}.json").read_text())
-            if extra:
-                for r in runs:
-                    r["course"] = f"flat, no depth {BLANK_S[0]}-{BLANK_S[1]} s"
+            for r in runs:
+                r["course"] += suffix
             for course in dict.fromkeys(r["course"] for r in runs):
                 rs = [r for r in runs if r["course"] == course]
                 n = len(rs)

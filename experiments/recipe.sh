@@ -3,18 +3,28 @@
 # time in all (going on with --resume from the newest checkpoint of its run folder, across sittings),
 # then evaluate it with the paper's protocol. Outputs in OUT (results/teachers/recipe/METHOD).
 #   METHOD=ts_teacher MINUTES=120 experiments/background.sh ts_teacher experiments/recipe.sh
+# A student: TEACHER names the checkpoint it distils (outputs in results/students/recipe/METHOD).
+#   METHOD=vmts_student TEACHER=results/teachers/recipe/vmts_teacher/model_2731.pt MINUTES=60 \
+#     experiments/background.sh vmts_student experiments/recipe.sh
 set -eu
 cd "$(dirname "$0")/.."
 METHOD=${METHOD:-vmts_teacher}
 MINUTES=${MINUTES:-120}
-OUT=${OUT:-results/teachers/recipe/$METHOD}
+TEACHER=${TEACHER:-}
+if [ -n "$TEACHER" ]; then
+  OUT=${OUT:-results/students/recipe/$METHOD}
+  START=(--method "$METHOD" --teacher "$TEACHER")
+else
+  OUT=${OUT:-results/teachers/recipe/$METHOD}
+  START=(--preset cpu_terrain --method "$METHOD")
+fi
 VMTS=${VMTS:-vmts}
 newest() { ls "$OUT"/model_*.pt 2> /dev/null | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2; }
 last=$(newest)
 if [ -z "$last" ]; then
   before=$(ls -d logs/recipe/"$METHOD"/*/ 2> /dev/null || true)
   status=0
-  $VMTS train --preset cpu_terrain --method "$METHOD" --max-iterations 100000 --max-minutes "$MINUTES" \
+  $VMTS train "${START[@]}" --max-iterations 100000 --max-minutes "$MINUTES" \
     --log-root logs/recipe --experiment "$METHOD" || status=$?
   # a run stopped by a signal (experiments/stop.sh: 143; Ctrl-C: 130; SIGHUP: 129) is kept, and the next
   # sitting resumes it; any other failure ends here
