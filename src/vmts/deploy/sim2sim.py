@@ -404,7 +404,10 @@ def output_folder(cfg: Sim2SimCfg) -> Path:
 
 
 def sim2sim(cfg: Sim2SimCfg) -> list[dict]:
-    """Walk the configured course(s); one summary per course (JSONs and videos in the output folder)."""
+    """Walk the configured course(s); one summary per run.
+
+    Each run's JSON (and video) goes to the output folder, and the list of them to ``summary_<actuator>.json``.
+    """
     courses = check_sim2sim_cfg(cfg)
     runner = PolicyRunner(cfg.policy)
     if cfg.blank_depth_s[1] > cfg.blank_depth_s[0] and runner.meta.depth is None:
@@ -415,8 +418,7 @@ def sim2sim(cfg: Sim2SimCfg) -> list[dict]:
     check_folder(out, "--output")
     out.mkdir(parents=True, exist_ok=True)
     results = [run_course(cfg, c, runner, out, t) for c in courses for t in range(cfg.trials)]
-    if len(results) > 1:
-        atomic_write_text(out / f"summary_{cfg.actuator}.json", json.dumps(results, indent=2) + "\n")
+    atomic_write_text(out / f"summary_{cfg.actuator}.json", json.dumps(results, indent=2) + "\n")
     return results
 
 
