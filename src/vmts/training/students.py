@@ -8,9 +8,11 @@ differ from the teacher's, for the robot's sake (each flag overrides them):
 - the depth camera is on and gives what a real D435i gives (``depth_artifacts.D435I``: invalid
   pixels, holes, noise growing with depth, late frames, blank stretches of up to 3 s);
 - half of the robots have the motor drivers' explicit PD law (``STUDENT_EXPLICIT_PD_PROB``);
-- robots start on every row of the curriculum: DAgger labels the states the student visits, and
-  the rows it must learn to climb are those it would not reach from the bottom within a
-  distillation's budget (600 iterations left the earlier students on rows 0.4-0.5 on average).
+- robots are spread evenly over every row of the grid and stay there (no curriculum): DAgger
+  labels the states the student visits, and the rows it must learn are the hard ones. On the
+  curriculum a fresh student never gets there: 600 iterations left the earlier students on rows
+  0.4-0.5 on average, and robots started on every row were demoted from a mean row of 4.5 to 0.55
+  within 24 iterations (a student that falls within 2 s is demoted at each reset).
 
 Everything a student needs is then in its own config: a student checkpoint is evaluated,
 played and exported without the teacher file.
@@ -70,6 +72,7 @@ def student_train_cfg(method: str, teacher_checkpoint: str) -> TrainCfg:
     cfg.env.depth_camera.enabled = True
     cfg.env.depth_camera.artifacts = copy.deepcopy(D435I)
     cfg.env.terrain.max_init_level = cfg.env.terrain.num_levels - 1
+    cfg.env.terrain.curriculum = False
     if cfg.env.sim.backend == "mujoco_cpu":
         cfg.env.randomization.explicit_pd_prob = STUDENT_EXPLICIT_PD_PROB
     for name in COPIED_FROM_TEACHER:
