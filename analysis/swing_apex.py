@@ -4,8 +4,9 @@ Run:  python analysis/swing_apex.py RUN.json [RUN.json ...] [--labels A B ...] [
 
 Reads the JSONs that ``vmts sim2sim`` writes (each swing's apex height over the ground under the foot,
 with the foot's x at the apex) and draws, for each run, the apexes against x above the course's ground
-profile, the obstacles shaded and the 0.6 m before each marked: the paper's figure of a student that
-lifts its feet before a step. Prints each run's mean apex before the obstacles and away from them.
+profile, the obstacles shaded and the 0.6 m before each marked, and under it the depth strip (each
+frame's centre column at the base's x then): the paper's figure of a student that sees a step and
+lifts its feet before it. Prints each run's mean apex before the obstacles and away from them.
 """
 
 from __future__ import annotations
@@ -20,6 +21,22 @@ from vmts.deploy.courses import load_course
 from vmts.deploy.sim2sim import APPROACH_M
 from vmts.evaluation.curves import save_figure
 from vmts.measurements import default_out
+
+
+def draw_strip(ax, strip: dict, label: str) -> None:
+    """The centre column of each depth frame the policy got, at the base's x then (top row up; 0 = no return)."""
+    x = np.asarray(strip["base_x_m"], dtype=float)
+    cols = np.asarray(strip["column_m"], dtype=float)  # [frames, rows]
+    order = np.argsort(x, kind="stable")
+    x, cols = x[order], cols[order]
+    edges = np.concatenate([[x[0] - 0.01], 0.5 * (x[1:] + x[:-1]), [x[-1] + 0.01]])
+    rows = np.arange(cols.shape[1] + 1)
+    mesh = ax.pcolormesh(edges, rows, np.ma.masked_equal(cols.T, 0.0), cmap="viridis_r", shading="flat")
+    ax.invert_yaxis()
+    ax.set_ylabel("row")
+    ax.set_title(f"{label}: depth at the image's centre column against the base's x (white: no return)", fontsize=9)
+    cax = ax.inset_axes((1.005, 0.0, 0.012, 1.0))  # beside the panel: its width stays the apex panel's
+    ax.figure.colorbar(mesh, cax=cax, label="m")
 
 
 def main() -> None:
@@ -41,8 +58,19 @@ def main() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(len(runs), 1, figsize=(10, 2.6 * len(runs)), squeeze=False, sharex=True)
-    for ax, run, label in zip(axes[:, 0], runs, labels, strict=True):
+    strips = [r.get("depth_strip") for r in runs]
+    panels = [(i, "apex") for i in range(len(runs))]
+    panels += [(i, "strip") for i, st in enumerate(strips) if st and st["column_m"]]
+    panels.sort()
+    heights = [2.6 if kind == "apex" else 1.4 for _, kind in panels]
+    fig, axes = plt.subplots(
+        len(panels), 1, figsize=(10, sum(heights)), squeeze=False, sharex=True, height_ratios=heights
+    )
+    for (i, kind), ax in zip(panels, axes[:, 0], strict=True):
+        if kind == "strip":
+            draw_strip(ax, strips[i], labels[i])
+            continue
+        run, label = runs[i], labels[i]
         course = load_course(run["course"])
         apexes = np.array(run["swing_apexes"], dtype=float).reshape(-1, 2)
         x = np.linspace(-1.0, max([run["distance_m"], *(ob["end_m"] for ob in run["obstacles"])]) + 1.0, 400)
@@ -67,6 +95,7 @@ def main() -> None:
             f"({run['swings_away']} swings), crossed {run['crossed']}/{len(run['obstacles'])}{fell}"
         )
     axes[0, 0].legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
     axes[-1, 0].set_xlabel("x along the course (m); orange: the 0.6 m before an obstacle")
     out = save_figure(fig, Path(args.out))
     print(f"wrote {out}")

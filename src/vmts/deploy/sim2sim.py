@@ -252,6 +252,8 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
     blank_from, blank_to = cfg.blank_depth_s
     blank_frames = 0
     pixel_rng = np.random.default_rng([cfg.seed, trial, 1])
+    strip_x: list[float] = []
+    strip: list[list[float]] = []
     crossed: dict[int, float] = {}
     fall = None
     t = 0.0
@@ -278,6 +280,8 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
                 frame = depth.frame(data)
                 if cfg.invalid_pixel_prob > 0:
                     frame[pixel_rng.random(frame.shape) < cfg.invalid_pixel_prob] = 0.0
+            strip_x.append(round(float(data.qpos[0]), 3))
+            strip.append(np.round(frame[:, frame.shape[1] // 2], 3).tolist())
         target = runner.step(state, frame)
         for _ in range(substeps):
             if cfg.actuator == "pd_1khz":
@@ -347,6 +351,11 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
         "blank_depth_frames": blank_frames,
         "invalid_pixel_prob": cfg.invalid_pixel_prob,
         "swing_apexes": [[round(x, 3), round(a, 4)] for x, a in apexes],
+        "depth_strip": {
+            "doc": "the centre column of each depth frame sent to the policy (m, top row first, 0 = no return)",
+            "base_x_m": strip_x,
+            "column_m": strip,
+        },
     }
     stem = f"{course.name}_{cfg.actuator}" + (f"_t{trial}" if cfg.trials > 1 else "")
     atomic_write_text(out / f"{stem}.json", json.dumps(summary, indent=2) + "\n")
