@@ -23,6 +23,15 @@ from vmts.evaluation.curves import save_figure
 from vmts.measurements import default_out
 
 
+def load_strip(run_json: Path, run: dict) -> dict | None:
+    """The run's depth strip (``vmts sim2sim`` writes it beside the JSON), or None for a blind policy."""
+    name = run.get("depth_strip")
+    if not name:
+        return None
+    with np.load(run_json.parent / name) as f:
+        return {"base_x_m": f["base_x_m"].astype(float), "column_m": f["column_m"].astype(float)}
+
+
 def draw_strip(ax, strip: dict, label: str) -> None:
     """The centre column of each depth frame the policy got, at the base's x then (top row up; 0 = no return)."""
     x = np.asarray(strip["base_x_m"], dtype=float)
@@ -58,9 +67,9 @@ def main() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    strips = [r.get("depth_strip") for r in runs]
+    strips = [load_strip(path, r) for path, r in zip(args.runs, runs, strict=True)]
     panels = [(i, "apex") for i in range(len(runs))]
-    panels += [(i, "strip") for i, st in enumerate(strips) if st and st["column_m"]]
+    panels += [(i, "strip") for i, st in enumerate(strips) if st is not None and len(st["column_m"])]
     panels.sort()
     heights = [2.6 if kind == "apex" else 1.4 for _, kind in panels]
     fig, axes = plt.subplots(

@@ -132,9 +132,9 @@ def test_a_blank_depth_window_feeds_frames_without_a_single_return(policy_export
     out = json.loads((tmp_path / "flat_servo.json").read_text())
     frame_s = 0.02 * 5  # a new frame every 5 policy steps of 20 ms (the export's timing)
     assert out["blank_depth_s"] == [0.0, 0.6] and out["blank_depth_frames"] == round(0.6 / frame_s)
-    strip = out["depth_strip"]
-    assert len(strip["base_x_m"]) == len(strip["column_m"]) == out["blank_depth_frames"]  # one per frame sent
-    assert all(v == 0.0 for col in strip["column_m"] for v in col)  # each blank: not a single return
+    with np.load(tmp_path / out["depth_strip"]) as strip:
+        assert len(strip["base_x_m"]) == len(strip["column_m"]) == out["blank_depth_frames"]  # one per frame sent
+        assert strip["column_m"].shape[1] == 16 and not strip["column_m"].any()  # each blank: not a single return
     _, blind = policy_exports["blind"]
     assert main(["sim2sim", "--policy", str(blind), "--blank-depth-s", "0", "1", "--output", str(tmp_path)]) == 2
     assert "sees no depth" in capsys.readouterr().err

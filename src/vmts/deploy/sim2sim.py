@@ -219,6 +219,18 @@ def _sensor(model: mujoco.MjModel, data: mujoco.MjData, name: str) -> np.ndarray
     return data.sensordata[s.adr[0] : s.adr[0] + s.dim[0]]
 
 
+def write_depth_strip(path: Path, base_x_m: list[float], columns_m: list[np.ndarray]) -> str:
+    """Save the centre column of each depth frame sent to the policy with the base's x then; the file's name.
+
+    ``base_x_m``: [F] (m); ``columns_m``: F arrays [H] of z-depth (m, top row first, 0 = no return),
+    stored as float16 (mm resolution up to 2 m) in a compressed ``.npz``, written atomically.
+    """
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez_compressed(tmp, base_x_m=np.asarray(base_x_m, np.float32), column_m=np.stack(columns_m).astype(np.float16))
+    tmp.replace(path)
+    return path.name
+
+
 def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path, trial: int = 0) -> dict:
     """Walk one course once; the summary dict (also written as ``<course>_<actuator>[_t<trial>].json``)."""
     from vmts.robots.p1 import FOOT_NAMES, P1
@@ -253,7 +265,7 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
     blank_frames = 0
     pixel_rng = np.random.default_rng([cfg.seed, trial, 1])
     strip_x: list[float] = []
-    strip: list[list[float]] = []
+    strip: list[np.ndarray] = []
     crossed: dict[int, float] = {}
     fall = None
     t = 0.0
@@ -281,7 +293,7 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
                 if cfg.invalid_pixel_prob > 0:
                     frame[pixel_rng.random(frame.shape) < cfg.invalid_pixel_prob] = 0.0
             strip_x.append(round(float(data.qpos[0]), 3))
-            strip.append(np.round(frame[:, frame.shape[1] // 2], 3).tolist())
+            strip.append(frame[:, frame.shape[1] // 2].copy())
         target = runner.step(state, frame)
         for _ in range(substeps):
             if cfg.actuator == "pd_1khz":
@@ -351,13 +363,11 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
         "blank_depth_frames": blank_frames,
         "invalid_pixel_prob": cfg.invalid_pixel_prob,
         "swing_apexes": [[round(x, 3), round(a, 4)] for x, a in apexes],
-        "depth_strip": {
-            "doc": "the centre column of each depth frame sent to the policy (m, top row first, 0 = no return)",
-            "base_x_m": strip_x,
-            "column_m": strip,
-        },
+        "depth_strip": None,
     }
     stem = f"{course.name}_{cfg.actuator}" + (f"_t{trial}" if cfg.trials > 1 else "")
+    if strip:  # beside the JSON: [frames] base x (m) and [frames, rows] centre columns (m, top row first, 0 = none)
+        summary["depth_strip"] = write_depth_strip(out / f"{stem}_depth_strip.npz", strip_x, strip)
     atomic_write_text(out / f"{stem}.json", json.dumps(summary, indent=2) + "\n")
     if frames:
         summary["video"] = str(write_video(out / f"{stem}.mp4", frames, fps=round(0.5 / meta.control_dt_s)))
