@@ -15,6 +15,7 @@ from vmts.deploy.runner import PolicyRunner, RobotState, projected_gravity
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.evaluation.policy import load_policy, load_train_cfg
 from vmts.rotations import quat_rotate_inverse
+from vmts.sensors.depth_artifacts import DepthArtifactsCfg
 
 
 def test_projected_gravity_hand_values():
@@ -110,6 +111,7 @@ def test_runner_reproduces_the_training_envs_observations_and_actions(method, po
     c = train_cfg.env
     c.num_envs, c.nthread, c.noise.enabled = 1, 1, False  # a robot's observation: no training noise
     c.depth_camera.noise_std_m, c.depth_camera.randomize = 0.0, False
+    c.depth_camera.artifacts = DepthArtifactsCfg()  # the training's D435i augmentation, like its noise
     env = LocomotionEnv(c)
     policy = load_policy(data, train_cfg, env)
     runner = PolicyRunner(folder)
