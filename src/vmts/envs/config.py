@@ -306,7 +306,7 @@ def validate_env_cfg(cfg: EnvCfg) -> EnvCfg:
     if r.explicit_pd_prob > 0 and cfg.sim.backend != "mujoco_cpu":
         raise ConfigError(
             f"randomization.explicit_pd_prob {r.explicit_pd_prob!r} needs the mujoco_cpu backend (one integrator per "
-            f"robot); {cfg.sim.backend!r} steps every world with one"
+            f"robot); {cfg.sim.backend!r} steps every world with one (--env.randomization.explicit-pd-prob 0)"
         )
     if r.friction[0] < 0:
         raise ConfigError(f"randomization.friction must be >= 0, got {r.friction!r}")
