@@ -67,7 +67,7 @@ def main() -> None:
         )
         has_camera = json.loads((export / "policy.json").read_text()).get("depth") is not None
         # (actuator, courses, extra options, subfolder, what the row's label adds)
-        sittings = [(a, "all", (), "", "") for a in ("servo", "pd_1khz")]
+        sittings = [(a, "all", (), "", "") for a in ACTUATORS]
         if has_camera:
             blank = ("--blank-depth-s", *BLANK_S)
             sittings += [(a, "flat", blank, "blank", f", no depth {BLANK_S[0]}-{BLANK_S[1]} s") for a in ACTUATORS]

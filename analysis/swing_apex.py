@@ -34,10 +34,8 @@ def load_strip(run_json: Path, run: dict) -> dict | None:
 
 def draw_strip(ax, strip: dict, label: str) -> None:
     """The centre column of each depth frame the policy got, at the base's x then (top row up; 0 = no return)."""
-    x = np.asarray(strip["base_x_m"], dtype=float)
-    cols = np.asarray(strip["column_m"], dtype=float)  # [frames, rows]
-    order = np.argsort(x, kind="stable")
-    x, cols = x[order], cols[order]
+    order = np.argsort(strip["base_x_m"], kind="stable")
+    x, cols = strip["base_x_m"][order], strip["column_m"][order]  # [frames], [frames, rows]
     edges = np.concatenate([[x[0] - 0.01], 0.5 * (x[1:] + x[:-1]), [x[-1] + 0.01]])
     rows = np.arange(cols.shape[1] + 1)
     mesh = ax.pcolormesh(edges, rows, np.ma.masked_equal(cols.T, 0.0), cmap="viridis_r", shading="flat")

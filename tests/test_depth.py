@@ -329,6 +329,21 @@ def test_no_return_pixels_holes_and_blank_frames():
     assert torch.allclose(std, torch.tensor([0.01, 0.02, 0.05]))
 
 
+def _every_step_camera(artifacts, n: int) -> DepthCamera:
+    """A 4 x 4 camera of n envs, 100 m far, no noise, a new frame every step without latency (CountingCaster)."""
+    cfg = DepthCameraCfg(
+        enabled=True,
+        width=4,
+        height=4,
+        far_m=100.0,
+        noise_std_m=0.0,
+        latency_frames=0,
+        update_period_steps=1,
+        artifacts=artifacts,
+    )
+    return DepthCamera(cfg, CountingCaster(), n, torch.device("cpu"), torch.Generator().manual_seed(0))
+
+
 def test_a_camera_with_artifacts_shows_no_return_as_far_and_drops_frames():
     from vmts.sensors.depth_artifacts import DepthArtifactsCfg
 
@@ -338,17 +353,7 @@ def test_a_camera_with_artifacts_shows_no_return_as_far_and_drops_frames():
     ids, z3, q = torch.tensor([0, 1]), torch.zeros(2, 3), torch.tensor([[1.0, 0, 0, 0]] * 2)
     cam.reset(ids, ids, z3, q)
     assert torch.equal(cam.observation(), torch.full((2, 1, 4, 4), 0.5))  # far_m, normalised
-    cfg = DepthCameraCfg(
-        enabled=True,
-        width=4,
-        height=4,
-        far_m=100.0,
-        noise_std_m=0.0,
-        latency_frames=0,
-        update_period_steps=1,
-        artifacts=DepthArtifactsCfg(dropped_frame_prob=1.0),
-    )
-    cam = DepthCamera(cfg, CountingCaster(), 2, torch.device("cpu"), torch.Generator().manual_seed(0))
+    cam = _every_step_camera(DepthArtifactsCfg(dropped_frame_prob=1.0), 2)
     cam.reset(ids, ids, z3, q)
     first = cam.observation()
     for step in range(1, 4):
@@ -384,17 +389,7 @@ def test_a_blank_stretch_reaches_the_policy_as_far_frames():
     from vmts.sensors.depth_artifacts import DepthArtifactsCfg
 
     art = DepthArtifactsCfg(blank_frame_prob=1.0, blank_frames=(2, 2))
-    cfg = DepthCameraCfg(
-        enabled=True,
-        width=4,
-        height=4,
-        far_m=100.0,
-        noise_std_m=0.0,
-        latency_frames=0,
-        update_period_steps=1,
-        artifacts=art,
-    )
-    cam = DepthCamera(cfg, CountingCaster(), 1, torch.device("cpu"), torch.Generator().manual_seed(0))
+    cam = _every_step_camera(art, 1)
     ids, z3, q = torch.tensor([0]), torch.zeros(1, 3), torch.tensor([[1.0, 0, 0, 0]])
     cam.reset(ids, ids, z3, q)  # the stretch's first frame
     assert torch.equal(cam.observation(), torch.full((1, 1, 4, 4), 0.5))

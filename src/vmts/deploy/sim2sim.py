@@ -35,7 +35,7 @@ from vmts.deploy.metadata import PolicyMetadata
 from vmts.deploy.runner import PolicyRunner, RobotState
 from vmts.errors import ConfigError
 from vmts.evaluation.video import make_renderer, render_following, write_video
-from vmts.outputs import atomic_write_text, check_folder
+from vmts.outputs import atomic_write, atomic_write_text, check_folder
 
 ACTUATORS = ("servo", "pd_1khz")
 DEPTH_SOURCES = ("renderer", "raycast")
@@ -225,9 +225,8 @@ def write_depth_strip(path: Path, base_x_m: list[float], columns_m: list[np.ndar
     ``base_x_m``: [F] (m); ``columns_m``: F arrays [H] of z-depth (m, top row first, 0 = no return),
     stored as float16 (mm resolution up to 2 m) in a compressed ``.npz``, written atomically.
     """
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(tmp, base_x_m=np.asarray(base_x_m, np.float32), column_m=np.stack(columns_m).astype(np.float16))
-    tmp.replace(path)
+    x, cols = np.asarray(base_x_m, np.float32), np.stack(columns_m).astype(np.float16)
+    atomic_write(path, lambda tmp: np.savez_compressed(tmp, base_x_m=x, column_m=cols))
     return path.name
 
 
