@@ -6,11 +6,16 @@
 # A student: TEACHER names the checkpoint it distils (outputs in results/students/recipe/METHOD).
 #   METHOD=vmts_student TEACHER=results/teachers/recipe/vmts_teacher/model_2731.pt MINUTES=60 \
 #     experiments/background.sh vmts_student experiments/recipe.sh
+# ARGS: more flags of the first sitting's `vmts train` (a variant: give it its own OUT and EXPERIMENT).
+#   METHOD=vmts_student TEACHER=... ARGS="--student.num-learning-epochs 2" OUT=results/students/recipe/e2 \
+#     EXPERIMENT=vmts_student_e2 experiments/background.sh e2 experiments/recipe.sh
 set -eu
 cd "$(dirname "$0")/.."
 METHOD=${METHOD:-vmts_teacher}
 MINUTES=${MINUTES:-120}
 TEACHER=${TEACHER:-}
+EXPERIMENT=${EXPERIMENT:-$METHOD}
+read -r -a EXTRA <<< "${ARGS:-}"
 if [ -n "$TEACHER" ]; then
   OUT=${OUT:-results/students/recipe/$METHOD}
   START=(--method "$METHOD" --teacher "$TEACHER")
@@ -22,15 +27,15 @@ VMTS=${VMTS:-vmts}
 newest() { ls "$OUT"/model_*.pt 2> /dev/null | sed 's/.*model_\([0-9]*\)\.pt$/\1 &/' | sort -n | tail -1 | cut -d' ' -f2; }
 last=$(newest)
 if [ -z "$last" ]; then
-  before=$(ls -d logs/recipe/"$METHOD"/*/ 2> /dev/null || true)
+  before=$(ls -d logs/recipe/"$EXPERIMENT"/*/ 2> /dev/null || true)
   status=0
-  $VMTS train "${START[@]}" --max-iterations 100000 --max-minutes "$MINUTES" \
-    --log-root logs/recipe --experiment "$METHOD" || status=$?
+  $VMTS train "${START[@]}" ${EXTRA[@]+"${EXTRA[@]}"} --max-iterations 100000 --max-minutes "$MINUTES" \
+    --log-root logs/recipe --experiment "$EXPERIMENT" || status=$?
   # a run stopped by a signal (experiments/stop.sh: 143; Ctrl-C: 130; SIGHUP: 129) is kept, and the next
   # sitting resumes it; any other failure ends here
   case $status in 0 | 129 | 130 | 143) ;; *) exit "$status" ;; esac
-  run=$( (ls -d logs/recipe/"$METHOD"/*/ 2> /dev/null || true) | grep -vxF "$before" | tail -1 || true)
-  [ -n "$run" ] || { echo "recipe.sh: the training made no run folder under logs/recipe/$METHOD" >&2; exit 1; }
+  run=$( (ls -d logs/recipe/"$EXPERIMENT"/*/ 2> /dev/null || true) | grep -vxF "$before" | tail -1 || true)
+  [ -n "$run" ] || { echo "recipe.sh: the training made no run folder under logs/recipe/$EXPERIMENT" >&2; exit 1; }
   mkdir -p "$OUT"
   cp -r "$run"/* "$OUT"/
   [ "$status" = 0 ] || exit "$status"
