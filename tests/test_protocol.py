@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from types import SimpleNamespace
 
 import pytest
 import torch
 
-from vmts.envs.config import CommandsCfg
-from vmts.evaluation.evaluate import EvalCfg, evaluate, resolved, rollout_metrics
+from vmts.envs.config import CommandsCfg, EnvCfg
+from vmts.evaluation.evaluate import EvalCfg, eval_env_cfg, evaluate, resolved, rollout_metrics
 from vmts.evaluation.protocol import (
     aggregate_seeds,
     ci95,
@@ -19,6 +20,7 @@ from vmts.evaluation.protocol import (
     robot_counts,
     t_quantile_975,
 )
+from vmts.sensors.depth_artifacts import D435I
 from vmts.terrain.config import TerrainCfg
 from vmts.terrain.generator import column_types
 from vmts.training.config import preset
@@ -188,6 +190,17 @@ def test_protocol_defaults_and_bad_values():
         resolved(EvalCfg("x", num_seeds=0))
     with pytest.raises(ValueError, match="--terrain-level 3 is for the tile protocol"):
         resolved(EvalCfg("x", protocol="paper", terrain_level=3))
+
+
+def test_eval_keeps_or_drops_the_trained_depth_artifacts():
+    base = EnvCfg()
+    base.terrain.kind = "curriculum"
+    base.depth_camera.artifacts = copy.deepcopy(D435I)
+    kept = eval_env_cfg(copy.deepcopy(base), EvalCfg("x", protocol="paper"))
+    assert kept.depth_camera.artifacts == D435I
+    clean = eval_env_cfg(copy.deepcopy(base), EvalCfg("x", protocol="paper", depth_artifacts=False))
+    assert not clean.depth_camera.artifacts.enabled
+    assert clean.depth_camera.noise_std_m == base.depth_camera.noise_std_m  # the camera's own noise stays
 
 
 @pytest.fixture(scope="module")

@@ -38,6 +38,7 @@ from vmts.errors import ConfigError
 from vmts.evaluation.policy import Policy, load_policy, load_train_cfg, zero_policy
 from vmts.evaluation.protocol import PROTOCOLS, aggregate_seeds, paper_placement, paper_terrain_cfg, robot_counts
 from vmts.outputs import atomic_write_text, check_output
+from vmts.sensors.depth_artifacts import DepthArtifactsCfg
 from vmts.training.config import TrainCfg
 from vmts.validation import check_once
 
@@ -73,6 +74,11 @@ class EvalCfg:
     a blinded camera) or "flat" (the image the camera would give on flat ground from the same pose:
     the plane at the height of the ground under the base, legs in view): whether, and how, the
     policy uses what its camera sees."""
+    depth_artifacts: bool = True
+    """Methods with a camera: keep the D435i artifacts they were trained with (invalid pixels, holes,
+    late frames, blank stretches; ``depth.training_artifacts`` of their ``policy.json``);
+    ``--no-depth-artifacts``: the clean ray-cast image (with its Gaussian noise), as in the paper's
+    simulated evaluation."""
     zero_action_baseline: bool = True
     """Also evaluate the zero-action policy."""
     terrain_level: int = -1
@@ -130,6 +136,8 @@ def eval_env_cfg(base: EnvCfg, cfg: EvalCfg, seed: int | None = None) -> EnvCfg:
     base.seed = cfg.seed if seed is None else seed
     base.episode_length_s = filled(cfg.duration_s) + 1.0  # no timeout inside the window
     base.randomization.enabled = cfg.randomize_physics
+    if not cfg.depth_artifacts:
+        base.depth_camera.artifacts = DepthArtifactsCfg()
     if not cfg.pushes:
         base.randomization.push_interval_s = 0.0
     base.terrain.curriculum = False
