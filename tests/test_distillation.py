@@ -94,6 +94,28 @@ def test_teacher_gets_no_gradient(teachers):
     env.close()
 
 
+@pytest.mark.parametrize("noise", [True, False])
+def test_the_student_acts_with_its_sample_or_its_mean(teachers, noise):
+    cfg = _student_cfg("vmts_student", teachers["vmts_teacher"])
+    cfg.student.rollout_noise = noise
+    env = LocomotionEnv(cfg.env)
+    alg = build_algorithm_for(env, cfg)
+    load_teacher(alg, env, cfg)
+    obs = env.get_observations()
+    hidden = alg.student.get_hidden_state()
+    with torch.inference_mode():
+        actions = alg.act(obs)
+        alg.student.reset(hidden_state=hidden)  # the same recurrent state for the mean of the same step
+        mean = alg.student(obs)
+        torch.testing.assert_close(alg.transition.privileged_actions, alg.teacher(obs))  # labels: the mean
+    if noise:  # DAgger of rsl_rl: a draw of the Gaussian, about std away from its mean
+        std = alg.student.output_std.mean().item()
+        assert 0.5 * std < (actions - mean).std().item() < 1.5 * std
+    else:
+        torch.testing.assert_close(actions, mean)
+    env.close()
+
+
 def test_student_checkpoint_rebuilds_the_same_student_without_the_teacher_file(student_run):
     cfg, last, _, _ = student_run
     train_cfg, data = load_train_cfg(last)

@@ -24,6 +24,7 @@ from typing import Any, cast
 
 import torch
 from rsl_rl.algorithms import Distillation
+from tensordict import TensorDict
 from torch import nn
 
 from vmts.algorithms.barlow_twins import DEFAULT_LAMBDA, barlow_twins_loss
@@ -37,6 +38,8 @@ class BarlowTwinsDistillation(Distillation):
     Args:
         bt_coef: beta, the weight of the Barlow Twins term (0 = action imitation only).
         bt_lambda: lambda, the weight of its redundancy-reduction term.
+        rollout_noise: the student acts with samples of its Gaussian while collecting (rsl_rl's
+            DAgger); False: with its mean, the policy that is evaluated and deployed.
         *args, **kwargs: rsl_rl's ``Distillation`` arguments.
     """
 
@@ -45,14 +48,30 @@ class BarlowTwinsDistillation(Distillation):
     teacher: Any
     """The frozen teacher (a ``vmts.policies.teachers`` model)."""
 
-    def __init__(self, *args, bt_coef: float = 0.0, bt_lambda: float = DEFAULT_LAMBDA, **kwargs) -> None:
+    def __init__(
+        self,
+        *args,
+        bt_coef: float = 0.0,
+        bt_lambda: float = DEFAULT_LAMBDA,
+        rollout_noise: bool = True,
+        **kwargs,
+    ) -> None:
         super().__init__(*args, **kwargs)
+        self.rollout_noise = bool(rollout_noise)
         if not bt_coef >= 0:
             raise ConfigError(f"bt_coef must be >= 0, got {bt_coef!r}")
         self.bt_coef = float(bt_coef)
         self.bt_lambda = float(bt_lambda)
         for p in self.teacher.parameters():
             p.requires_grad_(False)
+
+    def act(self, obs: TensorDict) -> torch.Tensor:
+        """[B, A] the student's actions (sampled or its mean: ``rollout_noise``); stores them, the teacher's
+        mean actions (the labels) and the observations."""
+        self.transition.actions = self.student(obs, stochastic_output=self.rollout_noise).detach()
+        self.transition.privileged_actions = self.teacher(obs).detach()
+        self.transition.observations = obs
+        return self.transition.actions
 
     def update(self) -> dict[str, float]:
         """One pass over the rollout; returns the mean behaviour loss and Barlow Twins parts."""

@@ -94,6 +94,10 @@ class StudentCfg:
     """Passes over each rollout."""
     max_grad_norm: float = 1.0
     """Gradient clipping."""
+    rollout_noise: bool = True
+    """The student acts with its Gaussian's samples (std copied from the teacher; rsl_rl's DAgger) while
+    collecting; False: with its mean, the deterministic policy that is evaluated and deployed
+    (extreme-parkour's DAgger). The teacher labels with its mean either way."""
 
 
 @dataclass

@@ -261,6 +261,7 @@ def _distillation_cfg(cfg: TrainCfg, method: Method) -> dict:
             "gradient_length": st.gradient_length,
             "num_learning_epochs": st.num_learning_epochs,
             "max_grad_norm": st.max_grad_norm,
+            "rollout_noise": st.rollout_noise,
             "loss_type": "mse",
         },
         "student": method.actor_cfg(cfg),
