@@ -66,8 +66,10 @@ class BarlowTwinsDistillation(Distillation):
             p.requires_grad_(False)
 
     def act(self, obs: TensorDict) -> torch.Tensor:
-        """[B, A] the student's actions (sampled or its mean: ``rollout_noise``); stores them, the teacher's
-        mean actions (the labels) and the observations."""
+        """[B, A] the student's actions (sampled, or its mean without ``rollout_noise``).
+
+        Stores them, the teacher's mean actions (the labels) and the observations.
+        """
         self.transition.actions = self.student(obs, stochastic_output=self.rollout_noise).detach()
         self.transition.privileged_actions = self.teacher(obs).detach()
         self.transition.observations = obs
