@@ -116,6 +116,17 @@ def test_the_student_acts_with_its_sample_or_its_mean(teachers, noise):
     env.close()
 
 
+def test_a_student_run_collecting_with_its_mean_trains_and_logs(teachers, tmp_path):
+    cfg = _student_cfg("vmts_student", teachers["vmts_teacher"])
+    cfg.student.rollout_noise, cfg.max_iterations = False, 1
+    t = Trainer(cfg, run_dir=tmp_path)
+    t.learn()
+    t.close()
+    rows = (tmp_path / "metrics.csv").read_text().splitlines()
+    header, last = rows[0].split(","), rows[-1].split(",")
+    assert float(last[header.index("action_std")]) == 0.0  # no sampling noise in its rollouts
+
+
 def test_student_checkpoint_rebuilds_the_same_student_without_the_teacher_file(student_run):
     cfg, last, _, _ = student_run
     train_cfg, data = load_train_cfg(last)

@@ -279,6 +279,12 @@ class Trainer:
 
         return {sig: signal.signal(sig, stop) for sig in STOP_SIGNALS}
 
+    def _action_std(self) -> float:
+        """Mean std of the Gaussian the policy collected with (0: a student acting with its mean)."""
+        if not getattr(self.alg, "rollout_noise", True):
+            return 0.0
+        return float(self.alg.get_policy().output_std.detach().mean())
+
     def _log(
         self,
         collect_s: float,
@@ -301,7 +307,7 @@ class Trainer:
             "mean_reward": sum(returns) / len(returns) if returns else math.nan,
             "mean_episode_length_s": sum(lengths) / len(lengths) if lengths else math.nan,
             "learning_rate": self.alg.learning_rate,
-            "action_std": float(self.alg.get_policy().output_std.detach().mean()),
+            "action_std": self._action_std(),
         }
         row.update({f"loss/{k}": float(v) for k, v in losses.items()})
         row.update({k: sum(v) if k in SUMMED_LOGS else sum(v) / len(v) for k, v in logs.items()})
