@@ -97,7 +97,9 @@ class StudentCfg:
     rollout_noise: bool = True
     """The student acts with its Gaussian's samples (std copied from the teacher; rsl_rl's DAgger) while
     collecting; False: with its mean, the deterministic policy that is evaluated and deployed
-    (extreme-parkour's DAgger). The teacher labels with its mean either way."""
+    (extreme-parkour's DAgger). The teacher labels with its mean either way. Sampled by default: a
+    60-min student collecting with its mean lost the 15 cm step down and the 20 deg ramp down on the
+    sim2sim courses (docs/students.md), the states off its path its noise had shown it."""
 
 
 @dataclass
