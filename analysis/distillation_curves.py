@@ -1,7 +1,7 @@
 """Student runs side by side at equal wall time: behaviour loss and episode length against minutes.
 
 Run:  python analysis/distillation_curves.py --runs "1 pass=RUN_A" "2 passes=RUN_B" \
-          [--minutes 5 10 20 30] [--window-min 2] [--out results/students/recipe/passes.png]
+          [--minutes 5 10 20 30] [--window-min 2] [--out results/students/recipe/distillation_curves.png]
 
 A distillation budget is wall time (the student recipe: 60 min on 2 cores), so two settings that
 change the cost of an iteration are compared at the same minute, not the same iteration. Prints,
