@@ -7,8 +7,9 @@
 #   METHOD=vmts_student TEACHER=results/teachers/recipe/vmts_teacher/model_2731.pt MINUTES=60 \
 #     experiments/background.sh vmts_student experiments/recipe.sh
 # ARGS: more flags of the first sitting's `vmts train` (a variant: give it its own OUT and EXPERIMENT).
-#   METHOD=vmts_student TEACHER=... ARGS="--student.num-learning-epochs 2" OUT=results/students/recipe/e2 \
-#     EXPERIMENT=vmts_student_e2 experiments/background.sh e2 experiments/recipe.sh
+#   METHOD=vmts_student TEACHER=... ARGS="--student.num-learning-epochs 2" \
+#     OUT=results/students/recipe/vmts_student_e2 EXPERIMENT=vmts_student_e2 \
+#     experiments/background.sh vmts_student_e2 experiments/recipe.sh
 set -eu
 cd "$(dirname "$0")/.."
 METHOD=${METHOD:-vmts_teacher}
