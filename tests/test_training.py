@@ -48,6 +48,34 @@ def test_checkpoint_round_trip_and_resume(trained, tmp_path):
     t.close()
 
 
+def test_init_from_fine_tunes_a_checkpoint_in_a_new_run(trained, tmp_path):
+    _, last = trained
+    data = load_checkpoint(last)
+    cfg = preset("smoke")
+    cfg.env.nthread = 1
+    cfg.init_from = str(last)
+    cfg.env.randomization.friction = (0.6, 1.0)  # a fine-tune's own settings: refused by --resume
+    cfg.max_iterations = 1
+    t = Trainer(cfg, run_dir=tmp_path)
+    assert t.iteration == 0
+    for k, v in t.alg.save()["actor_state_dict"].items():
+        torch.testing.assert_close(v, data["actor_state_dict"][k])
+    assert t.learn().name == "model_1.pt"
+    t.close()
+    assert json.loads((tmp_path / "config.json").read_text())["init_from"] == str(last)
+
+
+def test_init_from_refuses_another_method_and_resume(trained, tmp_path, capsys):
+    _, last = trained
+    cfg = preset("smoke")
+    cfg.env.nthread = 1
+    cfg.method, cfg.init_from = "ts_teacher", str(last)
+    with pytest.raises(CheckpointError, match="is of method 'blind', expected method 'ts_teacher'"):
+        Trainer(cfg, run_dir=tmp_path)
+    assert main(["train", "--init-from", str(last), "--resume", str(last)]) == 2
+    assert "does not go with --resume" in capsys.readouterr().err
+
+
 def test_eval_reports_protocol_metrics(trained):
     _, last = trained
     out = evaluate(EvalCfg(checkpoint=str(last), num_envs=4, duration_s=0.5))

@@ -25,15 +25,25 @@ def _train(argv: list[str]) -> int:
     pre.add_argument("--preset", default="cpu")
     pre.add_argument("--resume", default="")
     pre.add_argument("--teacher", default="")
+    pre.add_argument("--init-from", default="")
     known, rest = pre.parse_known_args(argv)
     if known.preset not in PRESETS:
         raise ConfigError(f"unknown preset {known.preset!r}; expected one of {sorted(PRESETS)}")
+    if known.init_from and (known.resume or known.teacher):
+        raise ConfigError(
+            f"--init-from {known.init_from} starts a new run from a checkpoint's networks; it does not go with "
+            "--resume (which goes on with one) nor --teacher (a student starts from its teacher by itself)"
+        )
     if known.resume:  # a resumed run starts from its checkpoint's config; only bookkeeping may change
         if known.teacher:
             raise ConfigError("--resume goes on with the checkpoint's own teacher; drop --teacher")
         base, _ = load_train_cfg(known.resume)
         base.resume = known.resume
         prog = f"vmts train --resume {known.resume}"
+    elif known.init_from:  # a fine-tune starts from the checkpoint's settings, which the options change
+        base, _ = load_train_cfg(known.init_from)
+        base.resume, base.init_from = "", known.init_from
+        prog = f"vmts train --init-from {known.init_from}"
     elif known.teacher:  # a student starts from its teacher's env and network sizes
         base = student_train_cfg(_option(rest, "--method") or "vmts_student", known.teacher)
         prog = f"vmts train --teacher {known.teacher}"
@@ -45,7 +55,9 @@ def _train(argv: list[str]) -> int:
         "the terrain curriculum, gpu = 4096 robots on the curriculum with MuJoCo Warp physics and the field's "
         "networks on CUDA, smoke = a few seconds. "
         "--resume CKPT continues a run from its checkpoint's config, in its folder, up to --max-iterations in "
-        "total. --method <student> --teacher CKPT distils a teacher checkpoint into a depth student (starting "
+        "total. --init-from CKPT fine-tunes: a new run from the checkpoint's networks and settings, which the "
+        "options below change (another terrain mix, randomization). --method <student> --teacher CKPT distils a "
+        "teacher checkpoint into a depth student (starting "
         "from the teacher's env with the depth camera on and 256 robots). The options below override the preset."
     )
     cfg = tyro.cli(TrainCfg, default=base, args=rest, prog=prog, description=description)

@@ -180,6 +180,12 @@ class TrainCfg:
     resume: str = ""
     """Checkpoint (model_*.pt) to continue from, in its own run folder (metrics.csv goes on from
     the checkpoint's iteration, wall time included)."""
+    init_from: str = ""
+    """Checkpoint (model_*.pt) whose networks start this run: a fine-tune (``vmts train --init-from
+    CKPT``), in a new run folder from iteration 0, under this run's own settings (another terrain mix,
+    randomization or reward). Actor and critic (their observation normalizers included) are loaded,
+    the optimizer state too where the checkpoint kept it; the curriculum starts afresh. The checkpoint
+    must be of this method and observation layout."""
 
     def to_dict(self) -> dict:
         """Plain dict (for the dumped config and the checkpoint)."""

@@ -94,6 +94,8 @@ class Trainer:
         self.iteration = 0
         if resume_data is not None:
             self.load(cfg.resume, resume_data)
+        elif cfg.init_from:
+            self.init_networks(cfg.init_from)
         elif self.method.is_student:
             load_teacher(self.alg, self.env, cfg)
         if self.dist is not None:  # every rank starts from rank 0's networks
@@ -193,6 +195,25 @@ class Trainer:
         if rng is not None:  # the random sequences go on where the checkpoint left them
             torch.set_rng_state(rng["torch"])
             self.env.rng.set_state(rng)
+
+    def init_networks(self, path: str | Path) -> None:
+        """Start from a checkpoint's networks (a fine-tune): actor, critic and, where kept, optimizer.
+
+        The iteration stays 0, and the curriculum, random state and run folder are this run's own.
+
+        Raises:
+            CheckpointError: unreadable, another method, observation layout or network size (named).
+        """
+        data = load_checkpoint(path, map_location=self.cfg.device)
+        method = self.method
+        check_compatible(data, path, self.cfg.method, self.env, method.actor_groups + method.critic_groups)
+        parts = {"actor": True, "critic": True, "optimizer": "optimizer_state_dict" in data and not data.get("slim")}
+        try:
+            self.alg.load(data, parts, strict=True)
+        except RuntimeError as exc:
+            raise CheckpointError(
+                f"checkpoint {str(path)!r} does not fit this run's networks: {_first_line(exc)}"
+            ) from exc
 
     # ------------------------------------------------------------------ loop
     def learn(self) -> Path:
