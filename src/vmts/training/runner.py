@@ -88,14 +88,15 @@ class Trainer:
             )
         # Everything that can be refused is checked before the env is built and the run folder made.
         resume_data = self._resume_checkpoint(cfg.resume) if cfg.resume else None
+        init_data = self._checkpoint_of_method(cfg.init_from) if cfg.init_from and not cfg.resume else None
         env_cfg = cfg.env if rank == 0 else dataclasses.replace(cfg.env, seed=cfg.env.seed + rank)
         self.env = LocomotionEnv(env_cfg, device=cfg.device, observed_groups=self.method.observed_groups)
         self.alg = build_algorithm_for(self.env, cfg, self.dist)
         self.iteration = 0
         if resume_data is not None:
             self.load(cfg.resume, resume_data)
-        elif cfg.init_from:
-            self.init_networks(cfg.init_from)
+        elif init_data is not None:
+            self.init_networks(cfg.init_from, init_data)
         elif self.method.is_student:
             load_teacher(self.alg, self.env, cfg)
         if self.dist is not None:  # every rank starts from rank 0's networks
@@ -145,16 +146,11 @@ class Trainer:
             CheckpointError: unreadable, or settings other than :data:`RESUME_OVERRIDES` differ
                 (each named with both values).
         """
-        data = load_checkpoint(path, map_location=self.cfg.device)
+        data = self._checkpoint_of_method(path)
         if data.get("slim"):
             raise CheckpointError(
                 f"checkpoint {str(path)!r} was slimmed (no optimizer state): it evaluates, exports and plays, "
-                "but a run cannot resume from it"
-            )
-        method = checkpoint_method(data)
-        if method != self.cfg.method:
-            raise CheckpointError(
-                f"checkpoint {str(path)!r} is of method {method!r}, expected method {self.cfg.method!r}"
+                "but a run cannot resume from it (--init-from starts a new run from its networks)"
             )
         theirs = train_cfg_of(data)
         mine_d, theirs_d = self.cfg.to_dict(), theirs.to_dict()
@@ -196,15 +192,34 @@ class Trainer:
             torch.set_rng_state(rng["torch"])
             self.env.rng.set_state(rng)
 
-    def init_networks(self, path: str | Path) -> None:
+    def _checkpoint_of_method(self, path: str | Path) -> dict:
+        """Load a checkpoint to resume or fine-tune, refusing one of another method before the env is built.
+
+        Raises:
+            CheckpointError: unreadable, or of another method (both named).
+        """
+        data = load_checkpoint(path, map_location=self.cfg.device)
+        method = checkpoint_method(data)
+        if method != self.cfg.method:
+            raise CheckpointError(
+                f"checkpoint {str(path)!r} is of method {method!r}, expected method {self.cfg.method!r}"
+            )
+        return data
+
+    def init_networks(self, path: str | Path, data: dict | None = None) -> None:
         """Start from a checkpoint's networks (a fine-tune): actor, critic and, where kept, optimizer.
 
         The iteration stays 0, and the curriculum, random state and run folder are this run's own.
 
+        Args:
+            path: The checkpoint.
+            data: Its content, if already loaded.
+
         Raises:
             CheckpointError: unreadable, another method, observation layout or network size (named).
         """
-        data = load_checkpoint(path, map_location=self.cfg.device)
+        if data is None:
+            data = self._checkpoint_of_method(path)
         method = self.method
         check_compatible(data, path, self.cfg.method, self.env, method.actor_groups + method.critic_groups)
         parts = {"actor": True, "critic": True, "optimizer": "optimizer_state_dict" in data and not data.get("slim")}
