@@ -175,14 +175,7 @@ class Trainer:
         """
         if data is None:
             data = load_checkpoint(path, map_location=self.cfg.device)
-        method = self.method
-        check_compatible(data, path, self.cfg.method, self.env, method.actor_groups + method.critic_groups)
-        try:
-            self.alg.load(data, None, strict=True)
-        except RuntimeError as exc:
-            raise CheckpointError(
-                f"checkpoint {str(path)!r} does not fit this run's networks: {_first_line(exc)}"
-            ) from exc
+        self._load_networks(path, data, None)
         self.iteration = int(data["iter"])
         levels = data.get("terrain_levels")
         if levels is not None:
@@ -220,9 +213,17 @@ class Trainer:
         """
         if data is None:
             data = self._checkpoint_of_method(path)
+        # a slimmed checkpoint has no optimizer state: Adam then starts afresh
+        self._load_networks(path, data, {"actor": True, "critic": True, "optimizer": "optimizer_state_dict" in data})
+
+    def _load_networks(self, path: str | Path, data: dict, parts: dict[str, bool] | None) -> None:
+        """Load ``parts`` of a checkpoint into the algorithm (rsl_rl's ``load_cfg``; None: every part).
+
+        Raises:
+            CheckpointError: another method, observation layout or network size (both named).
+        """
         method = self.method
         check_compatible(data, path, self.cfg.method, self.env, method.actor_groups + method.critic_groups)
-        parts = {"actor": True, "critic": True, "optimizer": "optimizer_state_dict" in data and not data.get("slim")}
         try:
             self.alg.load(data, parts, strict=True)
         except RuntimeError as exc:
