@@ -64,6 +64,9 @@ def test_interrupted_stage_goes_on_and_finished_stages_are_skipped(tmp_path, mon
         assert f"| {name} |" in table
     report = (results / "report.md").read_text()
     assert (results / "pie_estimators.json").is_file() and "PIE's estimators" in report
+    courses = (results / "sim2sim.md").read_text()
+    assert all(f"| {name} | {a} | walks" in courses for name in ("Blind", "PIE", "Ours") for a in ("servo", "pd_1khz"))
+    assert "| stairs_up (" in (results / "per_terrain.md").read_text() and courses in report
     for fig in ("curves.png", "barlow_level.png", "gates.png", "depth_strip.png", "pie_estimators.png"):
         assert (results / "figures" / fig).is_file() and fig in report
     rows = json.loads((results / "table.json").read_text())
@@ -189,3 +192,88 @@ def test_orderings_judge_the_paper_claims_on_means_and_on_intervals():
     vel, height, survival = orderings(_rows(swapped, {"blind": 0.01}, (37.3, 3.0)))
     assert vel.endswith(": does not hold") and height.endswith(": does not hold (lowest: Blind)")
     assert survival.endswith(": does not hold (37.3 s, 95% interval up to 40.3 s)")
+
+
+def test_the_dry_run_states_each_budget_and_its_measured_wall_time():
+    from vmts.reproduce.budget import CPU_COSTS, describe
+
+    cpu = REPRODUCE_PRESETS["cpu"]
+    plan = stages(cpu, 100)
+    lines = describe(plan, {"train:vmts_teacher"}, cpu)
+    by_stage = {line.split()[1]: line for line in lines[: len(plan)]}
+    assert by_stage["train:vmts_teacher"].startswith("done") and by_stage["train:blind"].startswith("todo")
+    assert "200 iterations of 1024 robots" in by_stage["train:blind"]
+    assert "100 iterations of 256 robots, from the ts_teacher stage's checkpoint" in by_stage["train:ts_student"]
+    teacher = CPU_COSTS["train:vmts_teacher"]
+    assert f"~{teacher.low_s * 100 / 60:.0f} min" in by_stage["train:vmts_teacher"]
+    measured = [s for s in plan if s.name in CPU_COSTS]
+    low = sum(CPU_COSTS[s.name].low_s * (s.iterations or 1) for s in measured)
+    high = sum(CPU_COSTS[s.name].high_s * (s.iterations or 1) for s in measured)
+    left_low = low - teacher.low_s * 100
+    total = next(line for line in lines if line.startswith("wall time left"))
+    assert f"~{left_low / 60:.0f}-" in total and f"all stages: ~{low / 60:.0f}-{high / 60:.0f} min" in total
+    assert any(CPU_COSTS["train:blind"].source in line for line in lines)  # where each figure comes from
+
+
+def test_a_preset_never_measured_says_so_instead_of_guessing():
+    from vmts.reproduce.budget import describe
+
+    gpu = REPRODUCE_PRESETS["gpu"]
+    lines = describe(stages(gpu), set(), gpu)
+    assert "4000 iterations of 4096 robots" in lines[0] and lines[0].endswith("time not measured")
+    assert lines[-1] == "wall time: no stage of preset 'gpu' has been measured (no estimate)"
+
+
+def test_the_totals_name_the_stages_never_measured(monkeypatch):
+    from vmts.reproduce import budget
+
+    cpu = REPRODUCE_PRESETS["cpu"]
+    costs = {k: v for k, v in budget.CPU_COSTS.items() if k != "train:ts_teacher"}
+    monkeypatch.setitem(budget.COSTS, "cpu", costs)
+    lines = budget.describe(stages(cpu, 10), set(), cpu)
+    assert lines[1].endswith("time not measured")
+    total = next(line for line in lines if line.startswith("wall time left"))
+    assert "without train:ts_teacher" in total and total.endswith("(not measured)")
+
+
+def _run(course: str, crossed: list[bool], fell: bool) -> dict:
+    labels = {"flat": [], "step_15cm": ["step up 15 cm", "step down 15 cm"]}[course]
+    return {"course": course, "fell": fell, "obstacles": [{"label": a, "crossed": c} for a, c in zip(labels, crossed)]}
+
+
+def test_sim2sim_cells_count_each_obstacle_crossed_and_the_falls():
+    from vmts.reproduce.sim2sim_table import course_cell
+
+    step = [_run("step_15cm", [True, True], False), _run("step_15cm", [True, False], True)]
+    step.append(_run("step_15cm", [False, False], True))
+    assert course_cell(step) == "2/3, 1/3 (2 falls)"
+    assert course_cell([_run("step_15cm", [True, True], False)] * 3) == "3/3, 3/3"
+    assert course_cell([_run("flat", [], False), _run("flat", [], True)]) == "walks 1/2"
+
+
+def test_sim2sim_table_has_a_row_per_method_and_actuator(tmp_path):
+    from vmts.reproduce.sim2sim_table import sim2sim_table
+
+    runs = {}
+    for method, crossed in (("blind", [True, False]), ("vmts_student", [True, True])):
+        for actuator in ("servo", "pd_1khz"):
+            path = tmp_path / f"{method}_{actuator}.json"
+            path.write_text(json.dumps([_run("flat", [], False), _run("step_15cm", crossed, not all(crossed))]))
+            runs.setdefault(method, {})[actuator] = str(path)
+    lines = sim2sim_table(runs).splitlines()
+    assert lines[0] == "| method | actuator | flat | step_15cm |"
+    assert lines[2] == "| Blind | servo | walks 1/1 | 1/1, 0/1 (1 fall) |"
+    assert lines[5] == "| Ours | pd_1khz | walks 1/1 | 1/1, 1/1 |"
+
+
+def test_the_sim2sim_stage_exports_and_walks_both_actuator_models(policy_exports, tmp_path):
+    from vmts.reproduce.plan import Stage
+    from vmts.reproduce.run import walk_courses
+
+    ckpt, _ = policy_exports["vmts_student"]
+    state = {"stages": {"train:vmts_student": {"outputs": {"checkpoint": str(ckpt)}}}}
+    out = walk_courses(Stage("sim2sim:vmts_student", "vmts_student"), REPRODUCE_PRESETS["smoke"], state, tmp_path)
+    assert (tmp_path / "sim2sim" / "vmts_student" / "export" / "policy.onnx").is_file()
+    for actuator in ("servo", "pd_1khz"):
+        (run,) = json.loads(Path(out["summaries"][actuator]).read_text())
+        assert run["course"] == "flat" and run["actuator"] == actuator and run["duration_s"] == 0.2

@@ -9,9 +9,21 @@ depth image per robot and step is the main cost).
 
 | preset | N | teachers, Blind | students, PIE | eval |
 |---|---|---|---|---|
-| cpu | 1000 | 1024 robots | 256 robots | paper protocol (128 robots, 100 s, 3 seeds) |
-| gpu | 4000 (the paper's) | 4096 robots on CUDA | 1024 robots | paper protocol |
-| smoke | 1 | 8 robots, tiny networks | 4 robots, 24 x 16 images | 14 robots, 0.2 s, 1 seed (tests) |
+| cpu | 2700 | 1024 robots | 256 robots | paper protocol (128 robots, 100 s, 3 seeds); sim2sim, every course, 3 trials |
+| gpu | 4000 (the paper's) | 4096 robots on CUDA | 1024 robots | the same |
+| smoke | 1 | 8 robots, tiny networks | 4 robots, 24 x 16 images | 14 robots, 0.2 s, 1 seed; 0.2 s of flat (tests) |
+
+After the protocol, each table method is exported and walked over the shipped ``vmts sim2sim``
+courses in plain MuJoCo under both actuator models (training's servos, explicit PD at 1 kHz), its
+depth from MuJoCo's ray casting (no OpenGL needed): which methods cross the 15 cm step and the 30 deg
+ramp from what they see.
+
+The CPU preset's N is what the recipe's VMTS teacher needed to reach its goal (>= 80 s under the
+paper's protocol: 2731 iterations in 118 min on 2 cores); the students then get 2700 iterations too,
+more than the 60 min (1601-1742 iterations) of the recipe's students. The first CPU reproduction
+(``results/paper``) used N = 1000 under the earlier curriculum, which left every method on the easy
+rows. ``vmts reproduce --dry-run`` prints each stage's wall time as measured runs took it
+(``vmts.reproduce.budget``).
 """
 
 from __future__ import annotations
@@ -65,14 +77,33 @@ class ReproducePreset:
     """Seconds of each evaluation (None: the paper protocol's 100 s)."""
     eval_num_seeds: int | None = None
     """Seeds of each evaluation (None: the paper protocol's 3)."""
+    sim2sim_course: str = "all"
+    """``vmts sim2sim --course`` of each table method, under both actuator models (``all``: every shipped one)."""
+    sim2sim_trials: int = 3
+    """Trials per course (trial 0 from the nominal start, the others perturbed)."""
+    sim2sim_duration_s: float = 0.0
+    """Seconds of each course (0: the course's own)."""
     tiny: bool = False
     """Tests: small terrain grid, small images, short rollouts."""
 
 
 REPRODUCE_PRESETS: dict[str, ReproducePreset] = {
-    "cpu": ReproducePreset("cpu", 1000, "cpu_terrain", 1024, 256),
+    "cpu": ReproducePreset("cpu", 2700, "cpu_terrain", 1024, 256),
     "gpu": ReproducePreset("gpu", 4000, "gpu", 4096, 1024),
-    "smoke": ReproducePreset("smoke", 1, "smoke", 8, 4, 14, 0.2, 1, tiny=True),
+    "smoke": ReproducePreset(
+        "smoke",
+        1,
+        "smoke",
+        8,
+        4,
+        14,
+        0.2,
+        1,
+        sim2sim_course="flat",
+        sim2sim_trials=1,
+        sim2sim_duration_s=0.2,
+        tiny=True,
+    ),
 }
 """The reproduction presets (``vmts reproduce --preset NAME``)."""
 
@@ -82,7 +113,7 @@ class Stage:
     """One step of the reproduction."""
 
     name: str
-    """``train:<method>``, ``eval:<method>`` or ``report``."""
+    """``train:<method>``, ``eval:<method>``, ``sim2sim:<method>`` or ``report``."""
     method: str = ""
     iterations: int = 0
     """Training stages: total iterations of the run."""
@@ -91,12 +122,13 @@ class Stage:
 
 
 def stages(p: ReproducePreset, iterations: int | None = None) -> list[Stage]:
-    """Every stage, in the order they run (teachers, single-phase methods, students, evaluations, report)."""
+    """Every stage, in the order they run: teachers, single-phase methods, students, evaluations, courses, report."""
     n = p.iterations if iterations is None else iterations
     out = [Stage(f"train:{m}", m, n) for m in ("vmts_teacher", "ts_teacher")]
     out += [Stage(f"train:{m}", m, 2 * n) for m in ("blind", "pie")]
     out += [Stage(f"train:{m}", m, n, TEACHER_OF[m]) for m in TEACHER_OF]
     out += [Stage(f"eval:{m}", m) for m in TABLE_METHODS]
+    out += [Stage(f"sim2sim:{m}", m) for m in TABLE_METHODS]
     return [*out, Stage("report")]
 
 

@@ -1,6 +1,7 @@
 """The reproduction's outputs: the table (ours beside the paper's), the figures and a one-page report.
 
-Written into the results folder: ``table.md``, ``table.csv``, ``table.json``, ``figures/`` (reward
+Written into the results folder: ``table.md``, ``table.csv``, ``table.json``, ``per_terrain.md``
+(survival per terrain type), ``sim2sim.md`` (the courses crossed), ``figures/`` (reward
 and terrain-level curves of every run, the Barlow Twins ablation, the MoE gate by terrain type, a
 depth strip of the VMTS student on stairs, PIE's estimator errors during training beside their
 held-out RMSE), ``pie_estimators.json`` (PIE's estimator RMSE on a held-out rollout) and
@@ -18,6 +19,7 @@ from pathlib import Path
 from vmts.evaluation.curves import _plt, plot_gates, read_metrics, save_figure
 from vmts.outputs import atomic_write_text
 from vmts.reproduce.plan import PAPER_TABLE, TABLE_METHODS, ReproducePreset
+from vmts.reproduce.sim2sim_table import sim2sim_table
 
 METRICS = (
     ("lin_vel_error_m_s", "vel. error (m/s)"),
@@ -148,6 +150,23 @@ def table_markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def per_terrain_markdown(root: Path) -> str:
+    """Survival (s) per terrain type of every table method: mean ± 95% CI over the seeds, robots per type."""
+    evals = {m: json.loads((root / "eval" / f"{m}.json").read_text()) for m in TABLE_METHODS}
+    types = list(evals[TABLE_METHODS[0]]["policy"].get("per_terrain_type", {}))
+    head = "| terrain (robots) | " + " | ".join(PAPER_TABLE[m][0] for m in TABLE_METHODS) + " |"
+    lines = [head, "|---" * (len(TABLE_METHODS) + 1) + "|"]
+    for t in types:
+        n = evals[TABLE_METHODS[0]]["policy"]["per_terrain_type"][t]["num_robots"]
+        cells = []
+        for m in TABLE_METHODS:
+            mean = evals[m]["policy"]["per_terrain_type"][t]["survival_time_s"]
+            ci = evals[m].get("policy_ci95", {}).get("per_terrain_type", {}).get(t, {}).get("survival_time_s")
+            cells.append(_cell(mean, ci, 1))
+        lines.append(f"| {t} ({n}) | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def plot_runs(root: Path, state: dict, out: Path) -> Path:
     """Mean reward and terrain level against iterations for every training run (teachers dashed)."""
     plt = _plt()
@@ -227,6 +246,11 @@ def write_report(root: Path, state: dict, p: ReproducePreset) -> dict:
     atomic_write_text(root / "table.md", md)
     atomic_write_text(root / "table.csv", buf.getvalue())
     atomic_write_text(root / "table.json", json.dumps(rows, indent=2) + "\n")
+    terrain_md = per_terrain_markdown(root)
+    atomic_write_text(root / "per_terrain.md", terrain_md)
+    courses = {m: state["stages"][f"sim2sim:{m}"]["outputs"]["summaries"] for m in TABLE_METHODS}
+    courses_md = sim2sim_table(courses)
+    atomic_write_text(root / "sim2sim.md", courses_md)
     fig = root / "figures"
     curves = plot_runs(root, state, fig / "curves.png")
     barlow = plot_barlow_level(root, fig / "barlow_level.png")
@@ -269,6 +293,19 @@ over seeds.
 {md}
 {chr(10).join(f"- {c}" for c in orderings(rows))}
 
+Survival per terrain type (s of {rows[0]["duration_s"]:g}; `per_terrain.md`):
+
+{terrain_md}
+## On the sim2sim courses
+
+Each method exported (`vmts export`) and walked over `vmts sim2sim --course {p.sim2sim_course}` in plain
+MuJoCo, {p.sim2sim_trials} trial(s) per course (trial 0 from the nominal start, the others perturbed),
+depth from MuJoCo's ray casting, under training's servos and explicit PD torques at 1 kHz
+(`sim2sim.md`; the runs' JSONs in `sim2sim/<method>/`). A cell: the trials in which each obstacle
+was crossed, up then down, and the falls.
+
+{courses_md}
+
 PIE's estimators on a held-out rollout (`pie_estimators.json`, RMSE against the simulator's truth): {est_line}.
 
 ![PIE's estimators](figures/pie_estimators.png)
@@ -295,6 +332,8 @@ the others: the last call that ran them.
     atomic_write_text(root / "report.md", report)
     return {
         "table": str(root / "table.md"),
+        "per_terrain": str(root / "per_terrain.md"),
+        "sim2sim": str(root / "sim2sim.md"),
         "report": str(root / "report.md"),
         "figures": [str(q) for q in (curves, barlow, gates, depth, pie_fig)],
         "pie_estimators": str(root / "pie_estimators.json"),

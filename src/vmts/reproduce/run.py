@@ -21,6 +21,7 @@ from pathlib import Path
 
 from vmts.errors import ConfigError
 from vmts.outputs import atomic_write_text, check_folder
+from vmts.reproduce.budget import describe
 from vmts.reproduce.plan import REPRODUCE_PRESETS, ReproducePreset, Stage, stages, train_cfg_for
 
 STATE_FILE = "reproduce.json"
@@ -35,12 +36,14 @@ class ReproduceCfg:
 
     preset: str = "cpu"
     """cpu (2 cores, hours: resume across sessions), gpu (one CUDA GPU, the paper's N = 4000) or smoke (tests)."""
-    results: str = "results/paper"
-    """Folder of the runs, evaluations, table, figures and report (one preset per folder)."""
+    results: str = "results/paper_v2"
+    """Folder of the runs, evaluations, table, figures and report (one preset and N per folder;
+    ``results/paper`` holds the first CPU reproduction, N = 1000 under the earlier recipe)."""
     iterations: int | None = None
     """N, iterations per phase (default: the preset's; single-phase methods get 2N)."""
     dry_run: bool = False
-    """Print the stages and which of them are finished, and run nothing."""
+    """Print each stage (finished or not, its budget and robots, its wall time as measured runs of it
+    took) and the wall time left, and run nothing."""
 
 
 class StageInterruptedError(RuntimeError):
@@ -97,9 +100,8 @@ def reproduce(cfg: ReproduceCfg) -> dict:
     state = read_state(root) or {"preset": p.name, "iterations": n, "stages": {}}
     plan = stages(p, n)
     if cfg.dry_run:
-        for s in plan:
-            done = s.name in state["stages"] and state["stages"][s.name]["inputs"] == _inputs(s, state, root)
-            print(f"{'done' if done else 'todo'}  {s.name}" + (f" ({s.iterations} iterations)" if s.iterations else ""))
+        done = {s.name for s in plan if state["stages"].get(s.name, {}).get("inputs") == _inputs(s, state, root)}
+        print("\n".join(describe(plan, done, p)))
         return state
     for s in plan:
         inputs = _inputs(s, state, root)
@@ -123,7 +125,7 @@ def _inputs(s: Stage, state: dict, root: Path) -> dict:
         if s.teacher:
             inputs["teacher"] = done.get(f"train:{s.teacher}", {}).get("outputs")
         return inputs
-    if s.name.startswith("eval:"):
+    if s.name.startswith(("eval:", "sim2sim:")):
         return {"trained": done.get(f"train:{s.method}", {}).get("outputs")}
     return {k: v.get("outputs") for k, v in sorted(done.items()) if k != "report"}
 
@@ -133,6 +135,8 @@ def _run_stage(s: Stage, p: ReproducePreset, state: dict, root: Path, inputs: di
         return _train(s, p, state, root, inputs)
     if s.name.startswith("eval:"):
         return _evaluate(s, p, state, root)
+    if s.name.startswith("sim2sim:"):
+        return walk_courses(s, p, state, root)
     from vmts.reproduce.report import write_report
 
     return write_report(root, state, p)
@@ -205,6 +209,32 @@ def _evaluate(s: Stage, p: ReproducePreset, state: dict, root: Path) -> dict:
     out = root / "eval" / f"{s.method}.json"
     atomic_write_text(out, json.dumps(evaluate(cfg), indent=2) + "\n")
     return {"eval": str(out)}
+
+
+def walk_courses(s: Stage, p: ReproducePreset, state: dict, root: Path) -> dict:
+    """Export the method's checkpoint and walk it over the preset's courses under both actuator models."""
+    from vmts.deploy.export import ExportCfg, export_policy
+    from vmts.deploy.sim2sim import ACTUATORS, Sim2SimCfg, sim2sim
+
+    ckpt = state["stages"][f"train:{s.method}"]["outputs"]["checkpoint"]
+    out = root / "sim2sim" / s.method
+    export = out / "export"
+    export_policy(ExportCfg(checkpoint=ckpt, output=str(export)))
+    summaries = {}
+    for actuator in ACTUATORS:
+        cfg = Sim2SimCfg(
+            policy=str(export),
+            course=p.sim2sim_course,
+            actuator=actuator,
+            depth="raycast",
+            output=str(out),
+            video=False,
+            duration_s=p.sim2sim_duration_s,
+            trials=p.sim2sim_trials,
+        )
+        sim2sim(cfg)
+        summaries[actuator] = str(out / f"summary_{actuator}.json")
+    return {"summaries": summaries, "export": str(export)}
 
 
 def run_reproduce_cli(cfg: ReproduceCfg) -> int:

@@ -1,0 +1,109 @@
+"""What a reproduction will cost before it starts: each stage's measured seconds per iteration and its wall time.
+
+``vmts reproduce --dry-run`` prints, for every stage, its budget, its robots and its wall time
+estimated from what runs of the same config measured on the machine the preset is sized for (a
+range where several runs were measured), and the totals: what is left and what the whole takes.
+A preset without measurements (the GPU preset: no GPU has measured it yet) prints its budgets and
+says that its times are unknown rather than guessing them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from vmts.reproduce.plan import ReproducePreset, Stage
+
+
+@dataclass(frozen=True)
+class Cost:
+    """Measured wall time of one unit of a stage: a training iteration (s) or a whole evaluation (s)."""
+
+    low_s: float
+    high_s: float
+    source: str
+    """The runs that measured it (committed under ``results/``)."""
+
+
+_STUDENTS = Cost(
+    2.07,
+    2.25,
+    "results/students/recipe/vmts_student, _mean, _slopes: 1601-1742 iterations of 256 robots in 60 min",
+)
+_STUDENT_EVAL = Cost(791.0, 858.0, "results/paper/reproduce.json: the four students' evaluations")
+
+CPU_COSTS: dict[str, Cost] = {
+    "train:vmts_teacher": Cost(2.59, 2.59, "results/teachers/recipe/vmts_teacher: 2731 its of 1024 robots in 118 min"),
+    "train:ts_teacher": Cost(1.92, 1.92, "results/teachers/recipe/ts_teacher: 3760 its of 1024 robots in 120 min"),
+    "train:blind": Cost(1.67, 1.67, "results/teachers/recipe/blind: 4307 its of 1024 robots in 120 min"),
+    "train:vmts_student": _STUDENTS,
+    "train:vmts_student_no_bt": _STUDENTS,
+    "train:vmts_student_no_moe": _STUDENTS,
+    "train:ts_student": _STUDENTS,
+    "eval:blind": Cost(298.0, 298.0, "results/paper/reproduce.json: Blind (and the zero-action reference)"),
+    "eval:pie": Cost(764.0, 764.0, "results/paper/reproduce.json: PIE's evaluation"),
+    "eval:ts_student": _STUDENT_EVAL,
+    "eval:vmts_student": _STUDENT_EVAL,
+    "eval:vmts_student_no_bt": _STUDENT_EVAL,
+    "eval:vmts_student_no_moe": _STUDENT_EVAL,
+    "report": Cost(37.0, 37.0, "results/paper/reproduce.json: the report stage"),
+}
+"""The CPU preset's costs on a 2-core x86-64 machine with nothing else running: per training
+iteration for ``train:`` stages, per call for the others."""
+
+COSTS: dict[str, dict[str, Cost]] = {"cpu": CPU_COSTS}
+"""Measured costs of each preset ({} where none has been measured)."""
+
+
+def stage_seconds(s: Stage, preset: ReproducePreset) -> tuple[float, float] | None:
+    """(low, high) wall seconds of stage ``s`` under ``preset``, or None when it was never measured."""
+    cost = COSTS.get(preset.name, {}).get(s.name)
+    if cost is None:
+        return None
+    units = s.iterations if s.name.startswith("train:") else 1
+    return cost.low_s * units, cost.high_s * units
+
+
+def robots(s: Stage, preset: ReproducePreset) -> int:
+    """Robots of a training stage's run (the camera runs have fewer)."""
+    return preset.camera_envs if s.method == "pie" or s.teacher else preset.rl_envs
+
+
+def _span(low: float, high: float, digits: int = 0) -> str:
+    a, b = f"{low:.{digits}f}", f"{high:.{digits}f}"
+    return a if a == b else f"{a}-{b}"
+
+
+def _hours(low_s: float, high_s: float) -> str:
+    """``"93-101 min"``, with hours beside from 90 minutes on."""
+    minutes = _span(low_s / 60, high_s / 60) + " min"
+    return f"{minutes} ({_span(low_s / 3600, high_s / 3600, 1)} h)" if high_s >= 90 * 60 else minutes
+
+
+def describe(plan: list[Stage], done: set[str], preset: ReproducePreset) -> list[str]:
+    """The dry run's lines: each stage (done or todo, budget, robots, estimated wall time) and the totals.
+
+    Stages never measured are named, and the totals are then of the measured stages only.
+    """
+    lines, left, whole, unknown = [], [0.0, 0.0], [0.0, 0.0], []
+    for s in plan:
+        est = stage_seconds(s, preset)
+        what = f"{s.iterations} iterations of {robots(s, preset)} robots" if s.iterations else ""
+        if s.teacher:
+            what += f", from the {s.teacher} stage's checkpoint"
+        if est is None:
+            unknown.append(s.name)
+            when = "time not measured"
+        else:
+            when = "~" + _hours(*est)
+            for acc in (whole, *(() if s.name in done else (left,))):
+                acc[0], acc[1] = acc[0] + est[0], acc[1] + est[1]
+        lines.append(f"{'done' if s.name in done else 'todo'}  {s.name:<30} {what + '; ' if what else ''}{when}")
+    costs = COSTS.get(preset.name, {})
+    if not costs:
+        lines.append(f"wall time: no stage of preset {preset.name!r} has been measured (no estimate)")
+        return lines
+    without = f", without {', '.join(unknown)} (not measured)" if unknown else ""
+    lines.append(f"wall time left: ~{_hours(*left)}; all stages: ~{_hours(*whole)}{without}")
+    lines.append("measured by:")
+    lines += [f"  {source}" for source in sorted({c.source for c in costs.values()})]
+    return lines
