@@ -1,4 +1,5 @@
 import json
+import re
 
 import pytest
 import torch
@@ -123,6 +124,23 @@ def test_bad_train_values():
     cfg = preset("smoke")
     cfg.device = "tpu"
     with pytest.raises(ValueError, match="device must be 'cpu' or 'cuda"):
+        validate_train_cfg(cfg)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "words"),
+    [
+        ("gradient_length", 0, "student.gradient_length must be an integer >= 1, got 0"),
+        ("rnn_hidden_dim", True, "student.rnn_hidden_dim must be an integer >= 1, got True"),
+        ("num_learning_epochs", 1.5, "student.num_learning_epochs must be an integer >= 1, got 1.5"),
+        ("bt_coef", -0.1, "student.bt_coef must be >= 0, got -0.1"),
+        ("learning_rate", 0.0, "student.learning_rate must be > 0, got 0.0"),
+    ],
+)
+def test_bad_student_values(field, value, words):
+    cfg = preset("smoke")
+    setattr(cfg.student, field, value)
+    with pytest.raises(ValueError, match=re.escape(words)):
         validate_train_cfg(cfg)
 
 

@@ -89,7 +89,8 @@ class StudentCfg:
     learning_rate: float = 1e-3
     """Adam learning rate (rsl_rl's default)."""
     gradient_length: int = 24
-    """Steps per truncated backpropagation window (the whole 24-step rollout)."""
+    """Steps per truncated backpropagation window (the whole 24-step rollout; a window longer than
+    the rollout is the rollout)."""
     num_learning_epochs: int = 1
     """Passes over each rollout."""
     max_grad_norm: float = 1.0
@@ -291,6 +292,7 @@ def validate_train_cfg(cfg: TrainCfg) -> TrainCfg:
             raise ConfigError(f"{name} must be an integer >= 1, got {v!r}")
     if cfg.max_minutes < 0:
         raise ConfigError(f"max_minutes must be >= 0, got {cfg.max_minutes!r}")
+    _check_student(cfg.student)
     for name in ("actor_hidden_dims", "critic_hidden_dims"):
         dims = getattr(cfg, name)
         if not dims or any(not isinstance(d, int) or d < 1 for d in dims):
@@ -307,6 +309,23 @@ def validate_train_cfg(cfg: TrainCfg) -> TrainCfg:
 
     check_folder(cfg.log_root, "--log-root")
     return cfg
+
+
+def _check_student(st: StudentCfg) -> None:
+    """The distillation's settings (every config has them; the student methods use them).
+
+    Raises:
+        ConfigError: naming the setting, its value and what it must be.
+    """
+    for name in ("depth_dim", "history_dim", "fusion_dim", "rnn_hidden_dim", "gradient_length", "num_learning_epochs"):
+        v = getattr(st, name)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ConfigError(f"student.{name} must be an integer >= 1, got {v!r}")
+    for name in ("bt_coef", "bt_lambda", "max_grad_norm"):
+        if not getattr(st, name) >= 0:
+            raise ConfigError(f"student.{name} must be >= 0, got {getattr(st, name)!r}")
+    if not st.learning_rate > 0:
+        raise ConfigError(f"student.learning_rate must be > 0, got {st.learning_rate!r}")
 
 
 def check_device(device: str) -> None:
