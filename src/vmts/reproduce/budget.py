@@ -29,12 +29,20 @@ _STUDENTS = Cost(
     2.25,
     "results/students/recipe/vmts_student, _mean, _slopes: 1601-1742 iterations of 256 robots in 60 min",
 )
-_STUDENT_EVAL = Cost(791.0, 858.0, "results/paper/reproduce.json: the four students' evaluations")
+_STUDENT_EVAL = Cost(594.0, 594.0, "results/students/recipe/vmts_student_bt025: its protocol evaluation, 9.9 min")
+
+_CAMERA_COURSES = Cost(38.0, 38.0, "results/reproduce_budget.json: the stage on the recipe's VMTS student")
 
 CPU_COSTS: dict[str, Cost] = {
     "train:vmts_teacher": Cost(2.59, 2.59, "results/teachers/recipe/vmts_teacher: 2731 its of 1024 robots in 118 min"),
     "train:ts_teacher": Cost(1.92, 1.92, "results/teachers/recipe/ts_teacher: 3760 its of 1024 robots in 120 min"),
     "train:blind": Cost(1.67, 1.67, "results/teachers/recipe/blind: 4307 its of 1024 robots in 120 min"),
+    "train:pie": Cost(
+        4.55,
+        5.19,
+        "results/reproduce_budget.json: PIE 4.55 s/it over its first 8 iterations (x 1.14 at most over a long run,"
+        " as the students' 1.97 s/it there against 2.07-2.25 over 60 min)",
+    ),
     "train:vmts_student": _STUDENTS,
     "train:vmts_student_no_bt": _STUDENTS,
     "train:vmts_student_no_moe": _STUDENTS,
@@ -45,6 +53,12 @@ CPU_COSTS: dict[str, Cost] = {
     "eval:vmts_student": _STUDENT_EVAL,
     "eval:vmts_student_no_bt": _STUDENT_EVAL,
     "eval:vmts_student_no_moe": _STUDENT_EVAL,
+    "sim2sim:blind": Cost(16.5, 16.5, "results/reproduce_budget.json: the stage on Blind's recipe checkpoint"),
+    "sim2sim:pie": _CAMERA_COURSES,
+    "sim2sim:ts_student": _CAMERA_COURSES,
+    "sim2sim:vmts_student": _CAMERA_COURSES,
+    "sim2sim:vmts_student_no_bt": _CAMERA_COURSES,
+    "sim2sim:vmts_student_no_moe": _CAMERA_COURSES,
     "report": Cost(37.0, 37.0, "results/paper/reproduce.json: the report stage"),
 }
 """The CPU preset's costs on a 2-core x86-64 machine with nothing else running: per training
@@ -74,7 +88,9 @@ def _span(low: float, high: float, digits: int = 0) -> str:
 
 
 def _hours(low_s: float, high_s: float) -> str:
-    """``"93-101 min"``, with hours beside from 90 minutes on."""
+    """``"93-101 min"``, with hours beside from 90 minutes on; seconds under a minute."""
+    if high_s < 60:
+        return _span(low_s, high_s) + " s"
     minutes = _span(low_s / 60, high_s / 60) + " min"
     return f"{minutes} ({_span(low_s / 3600, high_s / 3600, 1)} h)" if high_s >= 90 * 60 else minutes
 
