@@ -238,7 +238,11 @@ def test_the_totals_name_the_stages_never_measured(monkeypatch):
 
 def _run(course: str, crossed: list[bool], fell: bool) -> dict:
     labels = {"flat": [], "step_15cm": ["step up 15 cm", "step down 15 cm"]}[course]
-    return {"course": course, "fell": fell, "obstacles": [{"label": a, "crossed": c} for a, c in zip(labels, crossed)]}
+    return {
+        "course": course,
+        "fell": fell,
+        "obstacles": [{"label": a, "crossed": c} for a, c in zip(labels, crossed, strict=True)],
+    }
 
 
 def test_sim2sim_cells_count_each_obstacle_crossed_and_the_falls():
