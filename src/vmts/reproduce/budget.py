@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from vmts.reproduce.plan import ReproducePreset, Stage
+from vmts.reproduce.plan import ReproducePreset, Stage, stage_robots
 
 
 @dataclass(frozen=True)
@@ -77,11 +77,6 @@ def stage_seconds(s: Stage, preset: ReproducePreset) -> tuple[float, float] | No
     return cost.low_s * units, cost.high_s * units
 
 
-def robots(s: Stage, preset: ReproducePreset) -> int:
-    """Robots of a training stage's run (the camera runs have fewer)."""
-    return preset.camera_envs if s.method == "pie" or s.teacher else preset.rl_envs
-
-
 def _span(low: float, high: float, digits: int = 0) -> str:
     a, b = f"{low:.{digits}f}", f"{high:.{digits}f}"
     return a if a == b else f"{a}-{b}"
@@ -100,10 +95,11 @@ def describe(plan: list[Stage], done: set[str], preset: ReproducePreset) -> list
 
     Stages never measured are named, and the totals are then of the measured stages only.
     """
-    lines, left, whole, unknown = [], [0.0, 0.0], [0.0, 0.0], []
+    lines, unknown = [], []
+    left, whole = (0.0, 0.0), (0.0, 0.0)
     for s in plan:
         est = stage_seconds(s, preset)
-        what = f"{s.iterations} iterations of {robots(s, preset)} robots" if s.iterations else ""
+        what = f"{s.iterations} iterations of {stage_robots(s, preset)} robots" if s.iterations else ""
         if s.teacher:
             what += f", from the {s.teacher} stage's checkpoint"
         if est is None:
@@ -111,8 +107,9 @@ def describe(plan: list[Stage], done: set[str], preset: ReproducePreset) -> list
             when = "time not measured"
         else:
             when = "~" + _hours(*est)
-            for acc in (whole, *(() if s.name in done else (left,))):
-                acc[0], acc[1] = acc[0] + est[0], acc[1] + est[1]
+            whole = (whole[0] + est[0], whole[1] + est[1])
+            if s.name not in done:
+                left = (left[0] + est[0], left[1] + est[1])
         lines.append(f"{'done' if s.name in done else 'todo'}  {s.name:<30} {what + '; ' if what else ''}{when}")
     costs = COSTS.get(preset.name, {})
     if not costs:

@@ -132,19 +132,23 @@ def stages(p: ReproducePreset, iterations: int | None = None) -> list[Stage]:
     return [*out, Stage("report")]
 
 
+def stage_robots(stage: Stage, p: ReproducePreset) -> int:
+    """Robots of a training stage's run: fewer for the runs with a camera (the students, PIE)."""
+    return p.camera_envs if stage.teacher or stage.method == "pie" else p.rl_envs
+
+
 def train_cfg_for(stage: Stage, p: ReproducePreset, teacher_checkpoint: str = "") -> TrainCfg:
     """The config of a training stage's fresh run (students: from their teacher's checkpoint)."""
     if stage.teacher:
         cfg = student_train_cfg(stage.method, teacher_checkpoint)
-        cfg.env.num_envs = p.camera_envs
     else:
         cfg = preset(p.train_preset)
         cfg.method = stage.method
         cfg.env.terrain.kind = "curriculum"
-        cfg.env.num_envs = p.camera_envs if stage.method == "pie" else p.rl_envs
         if p.tiny:
             cfg.env.terrain.num_levels, cfg.env.terrain.num_cols = 2, 7
             cfg.env.nthread = 1
+    cfg.env.num_envs = stage_robots(stage, p)
     if p.tiny:
         d = cfg.env.depth_camera
         d.width, d.height, d.history_length = 24, 16, 4
