@@ -142,6 +142,21 @@ def test_student_checkpoint_rebuilds_the_same_student_without_the_teacher_file(s
     env.close()
 
 
+def test_init_from_a_student_checkpoint_starts_from_its_student_and_teacher(student_run, tmp_path):
+    """A student's fine-tune (``vmts train --init-from``) goes on from both of its networks, not fresh ones."""
+    _, last, _, _ = student_run
+    data = torch.load(last, map_location="cpu", weights_only=False)
+    train_cfg, _ = load_train_cfg(last)
+    train_cfg.init_from, train_cfg.max_iterations = str(last), 1
+    t = Trainer(train_cfg, run_dir=tmp_path)
+    saved = t.alg.save()
+    for part in ("student_state_dict", "teacher_state_dict"):
+        for k, v in data[part].items():
+            torch.testing.assert_close(saved[part][k], v, msg=f"{part} {k}")
+    assert t.iteration == 0
+    t.close()
+
+
 def test_a_student_checkpoint_refuses_another_depth_size(student_run):
     _, last, _, _ = student_run
     train_cfg, data = load_train_cfg(last)

@@ -200,9 +200,11 @@ class Trainer:
         return data
 
     def init_networks(self, path: str | Path, data: dict | None = None) -> None:
-        """Start from a checkpoint's networks (a fine-tune): actor, critic and, where kept, optimizer.
+        """Start from a checkpoint's networks (a fine-tune) and, where kept, its optimizer.
 
-        The iteration stays 0, and the curriculum, random state and run folder are this run's own.
+        A teacher's networks are its actor and critic; a student's are the student and the frozen
+        teacher it distils (rsl_rl's distillation names its parts so). The iteration stays 0, and
+        the curriculum, random state and run folder are this run's own.
 
         Args:
             path: The checkpoint.
@@ -213,8 +215,10 @@ class Trainer:
         """
         if data is None:
             data = self._checkpoint_of_method(path)
-        # a slimmed checkpoint has no optimizer state: Adam then starts afresh
-        self._load_networks(path, data, {"actor": True, "critic": True, "optimizer": "optimizer_state_dict" in data})
+        networks = ("student", "teacher") if self.method.is_student else ("actor", "critic")
+        parts = dict.fromkeys(networks, True)
+        parts["optimizer"] = "optimizer_state_dict" in data  # a slimmed checkpoint has none: Adam starts afresh
+        self._load_networks(path, data, parts)
 
     def _load_networks(self, path: str | Path, data: dict, parts: dict[str, bool] | None) -> None:
         """Load ``parts`` of a checkpoint into the algorithm (rsl_rl's ``load_cfg``; None: every part).
