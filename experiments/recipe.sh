@@ -6,6 +6,10 @@
 # A student: TEACHER names the checkpoint it distils (outputs in results/students/recipe/METHOD).
 #   METHOD=vmts_student TEACHER=results/teachers/recipe/vmts_teacher/model_2731.pt MINUTES=60 \
 #     experiments/background.sh vmts_student experiments/recipe.sh
+# INIT: a fine-tune instead, starting from that checkpoint's networks and settings (`vmts train --init-from`;
+# a student goes on distilling from its own teacher); give it its OUT and EXPERIMENT.
+#   INIT=results/students/recipe/vmts_student/model_1742.pt MINUTES=60 OUT=results/students/recipe/vmts_student_120 \
+#     EXPERIMENT=vmts_student_120 experiments/background.sh vmts_student_120 experiments/recipe.sh
 # ARGS: more flags of the first sitting's `vmts train` (a variant: give it its own OUT and EXPERIMENT).
 #   METHOD=vmts_student TEACHER=... ARGS="--student.num-learning-epochs 2" \
 #     OUT=results/students/recipe/vmts_student_e2 EXPERIMENT=vmts_student_e2 \
@@ -15,9 +19,13 @@ cd "$(dirname "$0")/.."
 METHOD=${METHOD:-vmts_teacher}
 MINUTES=${MINUTES:-120}
 TEACHER=${TEACHER:-}
+INIT=${INIT:-}
 EXPERIMENT=${EXPERIMENT:-$METHOD}
 read -r -a EXTRA <<< "${ARGS:-}"
-if [ -n "$TEACHER" ]; then
+if [ -n "$INIT" ]; then
+  OUT=${OUT:?INIT needs OUT, the results folder of the fine-tune}
+  START=(--init-from "$INIT")
+elif [ -n "$TEACHER" ]; then
   OUT=${OUT:-results/students/recipe/$METHOD}
   START=(--method "$METHOD" --teacher "$TEACHER")
 else
