@@ -64,6 +64,7 @@ def test_interrupted_stage_goes_on_and_finished_stages_are_skipped(tmp_path, mon
         assert f"| {name} |" in table
     report = (results / "report.md").read_text()
     assert (results / "pie_estimators.json").is_file() and "PIE's estimators" in report
+    assert "would take ~108 h: a line, not a promise" in report  # the GPU preset at the paper's rates
     courses = (results / "sim2sim.md").read_text()
     assert all(f"| {name} | {a} | walks" in courses for name in ("Blind", "PIE", "Ours") for a in ("servo", "pd_1khz"))
     assert "| stairs_up (" in (results / "per_terrain.md").read_text() and courses in report
@@ -220,8 +221,13 @@ def test_a_preset_never_measured_says_so_instead_of_guessing():
 
     gpu = REPRODUCE_PRESETS["gpu"]
     lines = describe(stages(gpu), set(), gpu)
-    assert "4000 iterations of 4096 robots" in lines[0] and lines[0].endswith("time not measured")
-    assert lines[-1] == "wall time: no stage of preset 'gpu' has been measured (no estimate)"
+    assert "4000 iterations of 4096 robots" in lines[0] and "time not measured" in lines[0]
+    assert lines[-2] == "wall time: no stage of preset 'gpu' has been measured (no estimate)"
+    # beside it, the paper's own GPU rates: 2.7 s/it without a camera, 14.4 s/it with one
+    assert lines[0].endswith("(the paper's GPU: ~180 min (3.0 h))")  # 4000 x 2.7 s
+    assert "eval:" in lines[8] and lines[8].endswith("time not measured")
+    # teachers 3 + 3 h, Blind 2N: 6 h; PIE 2N and four students N at the camera rate: 32 + 4 x 16 h
+    assert lines[-1].startswith("the paper's GPU: trainings ~6480 min (108.0 h) at its own rates")
 
 
 def test_the_totals_name_the_stages_never_measured(monkeypatch):

@@ -3,8 +3,9 @@
 ``vmts reproduce --dry-run`` prints, for every stage, its budget, its robots and its wall time
 estimated from what runs of the same config measured on the machine the preset is sized for (a
 range where several runs were measured), and the totals: what is left and what the whole takes.
-A preset without measurements (the GPU preset: no GPU has measured it yet) prints its budgets and
-says that its times are unknown rather than guessing them.
+A preset without measurements (the GPU preset: no GPU has measured it here yet) prints its budgets,
+says that its times are unknown here, and beside them what its trainings would take at the rates the
+paper reports for its own GPU (:data:`PAPER_GPU`): a line, not a promise.
 """
 
 from __future__ import annotations
@@ -68,6 +69,34 @@ COSTS: dict[str, dict[str, Cost]] = {"cpu": CPU_COSTS}
 """Measured costs of each preset ({} where none has been measured)."""
 
 
+@dataclass(frozen=True)
+class PaperRates:
+    """Seconds per training iteration that the paper reports for its own machine."""
+
+    rl_s_per_it: float
+    """A run without a camera (the teachers; Blind)."""
+    camera_s_per_it: float
+    """A run with a depth image per robot and step (the students; PIE, whose rate it does not state)."""
+    source: str
+
+
+PAPER_GPU = PaperRates(
+    3 * 3600 / 4000,
+    16 * 3600 / 4000,
+    "its own rates (an RTX 3090, 8192 robots: a teacher's 4000 iterations in ~3 h, a student's in ~16 h "
+    "with Warp ray casting; PIE taken at the students' rate)",
+)
+"""The paper's implementation section: the only GPU times there are for this system."""
+
+
+def paper_gpu_seconds(s: Stage) -> float | None:
+    """Wall seconds of training stage ``s`` at :data:`PAPER_GPU`'s rates (None for other stages)."""
+    if not s.name.startswith("train:"):
+        return None
+    camera = bool(s.teacher) or s.method == "pie"
+    return s.iterations * (PAPER_GPU.camera_s_per_it if camera else PAPER_GPU.rl_s_per_it)
+
+
 def stage_seconds(s: Stage, preset: ReproducePreset) -> tuple[float, float] | None:
     """(low, high) wall seconds of stage ``s`` under ``preset``, or None when it was never measured."""
     cost = COSTS.get(preset.name, {}).get(s.name)
@@ -105,6 +134,9 @@ def describe(plan: list[Stage], done: set[str], preset: ReproducePreset) -> list
         if est is None:
             unknown.append(s.name)
             when = "time not measured"
+            paper_s = paper_gpu_seconds(s) if preset.train_preset == "gpu" else None
+            if paper_s is not None:
+                when += f" (the paper's GPU: ~{_hours(paper_s, paper_s)})"
         else:
             when = "~" + _hours(*est)
             whole = (whole[0] + est[0], whole[1] + est[1])
@@ -114,6 +146,10 @@ def describe(plan: list[Stage], done: set[str], preset: ReproducePreset) -> list
     costs = COSTS.get(preset.name, {})
     if not costs:
         lines.append(f"wall time: no stage of preset {preset.name!r} has been measured (no estimate)")
+        if preset.train_preset == "gpu":
+            train = sum(paper_gpu_seconds(s) or 0.0 for s in plan)
+            paper = f"the paper's GPU: trainings ~{_hours(train, train)} at {PAPER_GPU.source}"
+            lines.append(paper + " (a line, not a promise)")
         return lines
     without = f", without {', '.join(unknown)} (not measured)" if unknown else ""
     lines.append(f"wall time left: ~{_hours(*left)}; all stages: ~{_hours(*whole)}{without}")

@@ -18,7 +18,8 @@ from pathlib import Path
 
 from vmts.evaluation.curves import _plt, plot_gates, read_metrics, save_figure
 from vmts.outputs import atomic_write_text
-from vmts.reproduce.plan import PAPER_TABLE, TABLE_METHODS, ReproducePreset
+from vmts.reproduce.budget import PAPER_GPU, paper_gpu_seconds
+from vmts.reproduce.plan import PAPER_TABLE, REPRODUCE_PRESETS, TABLE_METHODS, ReproducePreset, stages
 from vmts.reproduce.sim2sim_table import sim2sim_table
 
 METRICS = (
@@ -279,6 +280,8 @@ def write_report(root: Path, state: dict, p: ReproducePreset) -> dict:
         )
     )
     walls = "\n".join(f"| {k} | {stage_wall_s(root, k, v) / 60:.1f} |" for k, v in state["stages"].items())
+    total_h = sum(stage_wall_s(root, k, v) for k, v in state["stages"].items()) / 3600
+    gpu_h = sum(paper_gpu_seconds(s) or 0.0 for s in stages(REPRODUCE_PRESETS["gpu"])) / 3600
     report = f"""# VMTS reproduction: preset `{p.name}`, N = {state["iterations"]}
 
 Reproduce: `vmts reproduce --preset {p.name} --results {root}` (resumable: run it again to go on).
@@ -328,6 +331,9 @@ the others: the last call that ran them.
 | stage | minutes |
 |---|---|
 {walls}
+
+In all {total_h:.1f} h. The GPU preset (N = 4000, the paper's) has not been timed here; its trainings
+at {PAPER_GPU.source} would take ~{gpu_h:.0f} h: a line, not a promise.
 """
     atomic_write_text(root / "report.md", report)
     return {
