@@ -116,6 +116,31 @@ def test_the_student_acts_with_its_sample_or_its_mean(teachers, noise):
     env.close()
 
 
+def test_the_teacher_drives_its_share_of_the_robots_and_labels_all(teachers):
+    """DAgger's mixture: half of the 4 robots move by the teacher's mean, the others by the student's."""
+    cfg = _student_cfg("vmts_student", teachers["vmts_teacher"])
+    cfg.student.rollout_noise, cfg.student.teacher_rollout_fraction = False, 0.5
+    env = LocomotionEnv(cfg.env)
+    alg = build_algorithm_for(env, cfg)
+    load_teacher(alg, env, cfg)
+    obs = env.get_observations()
+    hidden = alg.student.get_hidden_state()
+    with torch.inference_mode():
+        actions = alg.act(obs)
+        alg.student.reset(hidden_state=hidden)
+        student, teacher = alg.student(obs), alg.teacher(obs)
+    drives = alg.teacher_drives
+    assert drives is not None and int(drives.sum()) == 2
+    torch.testing.assert_close(actions[drives], teacher[drives])
+    torch.testing.assert_close(actions[~drives], student[~drives])
+    assert not torch.allclose(student[drives], teacher[drives])  # the two differ: the mix is seen
+    torch.testing.assert_close(alg.transition.privileged_actions, teacher)  # every robot labelled
+    with torch.inference_mode():
+        alg.act(obs)
+    assert torch.equal(alg.teacher_drives, drives)  # the same robots at every step
+    env.close()
+
+
 def test_a_student_run_collecting_with_its_mean_trains_and_logs(teachers, tmp_path):
     cfg = _student_cfg("vmts_student", teachers["vmts_teacher"])
     cfg.student.rollout_noise, cfg.max_iterations = False, 1

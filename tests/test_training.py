@@ -135,6 +135,7 @@ def test_bad_train_values():
         ("num_learning_epochs", 1.5, "student.num_learning_epochs must be an integer >= 1, got 1.5"),
         ("bt_coef", -0.1, "student.bt_coef must be >= 0, got -0.1"),
         ("learning_rate", 0.0, "student.learning_rate must be > 0, got 0.0"),
+        ("teacher_rollout_fraction", 1.5, "student.teacher_rollout_fraction must be in [0, 1], got 1.5"),
     ],
 )
 def test_bad_student_values(field, value, words):

@@ -40,6 +40,10 @@ class BarlowTwinsDistillation(Distillation):
         bt_lambda: lambda, the weight of its redundancy-reduction term.
         rollout_noise: the student acts with samples of its Gaussian while collecting (rsl_rl's
             DAgger); False: with its mean, the policy that is evaluated and deployed.
+        teacher_rollout_fraction: share of the robots that the teacher drives while collecting
+            (DAgger's mixture, Ross et al. 2011: states of the expert's path beside the learner's);
+            a fixed random subset, drawn once from ``teacher_rollout_seed``. Every robot's states
+            are labelled by the teacher and learned from alike; only who moves the robot differs.
         *args, **kwargs: rsl_rl's ``Distillation`` arguments.
     """
 
@@ -54,10 +58,18 @@ class BarlowTwinsDistillation(Distillation):
         bt_coef: float = 0.0,
         bt_lambda: float = DEFAULT_LAMBDA,
         rollout_noise: bool = True,
+        teacher_rollout_fraction: float = 0.0,
+        teacher_rollout_seed: int = 0,
         **kwargs,
     ) -> None:
         super().__init__(*args, **kwargs)
         self.rollout_noise = bool(rollout_noise)
+        if not 0.0 <= teacher_rollout_fraction <= 1.0:
+            raise ConfigError(f"teacher_rollout_fraction must be in [0, 1], got {teacher_rollout_fraction!r}")
+        self.teacher_rollout_fraction = float(teacher_rollout_fraction)
+        self.teacher_rollout_seed = int(teacher_rollout_seed)
+        self.teacher_drives: torch.Tensor | None = None
+        """[B] bool, the robots the teacher drives (made at the first step, when B is known)."""
         if not bt_coef >= 0:
             raise ConfigError(f"bt_coef must be >= 0, got {bt_coef!r}")
         self.bt_coef = float(bt_coef)
@@ -66,14 +78,30 @@ class BarlowTwinsDistillation(Distillation):
             p.requires_grad_(False)
 
     def act(self, obs: TensorDict) -> torch.Tensor:
-        """[B, A] the student's actions (sampled, or its mean without ``rollout_noise``).
+        """[B, A] the actions that move the robots: the student's, or the teacher's where it drives.
 
-        Stores them, the teacher's mean actions (the labels) and the observations.
+        The student's are sampled, or its mean without ``rollout_noise``; the teacher's its mean.
+        Stores them, the teacher's mean actions (the labels) and the observations. The student steps
+        on every robot, so its memory follows the path of each, the teacher's included.
         """
-        self.transition.actions = self.student(obs, stochastic_output=self.rollout_noise).detach()
-        self.transition.privileged_actions = self.teacher(obs).detach()
+        student = self.student(obs, stochastic_output=self.rollout_noise).detach()
+        teacher = self.teacher(obs).detach()
+        if self.teacher_rollout_fraction > 0:
+            student = torch.where(self._teacher_drives(student.shape[0], student.device)[:, None], teacher, student)
+        self.transition.actions = student
+        self.transition.privileged_actions = teacher
         self.transition.observations = obs
         return self.transition.actions
+
+    def _teacher_drives(self, num_envs: int, device: torch.device) -> torch.Tensor:
+        """[B] bool: round(fraction x B) robots, a random subset drawn once from the seed."""
+        if self.teacher_drives is None or self.teacher_drives.shape[0] != num_envs:
+            g = torch.Generator().manual_seed(self.teacher_rollout_seed)
+            chosen = torch.randperm(num_envs, generator=g)[: round(self.teacher_rollout_fraction * num_envs)]
+            mask = torch.zeros(num_envs, dtype=torch.bool)
+            mask[chosen] = True
+            self.teacher_drives = mask.to(device)
+        return self.teacher_drives
 
     def update(self) -> dict[str, float]:
         """One pass over the rollout; returns the mean behaviour loss and Barlow Twins parts."""

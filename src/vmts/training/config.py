@@ -101,6 +101,11 @@ class StudentCfg:
     (extreme-parkour's DAgger). The teacher labels with its mean either way. Sampled by default: a
     60-min student collecting with its mean lost the 15 cm step down and the 20 deg ramp down on the
     sim2sim courses (docs/students.md), the states off its path its noise had shown it."""
+    teacher_rollout_fraction: float = 0.0
+    """Share of the robots the teacher drives while collecting, DAgger's mixture of the expert's and
+    the learner's paths (Ross et al. 2011; a fixed random subset): the student then also learns from
+    the states where the teacher's path goes, further up the stairs than its own falls let it. Every
+    state is labelled by the teacher and learned from alike. 0: the student drives every robot."""
 
 
 @dataclass
@@ -324,6 +329,8 @@ def _check_student(st: StudentCfg) -> None:
     for name in ("bt_coef", "bt_lambda", "max_grad_norm"):
         if not getattr(st, name) >= 0:
             raise ConfigError(f"student.{name} must be >= 0, got {getattr(st, name)!r}")
+    if not 0 <= st.teacher_rollout_fraction <= 1:
+        raise ConfigError(f"student.teacher_rollout_fraction must be in [0, 1], got {st.teacher_rollout_fraction!r}")
     if not st.learning_rate > 0:
         raise ConfigError(f"student.learning_rate must be > 0, got {st.learning_rate!r}")
 

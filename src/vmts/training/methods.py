@@ -262,6 +262,8 @@ def _distillation_cfg(cfg: TrainCfg, method: Method) -> dict:
             "num_learning_epochs": st.num_learning_epochs,
             "max_grad_norm": st.max_grad_norm,
             "rollout_noise": st.rollout_noise,
+            "teacher_rollout_fraction": st.teacher_rollout_fraction,
+            "teacher_rollout_seed": cfg.env.seed,
             "loss_type": "mse",
         },
         "student": method.actor_cfg(cfg),
