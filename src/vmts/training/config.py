@@ -105,7 +105,8 @@ class StudentCfg:
     """Share of the robots the teacher drives while collecting, DAgger's mixture of the expert's and
     the learner's paths (Ross et al. 2011; a fixed random subset): the student then also learns from
     the states where the teacher's path goes, further up the stairs than its own falls let it. Every
-    state is labelled by the teacher and learned from alike. 0: the student drives every robot."""
+    state is labelled by the teacher and learned from alike. 0 (the default): the student drives every
+    robot; a 60-min student at 0.25 survived the protocol less (51.4 s against 59.8, docs/students.md)."""
 
 
 @dataclass
