@@ -94,10 +94,9 @@ def test_teacher_gets_no_gradient(teachers):
     env.close()
 
 
-@pytest.mark.parametrize("noise", [True, False])
-def test_the_student_acts_with_its_sample_or_its_mean(teachers, noise):
-    cfg = _student_cfg("vmts_student", teachers["vmts_teacher"])
-    cfg.student.rollout_noise = noise
+def _one_collection_step(cfg):
+    """A student's first collection step (``alg.act``), then from the same recurrent state the student's
+    and the teacher's mean actions: (env, alg, obs, actions, student mean, teacher mean)."""
     env = LocomotionEnv(cfg.env)
     alg = build_algorithm_for(env, cfg)
     load_teacher(alg, env, cfg)
@@ -106,8 +105,16 @@ def test_the_student_acts_with_its_sample_or_its_mean(teachers, noise):
     with torch.inference_mode():
         actions = alg.act(obs)
         alg.student.reset(hidden_state=hidden)  # the same recurrent state for the mean of the same step
-        mean = alg.student(obs)
-        torch.testing.assert_close(alg.transition.privileged_actions, alg.teacher(obs))  # labels: the mean
+        student, teacher = alg.student(obs), alg.teacher(obs)
+    return env, alg, obs, actions, student, teacher
+
+
+@pytest.mark.parametrize("noise", [True, False])
+def test_the_student_acts_with_its_sample_or_its_mean(teachers, noise):
+    cfg = _student_cfg("vmts_student", teachers["vmts_teacher"])
+    cfg.student.rollout_noise = noise
+    env, alg, _, actions, mean, teacher = _one_collection_step(cfg)
+    torch.testing.assert_close(alg.transition.privileged_actions, teacher)  # labels: the mean
     if noise:  # DAgger of rsl_rl: a draw of the Gaussian, about std away from its mean
         std = alg.student.output_std.mean().item()
         assert 0.5 * std < (actions - mean).std().item() < 1.5 * std
@@ -120,15 +127,7 @@ def test_the_teacher_drives_its_share_of_the_robots_and_labels_all(teachers):
     """DAgger's mixture: half of the 4 robots move by the teacher's mean, the others by the student's."""
     cfg = _student_cfg("vmts_student", teachers["vmts_teacher"])
     cfg.student.rollout_noise, cfg.student.teacher_rollout_fraction = False, 0.5
-    env = LocomotionEnv(cfg.env)
-    alg = build_algorithm_for(env, cfg)
-    load_teacher(alg, env, cfg)
-    obs = env.get_observations()
-    hidden = alg.student.get_hidden_state()
-    with torch.inference_mode():
-        actions = alg.act(obs)
-        alg.student.reset(hidden_state=hidden)
-        student, teacher = alg.student(obs), alg.teacher(obs)
+    env, alg, obs, actions, student, teacher = _one_collection_step(cfg)
     drives = alg.teacher_drives
     assert drives is not None and int(drives.sum()) == 2
     torch.testing.assert_close(actions[drives], teacher[drives])

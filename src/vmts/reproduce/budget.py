@@ -97,6 +97,11 @@ def paper_gpu_seconds(s: Stage) -> float | None:
     return s.iterations * (PAPER_GPU.camera_s_per_it if camera else PAPER_GPU.rl_s_per_it)
 
 
+def paper_gpu_training_s(plan: list[Stage]) -> float:
+    """Wall seconds of all of ``plan``'s training stages at :data:`PAPER_GPU`'s rates."""
+    return sum(paper_gpu_seconds(s) or 0.0 for s in plan)
+
+
 def stage_seconds(s: Stage, preset: ReproducePreset) -> tuple[float, float] | None:
     """(low, high) wall seconds of stage ``s`` under ``preset``, or None when it was never measured."""
     cost = COSTS.get(preset.name, {}).get(s.name)
@@ -147,7 +152,7 @@ def describe(plan: list[Stage], done: set[str], preset: ReproducePreset) -> list
     if not costs:
         lines.append(f"wall time: no stage of preset {preset.name!r} has been measured (no estimate)")
         if preset.train_preset == "gpu":
-            train = sum(paper_gpu_seconds(s) or 0.0 for s in plan)
+            train = paper_gpu_training_s(plan)
             paper = f"the paper's GPU: trainings ~{_hours(train, train)} at {PAPER_GPU.source}"
             lines.append(paper + " (a line, not a promise)")
         return lines

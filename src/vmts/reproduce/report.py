@@ -18,7 +18,7 @@ from pathlib import Path
 
 from vmts.evaluation.curves import _plt, plot_gates, read_metrics, save_figure
 from vmts.outputs import atomic_write_text
-from vmts.reproduce.budget import PAPER_GPU, paper_gpu_seconds
+from vmts.reproduce.budget import PAPER_GPU, paper_gpu_training_s
 from vmts.reproduce.plan import PAPER_TABLE, REPRODUCE_PRESETS, TABLE_METHODS, ReproducePreset, stages
 from vmts.reproduce.sim2sim_table import sim2sim_table
 
@@ -279,9 +279,10 @@ def write_report(root: Path, state: dict, p: ReproducePreset) -> dict:
             ("height_map_m", "height map (m)"),
         )
     )
-    walls = "\n".join(f"| {k} | {stage_wall_s(root, k, v) / 60:.1f} |" for k, v in state["stages"].items())
-    total_h = sum(stage_wall_s(root, k, v) for k, v in state["stages"].items()) / 3600
-    gpu_h = sum(paper_gpu_seconds(s) or 0.0 for s in stages(REPRODUCE_PRESETS["gpu"])) / 3600
+    wall_s = {k: stage_wall_s(root, k, v) for k, v in state["stages"].items()}
+    walls = "\n".join(f"| {k} | {w / 60:.1f} |" for k, w in wall_s.items())
+    total_h = sum(wall_s.values()) / 3600
+    gpu_h = paper_gpu_training_s(stages(REPRODUCE_PRESETS["gpu"])) / 3600
     report = f"""# VMTS reproduction: preset `{p.name}`, N = {state["iterations"]}
 
 Reproduce: `vmts reproduce --preset {p.name} --results {root}` (resumable: run it again to go on).
