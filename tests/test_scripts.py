@@ -31,3 +31,21 @@ def test_results_have_one_layout(tmp_path):
     out = json.loads((tmp_path / "r.json").read_text())
     assert list(out) == ["settings", "machine", "figure"] and out["settings"] == {"envs": 4}
     assert {"host", "cpu", "cores", "python", "torch", "mujoco"} <= set(out["machine"])
+
+
+def test_distillation_curves_average_a_window_of_minutes_or_of_iterations():
+    """(point - window, point]: by minutes of wall time, or by iterations for runs on machines of other speeds."""
+    spec = importlib.util.spec_from_file_location("_dc", ROOT / "analysis" / "distillation_curves.py")
+    dc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(dc)
+    m = {
+        "iteration": [1.0, 2.0, 3.0, 4.0],
+        "wall_s": [60.0, 120.0, 180.0, 240.0],
+        "loss/behavior": [0.8, 0.6, 0.4, 0.2],
+        "mean_episode_length_s": [2.0, 4.0, 6.0, 8.0],
+    }
+    w = dc.window_means(m, 3.0, 2.0)  # minutes 2 and 3
+    assert w == pytest.approx({"behavior_loss": 0.5, "episode_length_s": 5.0, "iteration": 3.0, "minute": 3.0})
+    w = dc.window_means(m, 4.0, 3.0, by_iteration=True)  # iterations 2, 3, 4
+    assert w == pytest.approx({"behavior_loss": 0.4, "episode_length_s": 6.0, "iteration": 4.0, "minute": 4.0})
+    assert dc.window_means(m, 9.0, 1.0) is None
