@@ -49,3 +49,17 @@ def test_distillation_curves_average_a_window_of_minutes_or_of_iterations():
     w = dc.window_means(m, 4.0, 3.0, by_iteration=True)  # iterations 2, 3, 4
     assert w == pytest.approx({"behavior_loss": 0.4, "episode_length_s": 6.0, "iteration": 4.0, "minute": 4.0})
     assert dc.window_means(m, 9.0, 1.0) is None
+
+
+def test_imitation_gap_splits_a_fallen_robots_steps_at_its_run_up():
+    """Robot 0 falls at step 3 (window 2: steps 2-3 are its run-up, 0-1 earlier); robot 1 never falls."""
+    import torch
+
+    spec = importlib.util.spec_from_file_location("_ig", ROOT / "analysis" / "imitation_gap.py")
+    ig = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ig)
+    alive_at = torch.tensor([[1, 1], [1, 1], [1, 1], [1, 1], [0, 1]], dtype=torch.bool)
+    near, far = ig.fall_windows(alive_at, torch.tensor([3, -1]), window=2)
+    assert near[:, 0].tolist() == [False, False, True, True, False]
+    assert far[:, 0].tolist() == [True, True, False, False, False]
+    assert not near[:, 1].any() and not far[:, 1].any()

@@ -1,0 +1,155 @@
+"""Where a student's actions leave its teacher's: the imitation gap per terrain type, and before falls.
+
+Run:  python analysis/imitation_gap.py --checkpoint results/students/recipe/vmts_student/model_1742.pt \
+          [--num-envs 128] [--duration-s 20] [--seed 1] [--out results/students/recipe/imitation_gap.json]
+
+The student drives the robots on the paper protocol's worlds (its camera with the D435i artifacts it
+was trained with, physics randomized, as ``vmts eval --protocol paper``); at every step the frozen
+teacher stored in the student's checkpoint labels the same state from its privileged observations,
+as distillation does. Per terrain type, over the steps each robot is alive until its first fall:
+
+- ``action_mse``: mean over steps and joints of (a_S - a_T)^2, the distillation's behaviour loss with
+  the student's mean action (rad^2 of joint targets / action scale^2; training's figure uses the
+  student's samples, so it is higher by about the action variance);
+- ``joint_rmse``: per joint, sqrt of the mean of (a_S - a_T)^2, joints in the P1's order;
+- ``action_mse_before_fall``: the same over the last ``--before-fall-s`` seconds before each fall
+  (robots that fell only), beside ``action_mse_far_from_fall`` over their earlier steps;
+- ``survival_time_s`` of the run (s of ``--duration-s``).
+
+A gap that is large on one terrain type, or that grows before the falls, names where the student
+does not do what its teacher would in its own states (the question distillation answers); a small
+gap where the robots fall says the teacher's labels themselves do not hold the student up there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import torch
+
+from vmts.evaluation.evaluate import EvalCfg, eval_env_cfg, make_eval_env
+from vmts.evaluation.policy import load_train_cfg
+from vmts.measurements import machine_info
+from vmts.outputs import atomic_write_text
+from vmts.training.build import build_algorithm_for
+from vmts.training.methods import get_method
+
+
+def fall_windows(alive_at: torch.Tensor, fell_at: torch.Tensor, window: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """[T, N] masks of the alive steps of fallen robots: within ``window`` steps of their fall, and earlier.
+
+    ``alive_at[t, i]``: robot i was alive when step t began; ``fell_at[i]``: the step it fell at (-1: never).
+    """
+    time = torch.arange(alive_at.shape[0], device=alive_at.device)[:, None]
+    fell = (fell_at >= 0)[None]
+    near = alive_at & fell & (time > fell_at[None] - window)
+    return near, alive_at & fell & ~near
+
+
+def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, before_fall_s: float) -> dict:
+    """Roll the student out under the protocol and compare its mean actions with its teacher's; see the module."""
+    train_cfg, data = load_train_cfg(checkpoint)
+    if not get_method(train_cfg.method).is_student:
+        raise SystemExit(f"{checkpoint!r} is a {train_cfg.method!r} checkpoint; the imitation gap needs a student")
+    cfg = EvalCfg(checkpoint=checkpoint, protocol="paper", num_envs=num_envs, duration_s=duration_s, seed=seed)
+    eval_env_cfg(train_cfg.env, cfg)  # refuses bad settings before the env is built
+    env = make_eval_env(train_cfg.env, cfg, seed)
+    alg = build_algorithm_for(env, train_cfg)
+    alg.load(data, {"student": True, "teacher": True}, strict=True)
+    alg.eval_mode()
+    n, dev, steps = env.num_envs, env.device, int(round(duration_s / env.dt))
+    window = max(1, int(round(before_fall_s / env.dt)))
+    sq = torch.zeros(steps, n, env.num_actions, device=dev)  # (a_S - a_T)^2 of every step
+    alive_at = torch.zeros(steps, n, dtype=torch.bool, device=dev)
+    alive = torch.ones(n, dtype=torch.bool, device=dev)
+    fell_at = torch.full((n,), -1, dtype=torch.long, device=dev)
+    obs = env.get_observations()
+    with torch.inference_mode():
+        for t in range(steps):
+            a_s, a_t = alg.student(obs), alg.teacher(obs)
+            sq[t] = (a_s - a_t) ** 2
+            alive_at[t] = alive
+            obs, _, dones, _ = env.step(a_s)
+            alg.student.reset(dones)
+            alg.teacher.reset(dones)
+            fell_at[alive & dones] = t
+            alive &= ~dones
+            if not alive.any():
+                steps = t + 1
+                break
+    env.close()
+    sq, alive_at = sq[:steps], alive_at[:steps]
+    fell = fell_at >= 0
+    near, far = fall_windows(alive_at, fell_at, window)
+    survival = torch.where(fell, fell_at + 1, steps).float() * env.dt
+
+    def mse(mask: torch.Tensor) -> float | None:
+        count = mask.sum()
+        return None if count == 0 else float((sq.mean(dim=2) * mask).sum() / count)
+
+    def report(robots: torch.Tensor) -> dict:
+        m = alive_at & robots[None]
+        per_joint = (sq * m[..., None]).sum(dim=(0, 1)) / m.sum().clamp(min=1)
+        return {
+            "num_robots": int(robots.sum()),
+            "fell": int((fell & robots).sum()),
+            "survival_time_s": float(survival[robots].mean()),
+            "action_mse": mse(m),
+            "joint_rmse": [round(float(v), 4) for v in per_joint.sqrt()],
+            "action_mse_before_fall": mse(near & robots[None]),
+            "action_mse_far_from_fall": mse(far & robots[None]),
+        }
+
+    types = env.terrain.terrain_type()
+    out = {"all": report(torch.ones(n, dtype=torch.bool, device=dev))}
+    for k, name in enumerate(env.terrain.type_names):
+        if (types == k).any():
+            out[name] = report(types == k)
+    return {
+        "checkpoint": checkpoint,
+        "settings": {"num_envs": num_envs, "duration_s": duration_s, "seed": seed, "before_fall_s": before_fall_s},
+        "machine": machine_info(),
+        "per_terrain_type": out,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--checkpoint", required=True, help="a student's model_*.pt (it holds its teacher)")
+    ap.add_argument("--num-envs", type=int, default=128)
+    ap.add_argument("--duration-s", type=float, default=20.0)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--before-fall-s", type=float, default=0.5, help="seconds before a fall counted as its run-up")
+    ap.add_argument("--out", default="", help="write the JSON here as well")
+    args = ap.parse_args()
+    if args.num_envs < 1 or args.duration_s <= 0 or args.before_fall_s <= 0:
+        raise SystemExit(
+            f"--num-envs must be >= 1 and --duration-s, --before-fall-s > 0, got {args.num_envs}, "
+            f"{args.duration_s}, {args.before_fall_s}"
+        )
+    result = imitation_gap(args.checkpoint, args.num_envs, args.duration_s, args.seed, args.before_fall_s)
+    print(f"{args.checkpoint}: {args.num_envs} robots x {args.duration_s:g} s, seed {args.seed}")
+    print(
+        f"{'terrain':<12} {'robots':>6} {'fell':>5} {'survival s':>10} {'MSE':>7} "
+        f"{'MSE pre-fall':>12} {'MSE earlier':>11}"
+    )
+
+    def fmt(v: float | None) -> str:
+        return "-" if v is None else f"{v:.3f}"
+
+    for name, row in result["per_terrain_type"].items():
+        print(
+            f"{name:<12} {row['num_robots']:>6} {row['fell']:>5} {row['survival_time_s']:>10.1f} "
+            f"{fmt(row['action_mse']):>7} {fmt(row['action_mse_before_fall']):>12} "
+            f"{fmt(row['action_mse_far_from_fall']):>11}"
+        )
+    print(f"machine: {result['machine']}")
+    if args.out:
+        atomic_write_text(Path(args.out), json.dumps(result, indent=1) + "\n")
+        print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
