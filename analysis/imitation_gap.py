@@ -11,7 +11,10 @@ as distillation does. Per terrain type, over the steps each robot is alive until
 - ``action_mse``: mean over steps and joints of (a_S - a_T)^2, the distillation's behaviour loss with
   the student's mean action (rad^2 of joint targets / action scale^2; training's figure uses the
   student's samples, so it is higher by about the action variance);
-- ``joint_rmse``: per joint, sqrt of the mean of (a_S - a_T)^2, joints in the P1's order;
+- ``action_mse_outside_falls``: the same without the run-ups to falls (below), where the teacher,
+  asked about states it never met, answers with large actions;
+- ``joint_rmse``: per joint, sqrt of the mean of (a_S - a_T)^2 outside the run-ups, joints in the
+  P1's order (abad, hip, knee; left then right);
 - ``action_mse_before_fall``: the same over the last ``--before-fall-s`` seconds before each fall
   (robots that fell only), beside ``action_mse_far_from_fall`` over their earlier steps;
 - ``survival_time_s`` of the run (s of ``--duration-s``).
@@ -24,6 +27,7 @@ gap where the robots fall says the teacher's labels themselves do not hold the s
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 from pathlib import Path
 
@@ -54,7 +58,7 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
     if not get_method(train_cfg.method).is_student:
         raise SystemExit(f"{checkpoint!r} is a {train_cfg.method!r} checkpoint; the imitation gap needs a student")
     cfg = EvalCfg(checkpoint=checkpoint, protocol="paper", num_envs=num_envs, duration_s=duration_s, seed=seed)
-    eval_env_cfg(train_cfg.env, cfg)  # refuses bad settings before the env is built
+    eval_env_cfg(copy.deepcopy(train_cfg.env), cfg)  # refuses bad settings before the env is built
     env = make_eval_env(train_cfg.env, cfg, seed)
     alg = build_algorithm_for(env, train_cfg)
     alg.load(data, {"student": True, "teacher": True}, strict=True)
@@ -91,12 +95,14 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
 
     def report(robots: torch.Tensor) -> dict:
         m = alive_at & robots[None]
-        per_joint = (sq * m[..., None]).sum(dim=(0, 1)) / m.sum().clamp(min=1)
+        steady = m & ~near
+        per_joint = (sq * steady[..., None]).sum(dim=(0, 1)) / steady.sum().clamp(min=1)
         return {
             "num_robots": int(robots.sum()),
             "fell": int((fell & robots).sum()),
             "survival_time_s": float(survival[robots].mean()),
             "action_mse": mse(m),
+            "action_mse_outside_falls": mse(steady),
             "joint_rmse": [round(float(v), 4) for v in per_joint.sqrt()],
             "action_mse_before_fall": mse(near & robots[None]),
             "action_mse_far_from_fall": mse(far & robots[None]),
@@ -132,8 +138,8 @@ def main() -> None:
     result = imitation_gap(args.checkpoint, args.num_envs, args.duration_s, args.seed, args.before_fall_s)
     print(f"{args.checkpoint}: {args.num_envs} robots x {args.duration_s:g} s, seed {args.seed}")
     print(
-        f"{'terrain':<12} {'robots':>6} {'fell':>5} {'survival s':>10} {'MSE':>7} "
-        f"{'MSE pre-fall':>12} {'MSE earlier':>11}"
+        f"{'terrain':<12} {'robots':>6} {'fell':>5} {'survival s':>10} {'MSE':>7} {'MSE steady':>10} "
+        f"{'MSE pre-fall':>12} {'MSE earlier':>11}  joint RMSE (steady)"
     )
 
     def fmt(v: float | None) -> str:
@@ -142,8 +148,9 @@ def main() -> None:
     for name, row in result["per_terrain_type"].items():
         print(
             f"{name:<12} {row['num_robots']:>6} {row['fell']:>5} {row['survival_time_s']:>10.1f} "
-            f"{fmt(row['action_mse']):>7} {fmt(row['action_mse_before_fall']):>12} "
-            f"{fmt(row['action_mse_far_from_fall']):>11}"
+            f"{fmt(row['action_mse']):>7} {fmt(row['action_mse_outside_falls']):>10} "
+            f"{fmt(row['action_mse_before_fall']):>12} {fmt(row['action_mse_far_from_fall']):>11}  "
+            + " ".join(f"{v:.2f}" for v in row["joint_rmse"])
         )
     print(f"machine: {result['machine']}")
     if args.out:
