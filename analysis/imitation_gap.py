@@ -33,7 +33,7 @@ from pathlib import Path
 
 import torch
 
-from vmts.evaluation.evaluate import EvalCfg, eval_env_cfg, make_eval_env
+from vmts.evaluation.evaluate import EvalCfg, make_eval_env
 from vmts.evaluation.policy import load_train_cfg
 from vmts.measurements import machine_info
 from vmts.outputs import atomic_write_text
@@ -58,8 +58,7 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
     if not get_method(train_cfg.method).is_student:
         raise SystemExit(f"{checkpoint!r} is a {train_cfg.method!r} checkpoint; the imitation gap needs a student")
     cfg = EvalCfg(checkpoint=checkpoint, protocol="paper", num_envs=num_envs, duration_s=duration_s, seed=seed)
-    eval_env_cfg(copy.deepcopy(train_cfg.env), cfg)  # refuses bad settings before the env is built
-    env = make_eval_env(train_cfg.env, cfg, seed)
+    env = make_eval_env(copy.deepcopy(train_cfg.env), cfg, seed)  # refuses bad settings before building
     alg = build_algorithm_for(env, train_cfg)
     alg.load(data, {"student": True, "teacher": True}, strict=True)
     alg.eval_mode()

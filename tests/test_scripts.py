@@ -3,6 +3,7 @@
 import importlib.util
 import sys
 from pathlib import Path
+from types import ModuleType
 
 import pytest
 
@@ -10,13 +11,19 @@ ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = sorted([*(ROOT / "benchmarks").rglob("*.py"), *(ROOT / "analysis").glob("*.py")])
 
 
-@pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: f"{p.parent.name}/{p.name}")
-def test_script_imports(script: Path, monkeypatch):
-    monkeypatch.syspath_prepend(str(script.parent))  # as `python benchmarks/x.py` runs: its folder on the path
+def load_script(script: Path, monkeypatch) -> ModuleType:
+    """Import a script as `python benchmarks/x.py` runs it: its folder on the path (its main is not run)."""
+    monkeypatch.syspath_prepend(str(script.parent))
     spec = importlib.util.spec_from_file_location(f"_script_{script.stem}", script)
     module = importlib.util.module_from_spec(spec)
     monkeypatch.setitem(sys.modules, spec.name, module)
     spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_script_imports(script: Path, monkeypatch):
+    module = load_script(script, monkeypatch)
     assert callable(getattr(module, "main", None)) or script.stem == "training_rate", f"{script} has no main()"
 
 
@@ -33,11 +40,9 @@ def test_results_have_one_layout(tmp_path):
     assert {"host", "cpu", "cores", "python", "torch", "mujoco"} <= set(out["machine"])
 
 
-def test_distillation_curves_average_a_window_of_minutes_or_of_iterations():
+def test_distillation_curves_average_a_window_of_minutes_or_of_iterations(monkeypatch):
     """(point - window, point]: by minutes of wall time, or by iterations for runs on machines of other speeds."""
-    spec = importlib.util.spec_from_file_location("_dc", ROOT / "analysis" / "distillation_curves.py")
-    dc = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(dc)
+    dc = load_script(ROOT / "analysis" / "distillation_curves.py", monkeypatch)
     m = {
         "iteration": [1.0, 2.0, 3.0, 4.0],
         "wall_s": [60.0, 120.0, 180.0, 240.0],
@@ -51,13 +56,11 @@ def test_distillation_curves_average_a_window_of_minutes_or_of_iterations():
     assert dc.window_means(m, 9.0, 1.0) is None
 
 
-def test_imitation_gap_splits_a_fallen_robots_steps_at_its_run_up():
+def test_imitation_gap_splits_a_fallen_robots_steps_at_its_run_up(monkeypatch):
     """Robot 0 falls at step 3 (window 2: steps 2-3 are its run-up, 0-1 earlier); robot 1 never falls."""
     import torch
 
-    spec = importlib.util.spec_from_file_location("_ig", ROOT / "analysis" / "imitation_gap.py")
-    ig = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(ig)
+    ig = load_script(ROOT / "analysis" / "imitation_gap.py", monkeypatch)
     alive_at = torch.tensor([[1, 1], [1, 1], [1, 1], [1, 1], [0, 1]], dtype=torch.bool)
     near, far = ig.fall_windows(alive_at, torch.tensor([3, -1]), window=2)
     assert near[:, 0].tolist() == [False, False, True, True, False]
