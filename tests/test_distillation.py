@@ -231,3 +231,64 @@ def test_eval_with_a_blinded_camera(student_run, teachers):
     assert out["settings"]["depth"] == "flat" and out["policy"]["survival_time_s"] > 0
     with pytest.raises(ValueError, match="--depth 'far' is for methods with a camera"):
         evaluate(EvalCfg(checkpoint=teachers["ts_teacher"], num_envs=2, duration_s=0.2, depth="far"))
+
+
+def test_the_height_map_loss_is_the_decoders_mse_on_the_stored_map(teachers):
+    """One stored step, one window: the logged term is MSE(decoder(GRU output), m_t) of the step, by hand."""
+    import copy
+
+    cfg = _student_cfg("vmts_student", teachers["vmts_teacher"])
+    cfg.num_steps_per_env, cfg.student.gradient_length, cfg.student.height_map_coef = 1, 1, 1.0
+    env = LocomotionEnv(cfg.env)
+    alg = build_algorithm_for(env, cfg)
+    load_teacher(alg, env, cfg)
+    assert alg.student.height_map_decoder is not None
+    obs = env.get_observations()
+    with torch.inference_mode():
+        alg.act(obs)
+        obs_next, rewards, dones, extras = env.step(alg.transition.actions)
+        alg.process_env_step(obs_next, rewards, dones, extras)
+    before, h0 = copy.deepcopy(alg.student), alg.last_hidden_states[0]
+    stored = alg.storage.observations[0]
+    losses = alg.update()
+    before.reset(hidden_state=h0)
+    with torch.no_grad():
+        before(stored)
+        decoded = before.decode_height_map()
+    target = stored["height_map"]
+    assert decoded.shape == target.shape == (4, 121)
+    by_hand = ((decoded - target) ** 2).mean().item()
+    assert losses["height_map"] == pytest.approx(by_hand, rel=1e-5)
+    env.close()
+
+
+def test_a_student_with_a_height_map_decoder_trains_logs_and_exports_without_it(teachers, tmp_path):
+    from vmts.deploy.export import ExportCfg, export_policy
+
+    cfg = _student_cfg("vmts_student", teachers["vmts_teacher"])
+    cfg.student.height_map_coef, cfg.max_iterations = 0.5, 1
+    t = Trainer(cfg, run_dir=tmp_path)
+    last = t.learn()
+    t.close()
+    header = (tmp_path / "metrics.csv").read_text().splitlines()[0].split(",")
+    assert "loss/height_map" in header
+    data = torch.load(last, map_location="cpu", weights_only=False)
+    assert any(k.startswith("height_map_decoder.") for k in data["student_state_dict"])
+    files = export_policy(ExportCfg(checkpoint=str(last), output=str(tmp_path / "export")))
+    onnx = pytest.importorskip("onnx")
+    graph = onnx.load(str(files["onnx"])).graph  # the deployed network: no decoder, no height-map output
+    assert [o.name for o in graph.output] == ["actions", "h_out"]
+    assert not any("height_map_decoder" in init.name for init in graph.initializer)
+
+
+def test_a_height_map_coefficient_needs_the_decoder(teachers):
+    from vmts.algorithms.distillation import BarlowTwinsDistillation
+    from vmts.errors import ConfigError
+
+    cfg = _student_cfg("vmts_student", teachers["vmts_teacher"])
+    env = LocomotionEnv(cfg.env)
+    alg = build_algorithm_for(env, cfg)  # height_map_coef 0: no decoder
+    assert alg.student.height_map_decoder is None
+    with pytest.raises(ConfigError, match="height_map_coef 0.5 needs a student with a height-map decoder"):
+        BarlowTwinsDistillation(alg.student, alg.teacher, alg.storage, gradient_length=8, height_map_coef=0.5)
+    env.close()

@@ -134,6 +134,7 @@ def test_bad_train_values():
         ("rnn_hidden_dim", True, "student.rnn_hidden_dim must be an integer >= 1, got True"),
         ("num_learning_epochs", 1.5, "student.num_learning_epochs must be an integer >= 1, got 1.5"),
         ("bt_coef", -0.1, "student.bt_coef must be >= 0, got -0.1"),
+        ("height_map_coef", -1.0, "student.height_map_coef must be >= 0, got -1.0"),
         ("learning_rate", 0.0, "student.learning_rate must be > 0, got 0.0"),
         ("teacher_rollout_fraction", 1.5, "student.teacher_rollout_fraction must be in [0, 1], got 1.5"),
     ],

@@ -4,11 +4,14 @@ A subclass of rsl_rl's ``Distillation`` (DAgger: the student acts, the frozen te
 visited state from its privileged observations). Its update walks the stored steps in order,
 running the recurrent student step by step, and for every step adds
 
-    L = MSE(a_S, a_T) + beta * BT(z_S, z_T)
+    L = MSE(a_S, a_T) + beta * BT(z_S, z_T) [+ gamma * MSE(decoder(h_S), m_t)]
 
 where z_S is the student encoding of the step (with its graph) and z_T the teacher encoding of the
 same stored observations, recomputed here under ``no_grad`` (rsl_rl's storage keeps only the
 teacher's actions). beta = 0 gives the paper's "w/o Barlow" and TS students (action imitation only).
+The last term, off by default (gamma = ``height_map_coef`` = 0), is not the paper's: the student's
+height-map decoder reconstructs the privileged height map m_t stored with the step from the GRU
+output h_S (Miki et al. 2022's belief decoder; :class:`~vmts.policies.student.DepthStudent`).
 Gradients are accumulated over ``gradient_length`` steps (truncated backpropagation through time),
 as in rsl_rl. The teacher never receives a gradient and is never updated.
 
@@ -44,6 +47,9 @@ class BarlowTwinsDistillation(Distillation):
             (DAgger's mixture, Ross et al. 2011: states of the expert's path beside the learner's);
             a fixed random subset, drawn once from ``teacher_rollout_seed``. Every robot's states
             are labelled by the teacher and learned from alike; only who moves the robot differs.
+        height_map_coef: gamma, the weight of the height-map reconstruction loss (0: none; the
+            student then needs its decoder).
+        height_map_group: the observation group of the reconstructed height map [B, P].
         *args, **kwargs: rsl_rl's ``Distillation`` arguments.
     """
 
@@ -60,6 +66,8 @@ class BarlowTwinsDistillation(Distillation):
         rollout_noise: bool = True,
         teacher_rollout_fraction: float = 0.0,
         teacher_rollout_seed: int = 0,
+        height_map_coef: float = 0.0,
+        height_map_group: str = "height_map",
         **kwargs,
     ) -> None:
         super().__init__(*args, **kwargs)
@@ -74,6 +82,14 @@ class BarlowTwinsDistillation(Distillation):
             raise ConfigError(f"bt_coef must be >= 0, got {bt_coef!r}")
         self.bt_coef = float(bt_coef)
         self.bt_lambda = float(bt_lambda)
+        if not height_map_coef >= 0:
+            raise ConfigError(f"height_map_coef must be >= 0, got {height_map_coef!r}")
+        if height_map_coef > 0 and getattr(self.student, "height_map_decoder", None) is None:
+            raise ConfigError(
+                f"height_map_coef {height_map_coef!r} needs a student with a height-map decoder (height_map_dim > 0)"
+            )
+        self.height_map_coef = float(height_map_coef)
+        self.height_map_group = height_map_group
         for p in self.teacher.parameters():
             p.requires_grad_(False)
 
@@ -106,7 +122,7 @@ class BarlowTwinsDistillation(Distillation):
     def update(self) -> dict[str, float]:
         """One pass over the rollout; returns the mean behaviour loss and Barlow Twins parts."""
         self.num_updates += 1
-        sums = {"behavior": 0.0, "barlow_twins": 0.0, "bt_on_diagonal": 0.0, "bt_off_diagonal": 0.0}
+        sums = {"behavior": 0.0, "barlow_twins": 0.0, "bt_on_diagonal": 0.0, "bt_off_diagonal": 0.0, "height_map": 0.0}
         count = 0
         loss: torch.Tensor | float = 0.0
         for _ in range(self.num_learning_epochs):
@@ -134,6 +150,11 @@ class BarlowTwinsDistillation(Distillation):
                         sums["barlow_twins"] += bt.loss.item()
                         sums["bt_on_diagonal"] += bt.on_diagonal.item()
                         sums["bt_off_diagonal"] += bt.off_diagonal.item()
+                    if self.height_map_coef > 0:
+                        target = obs[self.height_map_group]
+                        recon = nn.functional.mse_loss(self.student.decode_height_map(), target)
+                        step_loss = step_loss + self.height_map_coef * recon
+                        sums["height_map"] += recon.item()
                     loss = loss + step_loss
                     sums["behavior"] += behavior.item()
                     count += 1
@@ -151,6 +172,8 @@ class BarlowTwinsDistillation(Distillation):
         if self.bt_coef == 0:
             for k in ("barlow_twins", "bt_on_diagonal", "bt_off_diagonal"):
                 out.pop(k)
+        if self.height_map_coef == 0:
+            out.pop("height_map")
         return out
 
     def _depth_latents(self, window: range) -> torch.Tensor | None:

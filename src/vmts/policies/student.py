@@ -7,6 +7,14 @@ o_t and the current depth image. Its layout follows extreme-parkour's phase-2 st
     depth [1, H, W] --DepthEncoder--> 32 ─┐
     history [L, 29] --MLP-----------> 64 ─┴─ MLP -> fusion (64) -> GRU (128) -> Linear -> z_S (32)
     action head: MLP on [o_t, z_S] -> mean of one Gaussian with learned std (as the teachers')
+    height-map decoder (training only, optional): MLP on the GRU output -> the teacher's height map
+
+The height-map decoder is not in the paper; it is the belief decoder of Miki et al. (2022,
+"Learning robust perceptive locomotion for quadrupedal robots in the wild"), whose recurrent
+student reconstructs the privileged height samples from its memory. Its loss (weighted by
+``student.height_map_coef`` in the distillation) asks the GRU to keep the terrain it saw: the
+camera loses the ground within 0.11 m of the base, so the edge under a foot is a memory. It is
+neither exported nor run in deployment.
 
 The student encoding z_S has the size of the teacher encoding z_T, so the Barlow Twins loss can
 align them and the teacher's action head fits the student's ([o_t, z] of the same size):
@@ -112,6 +120,8 @@ class DepthStudent(MLPModel):
         history_dim: Size of the history latent.
         fusion_dim: Size of the fused input of the GRU.
         rnn_hidden_dim: GRU hidden size.
+        height_map_dim: Points of the height map the decoder reconstructs (0: no decoder).
+        height_decoder_hidden_dims: Hidden layers of the height-map decoder.
     """
 
     obs_normalizer: Any
@@ -138,6 +148,8 @@ class DepthStudent(MLPModel):
         history_dim: int = 64,
         fusion_dim: int = 64,
         rnn_hidden_dim: int = 128,
+        height_map_dim: int = 0,
+        height_decoder_hidden_dims: tuple[int, ...] | list[int] = (128,),
     ) -> None:
         self._groups = (proprio_group, history_group, depth_group)
         self.encoding_dim = encoding_dim
@@ -156,6 +168,13 @@ class DepthStudent(MLPModel):
         self.to_encoding = nn.Linear(rnn_hidden_dim, encoding_dim)
         self.last_encoding: torch.Tensor | None = None
         """[B, encoding_dim] z_S of the last forward pass (with its graph, for the Barlow Twins loss)."""
+        self.last_memory: torch.Tensor | None = None
+        """[B, rnn_hidden_dim] GRU output of the last forward pass (with its graph, for the height-map loss)."""
+        self.height_map_decoder = (
+            MLP(rnn_hidden_dim, height_map_dim, list(height_decoder_hidden_dims), activation)
+            if height_map_dim > 0
+            else None
+        )
         self._depth_cache = HeldFrameCache()
 
     @property
@@ -204,9 +223,23 @@ class DepthStudent(MLPModel):
         o_t = self.obs_normalizer(obs[proprio])
         hist = self.obs_normalizer(obs[history]).flatten(1)
         fused = self.fusion(torch.cat([depth_latent, self.history_encoder(hist)], dim=-1))
-        z = self.to_encoding(self.rnn(fused).squeeze(0))
-        self.last_encoding = z
+        memory = self.rnn(fused).squeeze(0)
+        z = self.to_encoding(memory)
+        self.last_memory, self.last_encoding = memory, z
         return torch.cat([o_t, z], dim=-1)
+
+    def decode_height_map(self) -> torch.Tensor:
+        """[B, height_map_dim] the height map reconstructed from the last step's GRU output (with its graph).
+
+        Raises:
+            ConfigError: the student has no decoder (``height_map_dim`` 0) or has not stepped yet.
+        """
+        if self.height_map_decoder is None or self.last_memory is None:
+            raise ConfigError(
+                "this student has no height-map decoder (height_map_dim 0) or has not stepped yet; "
+                "set student.height_map_coef > 0 to build one"
+            )
+        return self.height_map_decoder(self.last_memory)
 
     def step_with_depth_latent(self, obs: TensorDict, depth_latent: torch.Tensor) -> torch.Tensor:
         """[B, A] deterministic actions of one step whose images are already encoded ([B, depth_dim])."""

@@ -101,6 +101,12 @@ class StudentCfg:
     (extreme-parkour's DAgger). The teacher labels with its mean either way. Sampled by default: a
     60-min student collecting with its mean lost the 15 cm step down and the 20 deg ramp down on the
     sim2sim courses (docs/students.md), the states off its path its noise had shown it."""
+    height_map_coef: float = 0.0
+    """gamma, weight of the height-map reconstruction loss: a decoder on the student's GRU output
+    reconstructs the teacher's height map of every step (Miki et al. 2022's belief decoder; not the
+    paper's). 0 (the default): no decoder, the paper's loss."""
+    height_decoder_hidden_dims: tuple[int, ...] = (128,)
+    """Hidden layers of the height-map decoder (with ``height_map_coef`` > 0)."""
     teacher_rollout_fraction: float = 0.0
     """Share of the robots the teacher drives while collecting, DAgger's mixture of the expert's and
     the learner's paths (Ross et al. 2011; a fixed random subset): the student then also learns from
@@ -327,7 +333,7 @@ def _check_student(st: StudentCfg) -> None:
         v = getattr(st, name)
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise ConfigError(f"student.{name} must be an integer >= 1, got {v!r}")
-    for name in ("bt_coef", "bt_lambda", "max_grad_norm"):
+    for name in ("bt_coef", "bt_lambda", "max_grad_norm", "height_map_coef"):
         if not getattr(st, name) >= 0:
             raise ConfigError(f"student.{name} must be >= 0, got {getattr(st, name)!r}")
     if not 0 <= st.teacher_rollout_fraction <= 1:

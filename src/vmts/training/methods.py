@@ -120,6 +120,8 @@ def _student_kwargs(cfg: TrainCfg) -> dict:
         "history_dim": st.history_dim,
         "fusion_dim": st.fusion_dim,
         "rnn_hidden_dim": st.rnn_hidden_dim,
+        "height_map_dim": cfg.env.height_map.size_x * cfg.env.height_map.size_y if st.height_map_coef > 0 else 0,
+        "height_decoder_hidden_dims": list(st.height_decoder_hidden_dims),
     }
 
 
@@ -264,6 +266,7 @@ def _distillation_cfg(cfg: TrainCfg, method: Method) -> dict:
             "rollout_noise": st.rollout_noise,
             "teacher_rollout_fraction": st.teacher_rollout_fraction,
             "teacher_rollout_seed": cfg.env.seed,
+            "height_map_coef": st.height_map_coef,
             "loss_type": "mse",
         },
         "student": method.actor_cfg(cfg),
