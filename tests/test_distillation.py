@@ -262,7 +262,7 @@ def test_the_height_map_loss_is_the_decoders_mse_on_the_stored_map(teachers):
     env.close()
 
 
-def test_a_student_with_a_height_map_decoder_trains_logs_and_exports_without_it(teachers, tmp_path):
+def test_a_student_with_a_height_map_decoder_trains_logs_and_exports_without_it(teachers, tmp_path, capsys):
     from vmts.deploy.export import ExportCfg, export_policy
 
     cfg = _student_cfg("vmts_student", teachers["vmts_teacher"])
@@ -272,6 +272,7 @@ def test_a_student_with_a_height_map_decoder_trains_logs_and_exports_without_it(
     t.close()
     header = (tmp_path / "metrics.csv").read_text().splitlines()[0].split(",")
     assert "loss/height_map" in header
+    assert " height map " in capsys.readouterr().out  # the iteration's line shows the term
     data = torch.load(last, map_location="cpu", weights_only=False)
     assert any(k.startswith("height_map_decoder.") for k in data["student_state_dict"])
     files = export_policy(ExportCfg(checkpoint=str(last), output=str(tmp_path / "export")))

@@ -377,6 +377,8 @@ class Trainer:
             if "barlow_twins" in losses:
                 on, off = losses["bt_on_diagonal"], losses["bt_off_diagonal"]
                 extra += f" BT {losses['barlow_twins']:.3f} (on {on:.3f}, off {off:.2f})"
+            if "height_map" in losses:
+                extra += f" height map {losses['height_map']:.3f}"
         if "Curriculum/terrain_level" in row:
             extra += f" | level {row['Curriculum/terrain_level']:4.2f}"
         ended = not math.isnan(row["mean_reward"])  # no episode ended yet (the first iterations, after --resume)
