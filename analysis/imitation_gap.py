@@ -17,7 +17,12 @@ as distillation does. Per terrain type, over the steps each robot is alive until
   P1's order (abad, hip, knee; left then right);
 - ``action_mse_before_fall``: the same over the last ``--before-fall-s`` seconds before each fall
   (robots that fell only), beside ``action_mse_far_from_fall`` over their earlier steps;
-- ``survival_time_s`` of the run (s of ``--duration-s``).
+- ``survival_time_s`` of the run (s of ``--duration-s``);
+- for a student with a height-map decoder (``student.height_map_coef`` > 0), ``height_map_mse``: the
+  mean squared error of the map it reconstructs from its memory against the privileged one, outside
+  the run-ups to falls (the units of the teacher's height-map observation), beside
+  ``height_map_flat_mse``, the error of a flat map at the right height (each map's own mean): what
+  the decoder knows of the terrain's shape is the difference.
 
 A gap that is large on one terrain type, or that grows before the falls, names where the student
 does not do what its teacher would in its own states (the question distillation answers); a small
@@ -68,11 +73,18 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
     alive_at = torch.zeros(steps, n, dtype=torch.bool, device=dev)
     alive = torch.ones(n, dtype=torch.bool, device=dev)
     fell_at = torch.full((n,), -1, dtype=torch.long, device=dev)
+    decodes = getattr(alg.student, "height_map_decoder", None) is not None
+    hm_sq = torch.zeros(steps, n, device=dev)  # mean over points of (decoded - true)^2
+    hm_flat_sq = torch.zeros(steps, n, device=dev)  # mean over points of (true - its mean)^2
     obs = env.get_observations()
     with torch.inference_mode():
         for t in range(steps):
             a_s, a_t = alg.student(obs), alg.teacher(obs)
             sq[t] = (a_s - a_t) ** 2
+            if decodes:
+                true = obs["height_map"]
+                hm_sq[t] = ((alg.student.decode_height_map() - true) ** 2).mean(dim=1)
+                hm_flat_sq[t] = ((true - true.mean(dim=1, keepdim=True)) ** 2).mean(dim=1)
             alive_at[t] = alive
             obs, _, dones, _ = env.step(a_s)
             alg.student.reset(dones)
@@ -83,7 +95,7 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
                 steps = t + 1
                 break
     env.close()
-    sq, alive_at = sq[:steps], alive_at[:steps]
+    sq, alive_at, hm_sq, hm_flat_sq = sq[:steps], alive_at[:steps], hm_sq[:steps], hm_flat_sq[:steps]
     fell = fell_at >= 0
     near, far = fall_windows(alive_at, fell_at, window)
     survival = torch.where(fell, fell_at + 1, steps).float() * env.dt
@@ -96,7 +108,7 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
         m = alive_at & robots[None]
         steady = m & ~near
         per_joint = (sq * steady[..., None]).sum(dim=(0, 1)) / steady.sum().clamp(min=1)
-        return {
+        row = {
             "num_robots": int(robots.sum()),
             "fell": int((fell & robots).sum()),
             "survival_time_s": float(survival[robots].mean()),
@@ -106,6 +118,11 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
             "action_mse_before_fall": mse(near & robots[None]),
             "action_mse_far_from_fall": mse(far & robots[None]),
         }
+        if decodes:
+            count = steady.sum().clamp(min=1)
+            row["height_map_mse"] = float((hm_sq * steady).sum() / count)
+            row["height_map_flat_mse"] = float((hm_flat_sq * steady).sum() / count)
+        return row
 
     types = env.terrain.terrain_type()
     out = {"all": report(torch.ones(n, dtype=torch.bool, device=dev))}
@@ -150,6 +167,11 @@ def main() -> None:
             f"{fmt(row['action_mse']):>7} {fmt(row['action_mse_outside_falls']):>10} "
             f"{fmt(row['action_mse_before_fall']):>12} {fmt(row['action_mse_far_from_fall']):>11}  "
             + " ".join(f"{v:.2f}" for v in row["joint_rmse"])
+            + (
+                f"  height map MSE {row['height_map_mse']:.3f} (flat {row['height_map_flat_mse']:.3f})"
+                if "height_map_mse" in row
+                else ""
+            )
         )
     print(f"machine: {result['machine']}")
     if args.out:
