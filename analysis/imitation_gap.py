@@ -21,8 +21,11 @@ as distillation does. Per terrain type, over the steps each robot is alive until
 - for a student with a height-map decoder (``student.height_map_coef`` > 0), ``height_map_mse``: the
   mean squared error of the map it reconstructs from its memory against the privileged one, outside
   the run-ups to falls (the units of the teacher's height-map observation), beside
-  ``height_map_flat_mse``, the error of a flat map at the right height (each map's own mean): what
-  the decoder knows of the terrain's shape is the difference.
+  ``height_map_flat_mse``, the error of a flat map at the right height (each map's own mean), and
+  ``height_map_shape_mse``, the decoder's error with each map's mean taken out of both (its error on
+  the terrain's shape alone; the flat map's is ``height_map_flat_mse``); and both over the map's
+  points within 0.1 m of the base along its heading (``..._under``: the ground under the feet, which
+  the camera lost from view, from 0.11 m ahead, before the robot reached it).
 
 A gap that is large on one terrain type, or that grows before the falls, names where the student
 does not do what its teacher would in its own states (the question distillation answers); a small
@@ -42,8 +45,12 @@ from vmts.evaluation.evaluate import EvalCfg, make_eval_env
 from vmts.evaluation.policy import load_train_cfg
 from vmts.measurements import machine_info
 from vmts.outputs import atomic_write_text
+from vmts.sensors.height_map import grid_points
 from vmts.training.build import build_algorithm_for
 from vmts.training.methods import get_method
+
+UNDER_M = 0.1
+"""Height-map points within this distance of the base along its heading count as under the feet (m)."""
 
 
 def fall_windows(alive_at: torch.Tensor, fell_at: torch.Tensor, window: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -76,15 +83,25 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
     decodes = getattr(alg.student, "height_map_decoder", None) is not None
     hm_sq = torch.zeros(steps, n, device=dev)  # mean over points of (decoded - true)^2
     hm_flat_sq = torch.zeros(steps, n, device=dev)  # mean over points of (true - its mean)^2
+    hm_shape_sq = torch.zeros(steps, n, device=dev)  # the same of (decoded - true), both less their means
+    hm_under = grid_points(train_cfg.env.height_map, dev)[:, 0].abs() <= UNDER_M + 1e-6  # [P] points under the feet
+    hm_flat_under_sq = torch.zeros(steps, n, device=dev)
+    hm_shape_under_sq = torch.zeros(steps, n, device=dev)
     obs = env.get_observations()
     with torch.inference_mode():
         for t in range(steps):
             a_s, a_t = alg.student(obs), alg.teacher(obs)
             sq[t] = (a_s - a_t) ** 2
             if decodes:
-                true = obs["height_map"]
-                hm_sq[t] = ((alg.student.decode_height_map() - true) ** 2).mean(dim=1)
+                true, decoded = obs["height_map"], alg.student.decode_height_map()
+                err = decoded - true
+                hm_sq[t] = (err**2).mean(dim=1)
                 hm_flat_sq[t] = ((true - true.mean(dim=1, keepdim=True)) ** 2).mean(dim=1)
+                shape_err = (err - err.mean(dim=1, keepdim=True)) ** 2
+                flat_err = (true - true.mean(dim=1, keepdim=True)) ** 2
+                hm_shape_sq[t] = shape_err.mean(dim=1)
+                hm_shape_under_sq[t] = shape_err[:, hm_under].mean(dim=1)
+                hm_flat_under_sq[t] = flat_err[:, hm_under].mean(dim=1)
             alive_at[t] = alive
             obs, _, dones, _ = env.step(a_s)
             alg.student.reset(dones)
@@ -95,7 +112,9 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
                 steps = t + 1
                 break
     env.close()
-    sq, alive_at, hm_sq, hm_flat_sq = sq[:steps], alive_at[:steps], hm_sq[:steps], hm_flat_sq[:steps]
+    sq, alive_at = sq[:steps], alive_at[:steps]
+    hm = {"": hm_sq, "flat_": hm_flat_sq, "shape_": hm_shape_sq}
+    hm |= {"flat_under_": hm_flat_under_sq, "shape_under_": hm_shape_under_sq}
     fell = fell_at >= 0
     near, far = fall_windows(alive_at, fell_at, window)
     survival = torch.where(fell, fell_at + 1, steps).float() * env.dt
@@ -120,8 +139,8 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
         }
         if decodes:
             count = steady.sum().clamp(min=1)
-            row["height_map_mse"] = float((hm_sq * steady).sum() / count)
-            row["height_map_flat_mse"] = float((hm_flat_sq * steady).sum() / count)
+            for key, v in hm.items():
+                row[f"height_map_{key}mse"] = float((v[:steps] * steady).sum() / count)
         return row
 
     types = env.terrain.terrain_type()
@@ -168,7 +187,9 @@ def main() -> None:
             f"{fmt(row['action_mse_before_fall']):>12} {fmt(row['action_mse_far_from_fall']):>11}  "
             + " ".join(f"{v:.2f}" for v in row["joint_rmse"])
             + (
-                f"  height map MSE {row['height_map_mse']:.3f} (flat {row['height_map_flat_mse']:.3f})"
+                f"  height map MSE {row['height_map_mse']:.3f}, of its shape {row['height_map_shape_mse']:.3f}"
+                f" (flat map {row['height_map_flat_mse']:.3f}); under the feet {row['height_map_shape_under_mse']:.3f}"
+                f" (flat {row['height_map_flat_under_mse']:.3f})"
                 if "height_map_mse" in row
                 else ""
             )
