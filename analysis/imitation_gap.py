@@ -95,10 +95,10 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
             if decodes:
                 true, decoded = obs["height_map"], alg.student.decode_height_map()
                 err = decoded - true
-                hm_sq[t] = (err**2).mean(dim=1)
-                hm_flat_sq[t] = ((true - true.mean(dim=1, keepdim=True)) ** 2).mean(dim=1)
                 shape_err = (err - err.mean(dim=1, keepdim=True)) ** 2
                 flat_err = (true - true.mean(dim=1, keepdim=True)) ** 2
+                hm_sq[t] = (err**2).mean(dim=1)
+                hm_flat_sq[t] = flat_err.mean(dim=1)
                 hm_shape_sq[t] = shape_err.mean(dim=1)
                 hm_shape_under_sq[t] = shape_err[:, hm_under].mean(dim=1)
                 hm_flat_under_sq[t] = flat_err[:, hm_under].mean(dim=1)
