@@ -64,6 +64,25 @@ def fall_windows(alive_at: torch.Tensor, fell_at: torch.Tensor, window: int) -> 
     return near, alive_at & fell & ~near
 
 
+def height_map_errors(decoded: torch.Tensor, true: torch.Tensor, under: torch.Tensor) -> dict[str, torch.Tensor]:
+    """[N] mean squared errors over the points of [N, P] decoded and true maps (``under``: [P] bool).
+
+    Keys: "" (decoded - true), "shape_" (the same with each row's mean error taken out), "flat_"
+    (true - its row's mean: a flat map at the right height), and "shape_under_", "flat_under_" over
+    the ``under`` points alone.
+    """
+    err = decoded - true
+    shape = (err - err.mean(dim=1, keepdim=True)) ** 2
+    flat = (true - true.mean(dim=1, keepdim=True)) ** 2
+    return {
+        "": (err**2).mean(dim=1),
+        "shape_": shape.mean(dim=1),
+        "flat_": flat.mean(dim=1),
+        "shape_under_": shape[:, under].mean(dim=1),
+        "flat_under_": flat[:, under].mean(dim=1),
+    }
+
+
 def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, before_fall_s: float) -> dict:
     """Roll the student out under the protocol and compare its mean actions with its teacher's; see the module."""
     train_cfg, data = load_train_cfg(checkpoint)
@@ -93,15 +112,9 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
             a_s, a_t = alg.student(obs), alg.teacher(obs)
             sq[t] = (a_s - a_t) ** 2
             if decodes:
-                true, decoded = obs["height_map"], alg.student.decode_height_map()
-                err = decoded - true
-                shape_err = (err - err.mean(dim=1, keepdim=True)) ** 2
-                flat_err = (true - true.mean(dim=1, keepdim=True)) ** 2
-                hm_sq[t] = (err**2).mean(dim=1)
-                hm_flat_sq[t] = flat_err.mean(dim=1)
-                hm_shape_sq[t] = shape_err.mean(dim=1)
-                hm_shape_under_sq[t] = shape_err[:, hm_under].mean(dim=1)
-                hm_flat_under_sq[t] = flat_err[:, hm_under].mean(dim=1)
+                e = height_map_errors(alg.student.decode_height_map(), obs["height_map"], hm_under)
+                hm_sq[t], hm_flat_sq[t], hm_shape_sq[t] = e[""], e["flat_"], e["shape_"]
+                hm_flat_under_sq[t], hm_shape_under_sq[t] = e["flat_under_"], e["shape_under_"]
             alive_at[t] = alive
             obs, _, dones, _ = env.step(a_s)
             alg.student.reset(dones)

@@ -66,3 +66,19 @@ def test_imitation_gap_splits_a_fallen_robots_steps_at_its_run_up(monkeypatch):
     assert near[:, 0].tolist() == [False, False, True, True, False]
     assert far[:, 0].tolist() == [True, True, False, False, False]
     assert not near[:, 1].any() and not far[:, 1].any()
+
+
+def test_imitation_gap_scores_a_decoded_height_map_by_hand(monkeypatch):
+    """Robot 0: one point off by 1 of 4; robot 1: the right shape 3 too high (its shape error is 0)."""
+    import torch
+
+    ig = load_script(ROOT / "analysis" / "imitation_gap.py", monkeypatch)
+    true = torch.tensor([[0.0, 0.0, 0.0, 2.0], [0.0, 0.0, 0.0, 2.0]])
+    decoded = torch.tensor([[0.0, 1.0, 0.0, 2.0], [3.0, 3.0, 3.0, 5.0]])
+    e = ig.height_map_errors(decoded, true, torch.tensor([False, True, True, False]))
+    # robot 0: errors (0, 1, 0, 0), their mean 0.25; true map's mean 0.5
+    assert e[""].tolist() == pytest.approx([0.25, 9.0])
+    assert e["shape_"].tolist() == pytest.approx([(3 * 0.0625 + 0.5625) / 4, 0.0])
+    assert e["flat_"].tolist() == pytest.approx([(3 * 0.25 + 2.25) / 4] * 2)
+    assert e["shape_under_"].tolist() == pytest.approx([(0.5625 + 0.0625) / 2, 0.0])
+    assert e["flat_under_"].tolist() == pytest.approx([0.25, 0.25])
