@@ -100,21 +100,16 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
     alive = torch.ones(n, dtype=torch.bool, device=dev)
     fell_at = torch.full((n,), -1, dtype=torch.long, device=dev)
     decodes = getattr(alg.student, "height_map_decoder", None) is not None
-    hm_sq = torch.zeros(steps, n, device=dev)  # mean over points of (decoded - true)^2
-    hm_flat_sq = torch.zeros(steps, n, device=dev)  # mean over points of (true - its mean)^2
-    hm_shape_sq = torch.zeros(steps, n, device=dev)  # the same of (decoded - true), both less their means
     hm_under = grid_points(train_cfg.env.height_map, dev)[:, 0].abs() <= UNDER_M + 1e-6  # [P] points under the feet
-    hm_flat_under_sq = torch.zeros(steps, n, device=dev)
-    hm_shape_under_sq = torch.zeros(steps, n, device=dev)
+    hm: dict[str, torch.Tensor] = {}  # [T, N] each step's errors, by height_map_errors' keys
     obs = env.get_observations()
     with torch.inference_mode():
         for t in range(steps):
             a_s, a_t = alg.student(obs), alg.teacher(obs)
             sq[t] = (a_s - a_t) ** 2
             if decodes:
-                e = height_map_errors(alg.student.decode_height_map(), obs["height_map"], hm_under)
-                hm_sq[t], hm_flat_sq[t], hm_shape_sq[t] = e[""], e["flat_"], e["shape_"]
-                hm_flat_under_sq[t], hm_shape_under_sq[t] = e["flat_under_"], e["shape_under_"]
+                for key, v in height_map_errors(alg.student.decode_height_map(), obs["height_map"], hm_under).items():
+                    hm.setdefault(key, torch.zeros(steps, n, device=dev))[t] = v
             alive_at[t] = alive
             obs, _, dones, _ = env.step(a_s)
             alg.student.reset(dones)
@@ -126,8 +121,7 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
                 break
     env.close()
     sq, alive_at = sq[:steps], alive_at[:steps]
-    hm = {"": hm_sq, "flat_": hm_flat_sq, "shape_": hm_shape_sq}
-    hm |= {"flat_under_": hm_flat_under_sq, "shape_under_": hm_shape_under_sq}
+    hm = {key: v[:steps] for key, v in hm.items()}
     fell = fell_at >= 0
     near, far = fall_windows(alive_at, fell_at, window)
     survival = torch.where(fell, fell_at + 1, steps).float() * env.dt
@@ -153,7 +147,7 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
         if decodes:
             count = steady.sum().clamp(min=1)
             for key, v in hm.items():
-                row[f"height_map_{key}mse"] = float((v[:steps] * steady).sum() / count)
+                row[f"height_map_{key}mse"] = float((v * steady).sum() / count)
         return row
 
     types = env.terrain.terrain_type()
