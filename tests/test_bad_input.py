@@ -97,6 +97,10 @@ CASES = {
         ["eval", "--checkpoint", "{ws}/run/model_1.pt", "--protocol", "paper"],
         ["flat ground", "curriculum"],
     ),
+    "eval --friction-combine max": (
+        ["eval", "--checkpoint", "{ws}/run/model_1.pt", "--friction-combine", "max"],
+        ["--friction-combine", "'max'", "'average'"],
+    ),
     "eval --num-seeds 0": (
         ["eval", "--checkpoint", "{ws}/run/model_1.pt", "--num-seeds", "0"],
         ["num_seeds", "got 0"],
@@ -132,6 +136,14 @@ CASES = {
     "train --env.randomization.explicit-pd-prob 1.5": (
         ["train", "--preset", "smoke", "--log-root", "{ws}/logs", "--env.randomization.explicit-pd-prob", "1.5"],
         ["explicit_pd_prob", "1.5", "[0, 1]"],
+    ),
+    "train --env.randomization.friction-combine max": (
+        ["train", "--preset", "smoke", "--log-root", "{ws}/logs", "--env.randomization.friction-combine", "max"],
+        ["friction_combine", "'max'", "'average'"],
+    ),
+    "train --env.randomization.ground-friction -1": (
+        ["train", "--preset", "smoke", "--log-root", "{ws}/logs", "--env.randomization.ground-friction", "-1"],
+        ["ground_friction", "-1", ">= 0"],
     ),
     "explicit PD robots on MuJoCo Warp": (
         ["train", "--preset", "smoke", "--log-root", "{ws}/logs", "--env.randomization.explicit-pd-prob", "0.5"]

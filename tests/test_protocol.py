@@ -203,6 +203,14 @@ def test_eval_keeps_or_drops_the_trained_depth_artifacts():
     assert clean.depth_camera.noise_std_m == base.depth_camera.noise_std_m  # the camera's own noise stays
 
 
+def test_eval_keeps_or_overrides_the_trained_friction_law():
+    base = EnvCfg()
+    base.randomization.friction_combine = "average"
+    assert eval_env_cfg(copy.deepcopy(base), EvalCfg("x")).randomization.friction_combine == "average"
+    override = eval_env_cfg(copy.deepcopy(base), EvalCfg("x", friction_combine="sampled"))
+    assert override.randomization.friction_combine == "sampled"
+
+
 @pytest.fixture(scope="module")
 def terrain_checkpoint(tmp_path_factory):
     cfg = preset("smoke")

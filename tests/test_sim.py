@@ -200,3 +200,22 @@ def test_the_actuator_draw_leaves_the_other_parameters_as_they_were():
     for name in ("payload_kg", "com_shift_m", "friction", "kp_factor", "kd_factor", "delay_substeps"):
         assert torch.equal(getattr(off, name), getattr(on, name)), name
     assert on.as_observation().shape == (4000, 8)  # the teachers' privileged layout
+
+
+def test_the_averaged_friction_is_the_mean_with_the_ground_and_changes_no_other_draw():
+    from vmts.envs.config import RandomizationCfg
+    from vmts.envs.randomization import sample_physics
+
+    def draw(**kw):
+        g = torch.Generator().manual_seed(5)
+        return sample_physics(RandomizationCfg(**kw), 2000, 0.005, g, torch.device("cpu"))
+
+    drawn, averaged = draw(), draw(friction_combine="average")
+    # the paper's 0.2-1.6 on the robot against Isaac Gym's ground of 1.0: (0.2 + 1) / 2 = 0.6 to (1.6 + 1) / 2 = 1.3
+    assert torch.allclose(averaged.friction, (drawn.friction + 1.0) / 2)
+    assert averaged.friction.min().item() >= 0.6 and averaged.friction.max().item() <= 1.3
+    assert (drawn.friction < 0.58).float().mean().item() > 0.25  # below tan(30 deg): cannot stand on 30 deg
+    assert torch.allclose(draw(friction_combine="average", ground_friction=0.4).friction, (drawn.friction + 0.4) / 2)
+    for name in ("payload_kg", "com_shift_m", "kp_factor", "kd_factor", "delay_substeps", "explicit_pd"):
+        assert torch.equal(getattr(drawn, name), getattr(averaged, name)), name
+    assert torch.equal(averaged.as_observation()[:, 4], averaged.friction)  # the teacher sees the contact's

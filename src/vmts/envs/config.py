@@ -86,8 +86,19 @@ class RandomizationCfg:
     kd_factor: tuple[float, float] = (0.8, 1.2)
     """Multiplier of Kd."""
     friction: tuple[float, float] = (0.2, 1.6)
-    """Ground/foot friction coefficient. (Restitution is not modelled: MuJoCo's soft contacts
-    have no restitution coefficient.)"""
+    """Friction coefficient drawn per robot; ``friction_combine`` makes it the contact's. (Restitution
+    is not modelled: MuJoCo's soft contacts have no restitution coefficient.)"""
+    friction_combine: str = "sampled"
+    """How the drawn coefficient becomes the contact friction the engine applies (and the privileged
+    observation reports): "sampled" (the contact's is the drawn value: every geom of the robot's world
+    gets it) or "average" (the drawn value is the robot's material and ``ground_friction`` the
+    ground's; the contact takes their mean). "average" is what the paper's range meant in its
+    simulator: legged_gym, whose randomization the paper follows, sets the drawn value on the robot's
+    shapes and 1.0 on the terrain, and Isaac Gym's PhysX averages the two by default, so its 0.2-1.6
+    acts as 0.6-1.3. Under "sampled" over a quarter of the robots have less than tan(30 deg) = 0.58 and
+    cannot stand on a 30 deg slope."""
+    ground_friction: float = 1.0
+    """The ground's friction coefficient under ``friction_combine = "average"`` (legged_gym's terrain)."""
     step_delay_s: tuple[float, float] = (0.0, 0.015)
     """Actuation latency, applied in whole 5 ms physics substeps (0..3)."""
     explicit_pd_prob: float = 0.0
@@ -223,6 +234,10 @@ class EnvCfg:
         return self.sim_dt_s * self.decimation
 
 
+FRICTION_COMBINES = ("sampled", "average")
+"""The values of ``RandomizationCfg.friction_combine``."""
+
+
 def _check_range(name: str, value: tuple[float, float]) -> None:
     if len(value) != 2 or not all(isinstance(v, int | float) and math.isfinite(v) for v in value):
         raise ConfigError(f"{name} must be a (low, high) pair of finite numbers, got {value!r}")
@@ -310,6 +325,12 @@ def validate_env_cfg(cfg: EnvCfg) -> EnvCfg:
         )
     if r.friction[0] < 0:
         raise ConfigError(f"randomization.friction must be >= 0, got {r.friction!r}")
+    if r.friction_combine not in FRICTION_COMBINES:
+        raise ConfigError(
+            f"randomization.friction_combine must be one of {list(FRICTION_COMBINES)}, got {r.friction_combine!r}"
+        )
+    if not (isinstance(r.ground_friction, int | float) and math.isfinite(r.ground_friction) and r.ground_friction >= 0):
+        raise ConfigError(f"randomization.ground_friction must be a finite number >= 0, got {r.ground_friction!r}")
     if r.step_delay_s[1] >= cfg.sim_dt_s * cfg.decimation:
         raise ConfigError(
             f"randomization.step_delay_s {r.step_delay_s!r} must stay below one policy step "

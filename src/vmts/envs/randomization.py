@@ -16,6 +16,7 @@ class PhysicsParams:
     payload_kg: torch.Tensor
     com_shift_m: torch.Tensor
     friction: torch.Tensor
+    """[K] contact friction coefficient, as the engine applies it (``RandomizationCfg.friction_combine``)."""
     kp_factor: torch.Tensor
     kd_factor: torch.Tensor
     delay_substeps: torch.Tensor
@@ -45,6 +46,17 @@ def _uniform(rng: tuple[float, float], k: int, g: torch.Generator, device: torch
     return rng[0] + torch.rand(k, generator=g, device=device) * (rng[1] - rng[0])
 
 
+def contact_friction(cfg: RandomizationCfg, drawn: torch.Tensor) -> torch.Tensor:
+    """[K] the contact friction of robots whose drawn coefficients are ``drawn`` [K].
+
+    "sampled": the drawn value itself; "average": its mean with ``cfg.ground_friction``, as PhysX
+    combines two materials by default (see ``RandomizationCfg.friction_combine``).
+    """
+    if cfg.friction_combine == "average":
+        return 0.5 * (drawn + cfg.ground_friction)
+    return drawn
+
+
 def sample_physics(
     cfg: RandomizationCfg, k: int, sim_dt_s: float, g: torch.Generator, device: torch.device
 ) -> PhysicsParams:
@@ -69,7 +81,7 @@ def sample_physics(
     params = PhysicsParams(
         payload_kg=_uniform(cfg.payload_mass_kg, k, g, device),
         com_shift_m=com,
-        friction=_uniform(cfg.friction, k, g, device),
+        friction=contact_friction(cfg, _uniform(cfg.friction, k, g, device)),
         kp_factor=_uniform(cfg.kp_factor, k, g, device),
         kd_factor=_uniform(cfg.kd_factor, k, g, device),
         delay_substeps=torch.round(delay_s / sim_dt_s).long(),

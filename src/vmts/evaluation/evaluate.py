@@ -32,7 +32,7 @@ from typing import TypeVar
 
 import torch
 
-from vmts.envs.config import EnvCfg, check_env_memory, validate_env_cfg
+from vmts.envs.config import FRICTION_COMBINES, EnvCfg, check_env_memory, validate_env_cfg
 from vmts.envs.locomotion import LocomotionEnv
 from vmts.errors import ConfigError
 from vmts.evaluation.policy import Policy, load_policy, load_train_cfg, zero_policy
@@ -67,6 +67,9 @@ class EvalCfg:
     """First seed of commands, spawn states and physics randomization."""
     randomize_physics: bool = True
     """Keep the training's domain randomization of mass, friction, gains, delay."""
+    friction_combine: str = ""
+    """The contact friction law (``RandomizationCfg.friction_combine``): "" (the checkpoint's
+    training one), "sampled" or "average", to compare methods trained under different laws under one."""
     pushes: bool = False
     """Keep the training's random pushes."""
     depth: str = "camera"
@@ -108,6 +111,11 @@ def resolved(cfg: EvalCfg) -> EvalCfg:
         raise ConfigError(f"duration_s must be a number of seconds in (0, {MAX_DURATION_S:g}], got {out.duration_s}")
     if isinstance(out.num_seeds, bool) or not isinstance(out.num_seeds, int) or not 1 <= out.num_seeds <= MAX_SEEDS:
         raise ConfigError(f"num_seeds must be an integer in [1, {MAX_SEEDS}], got {out.num_seeds!r}")
+    if cfg.friction_combine not in ("", *FRICTION_COMBINES):
+        raise ConfigError(
+            f"--friction-combine must be one of {list(FRICTION_COMBINES)} (or empty: the checkpoint's), "
+            f"got {cfg.friction_combine!r}"
+        )
     if cfg.protocol == "paper" and cfg.terrain_level != -1:
         raise ConfigError(
             f"--terrain-level {cfg.terrain_level} is for the tile protocol; the paper protocol fixes its levels "
@@ -136,6 +144,8 @@ def eval_env_cfg(base: EnvCfg, cfg: EvalCfg, seed: int | None = None) -> EnvCfg:
     base.seed = cfg.seed if seed is None else seed
     base.episode_length_s = filled(cfg.duration_s) + 1.0  # no timeout inside the window
     base.randomization.enabled = cfg.randomize_physics
+    if cfg.friction_combine:
+        base.randomization.friction_combine = cfg.friction_combine
     if not cfg.depth_artifacts:
         base.depth_camera.artifacts = DepthArtifactsCfg()
     if not cfg.pushes:
