@@ -145,6 +145,10 @@ CASES = {
         ["train", "--preset", "smoke", "--log-root", "{ws}/logs", "--env.randomization.ground-friction", "-1"],
         ["ground_friction", "-1", ">= 0"],
     ),
+    "train --env.height-map.shift-m -0.05": (
+        ["train", "--preset", "smoke", "--log-root", "{ws}/logs", "--env.height-map.shift-m", "-0.05"],
+        ["env.height_map.shift_m", "-0.05", ">= 0"],
+    ),
     "explicit PD robots on MuJoCo Warp": (
         ["train", "--preset", "smoke", "--log-root", "{ws}/logs", "--env.randomization.explicit-pd-prob", "0.5"]
         + ["--env.sim.backend", "mujoco_warp"],

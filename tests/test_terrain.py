@@ -7,7 +7,7 @@ import torch
 
 from vmts.envs import EnvCfg, LocomotionEnv
 from vmts.rotations import yaw_quat
-from vmts.sensors.height_map import HeightMapCfg, grid_points, height_map
+from vmts.sensors.height_map import HeightMapCfg, grid_points, height_map, scan_points_w
 from vmts.sim.scene import build_tile_models
 from vmts.sim.worlds import array_names, layout_key
 from vmts.terrain import TERRAIN_TYPES, TerrainCfg, TileTerrain, validate_terrain_cfg
@@ -368,3 +368,59 @@ def test_the_generated_world_is_the_one_of_before_the_tile_types():
                 h.update(np.ascontiguousarray(a).tobytes())
         h.update(repr((t.type_index, t.level, t.ground, t.hfield_z_m, t.surround, t.floor_m)).encode())
     assert h.hexdigest()[:16] == "e89a97a9ba783ce9"
+
+
+def test_a_grid_per_robot_is_turned_by_its_yaw():
+    """``scan_points_w`` with [N, P, 2] offsets: robot 1 faces world +y, so its +5 cm forward shift
+    moves its points by +5 cm in world y."""
+    pts = grid_points(HeightMapCfg(size_x=1, size_y=2, resolution_m=0.1))[:, :2]  # (0, -0.05), (0, 0.05)
+    shift = torch.tensor([[0.05, 0.0], [0.05, 0.0]])
+    base = torch.tensor([[1.0, 2.0, 0.8], [1.0, 2.0, 0.8]])
+    quat = yaw_quat(torch.tensor([0.0, math.pi / 2]))
+    w = scan_points_w(base, quat, pts[None] + shift[:, None])
+    torch.testing.assert_close(w[0], torch.tensor([[1.05, 1.95], [1.05, 2.05]]))
+    torch.testing.assert_close(w[1], torch.tensor([[1.05, 2.05], [0.95, 2.05]]))
+
+
+def _slope_env(**height_map) -> LocomotionEnv:
+    cfg = EnvCfg(num_envs=6, seed=3)
+    cfg.terrain = small_cfg(proportions={"slope_up": 1.0}, max_init_level=2)
+    cfg.height_map = HeightMapCfg(**height_map)
+    return LocomotionEnv(cfg, observed_groups=("policy", "height_map", "critic"))
+
+
+def test_the_actor_map_is_read_on_a_grid_shifted_per_robot_and_the_critic_on_the_true_one():
+    clean, shifted = _slope_env(), _slope_env(shift_m=0.05)
+    o_clean, o_shift = clean.get_observations(), shifted.get_observations()
+    # same seed, same robots, same world: the critic's map is the true one in both
+    torch.testing.assert_close(o_shift["critic"], o_clean["critic"])
+    torch.testing.assert_close(o_clean["height_map"], o_clean["critic"][:, -121:])
+    shift = shifted.map_shift_b.clone()
+    assert shift.abs().max() <= 0.05 and shift.abs().min() > 0
+    # the actor reads the terrain under the shifted points, turned by each robot's yaw
+    grid = shifted.height_points_b[None, :, :2] + shift[:, None]
+    ground = shifted.terrain.height(scan_points_w(shifted.base_pos_w, shifted.base_quat, grid))
+    expected = torch.clamp(shifted.base_pos_w[:, 2:3] - 0.5 - ground, -1, 1) * 5.0
+    torch.testing.assert_close(o_shift["height_map"], expected)
+    assert not torch.allclose(o_shift["height_map"], o_clean["height_map"])
+    # held for the episode, drawn anew at a reset
+    shifted.step(torch.zeros(6, 6))
+    torch.testing.assert_close(shifted.map_shift_b, shift)
+    shifted._reset_envs(torch.tensor([0]), curriculum=False)
+    assert not torch.equal(shifted.map_shift_b[0], shift[0])
+    torch.testing.assert_close(shifted.map_shift_b[1:], shift[1:])
+
+
+def test_height_noise_is_the_actors_only_and_within_its_half_width():
+    clean, noisy = _slope_env(), _slope_env(noise_m=0.1)
+    o_clean, o_noisy = clean.get_observations(), noisy.get_observations()
+    torch.testing.assert_close(o_noisy["critic"], o_clean["critic"])
+    gap = (o_noisy["height_map"] - o_clean["height_map"]).abs()  # in scaled units: 5 per m
+    unclipped = o_clean["height_map"].abs() < 4.4
+    assert gap[unclipped].max() <= 0.1 * 5.0 + 1e-5 and gap[unclipped].mean() > 0.1
+
+
+@pytest.mark.parametrize(("field", "value"), [("noise_m", -0.1), ("shift_m", float("nan"))])
+def test_negative_or_nan_height_map_noise_is_refused(field, value):
+    with pytest.raises(ValueError, match=rf"env.height_map.{field} must be a half-width >= 0 m, got {value}"):
+        _slope_env(**{field: value})

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from vmts.envs.rewards import REWARD_SETS, REWARD_TERMS, RewardParams
 from vmts.errors import ConfigError
 from vmts.sensors.depth_camera import DepthCameraCfg
-from vmts.sensors.height_map import HeightMapCfg
+from vmts.sensors.height_map import HeightMapCfg, check_height_map_cfg
 from vmts.terrain.categories import CATEGORY_MAPS
 from vmts.terrain.config import TerrainCfg, validate_terrain_cfg
 from vmts.validation import check_once
@@ -296,6 +296,7 @@ def validate_env_cfg(cfg: EnvCfg) -> EnvCfg:
         raise ConfigError(f"env.decimation must be an integer >= 1, got {cfg.decimation!r}")
     if cfg.nthread is not None and (not isinstance(cfg.nthread, int) or cfg.nthread < 1):
         raise ConfigError(f"env.nthread must be None or an integer >= 1, got {cfg.nthread!r}")
+    check_height_map_cfg(cfg.height_map)
     if cfg.sim.backend not in SIM_BACKENDS:
         raise ConfigError(f"unknown env.sim.backend {cfg.sim.backend!r}; expected one of {list(SIM_BACKENDS)}")
     for name in ("nconmax", "njmax"):

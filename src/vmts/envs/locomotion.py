@@ -84,8 +84,15 @@ class LocomotionEnv(TerrainLevels, VecEnv):  # ty: ignore[incompatible-mutable-o
         """The ground is the plane z = 0: the height scan under the robots is constant zeros."""
         self.height_points_b = grid_points(cfg.height_map, dev)
         self.height_map_obs = torch.zeros(n, self.height_points_b.shape[0], device=dev)
+        """[N, P] the actor's height map m_t (with ``cfg.height_map``'s noise and shift)."""
+        self.height_map_clean = torch.zeros_like(self.height_map_obs)
+        """[N, P] the critic's: the true grid, no noise."""
         self.ground_heights = torch.zeros(n, self.height_points_b.shape[0], device=dev)
         """[N, P] ground height (m) under each height-map point, refreshed after physics and resets."""
+        self.map_shift_b = torch.zeros(n, 2, device=dev)
+        """[N, 2] offset (m, yaw frame) of each robot's actor grid, drawn at reset (``shift_m``)."""
+        self.shifted_ground_heights = torch.zeros_like(self.ground_heights)
+        """[N, P] ground height (m) under the shifted actor grid (read only when ``shift_m`` > 0)."""
 
         z = lambda *shape: torch.zeros(*shape, device=dev)  # noqa: E731
         self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=dev)
@@ -131,9 +138,13 @@ class LocomotionEnv(TerrainLevels, VecEnv):  # ty: ignore[incompatible-mutable-o
         return self._observe(update_history=False)
 
     def _observe(self, update_history: bool) -> TensorDict:
-        self.height_map_obs = height_map_from_ground(
-            self.cfg.height_map, self.base_pos_w[:, 2], self.ground_heights, self.rng.noise
-        )
+        hm_cfg, base_z = self.cfg.height_map, self.base_pos_w[:, 2]
+        self.height_map_clean = height_map_from_ground(hm_cfg, base_z, self.ground_heights, noisy=False)
+        if hm_cfg.noise_m > 0 or hm_cfg.shift_m > 0:
+            ground = self.shifted_ground_heights if hm_cfg.shift_m > 0 else self.ground_heights
+            self.height_map_obs = height_map_from_ground(hm_cfg, base_z, ground, self.rng.noise)
+        else:
+            self.height_map_obs = self.height_map_clean
         groups = {k: obs_lib.compute_group(self, self.obs_groups[k], self.rng.noise) for k in self._computed_groups}
         history = self.proprio_history  # kept beside the camera (the students' and PIE's groups)
         if self.camera is not None and history is not None:
@@ -254,6 +265,15 @@ class LocomotionEnv(TerrainLevels, VecEnv):  # ty: ignore[incompatible-mutable-o
             pts = scan_points_w(self.base_pos_w[ids], self.base_quat[ids], self.height_points_b)
             self.ground_heights[ids] = self.terrain.height(pts, ids)
         self.base_height = base_height_over_ground(self.base_pos_w[:, 2], self.ground_heights)
+        if self.cfg.height_map.shift_m > 0 and not self._flat_ground:
+            self._scan_shifted_grid(ids)
+
+    def _scan_shifted_grid(self, ids: torch.Tensor | None) -> None:
+        """Ground heights under each robot's shifted actor grid (``HeightMapCfg.shift_m``)."""
+        sel = slice(None) if ids is None else ids
+        grid = self.height_points_b[None, :, :2] + self.map_shift_b[sel, None, :]
+        pts = scan_points_w(self.base_pos_w[sel], self.base_quat[sel], grid)
+        self.shifted_ground_heights[sel] = self.terrain.height(pts, ids)
 
     def _advance_trackers(self, state: SimState) -> tuple[torch.Tensor, FeetStep, torch.Tensor, torch.Tensor]:
         """Advance what the step keeps for the next: the feet tracker, the base's last velocity and acceleration.
@@ -314,6 +334,9 @@ class LocomotionEnv(TerrainLevels, VecEnv):  # ty: ignore[incompatible-mutable-o
         )
         self.privileged_params[ids] = params.as_observation()
         self.delay_substeps[ids] = params.delay_substeps
+        if self.cfg.height_map.shift_m > 0:
+            shift = torch.rand(k, 2, generator=self.rng.noise, device=dev) * 2.0 - 1.0
+            self.map_shift_b[ids] = shift * self.cfg.height_map.shift_m
 
         xy = self.env_origins[ids, :2] + c.xy_range_m * u(k, 2)
         z = c.base_height_m + self.terrain.height(xy, ids)

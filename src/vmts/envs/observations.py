@@ -84,6 +84,10 @@ def _height_map(env: LocomotionEnv) -> torch.Tensor:
     return env.height_map_obs
 
 
+def _height_map_clean(env: LocomotionEnv) -> torch.Tensor:
+    return env.height_map_clean
+
+
 def _terrain_type(env: LocomotionEnv) -> torch.Tensor:
     return terrain_category(env.terrain.terrain_type(), env.cfg.terrain_categories)
 
@@ -117,7 +121,11 @@ class ObsGroup:
 
 
 HEIGHT_MAP = ObsTerm("height_map", _height_map)
-"""m_t: the privileged height map around the base (terrain only)."""
+"""m_t: the privileged height map around the base (terrain only), as the teacher's actor reads it:
+with ``HeightMapCfg``'s noise and grid shift when they are set."""
+
+HEIGHT_MAP_CLEAN = ObsTerm("height_map", _height_map_clean)
+"""m_t on the true grid without noise: the critic's (identical to ``HEIGHT_MAP`` by default)."""
 
 ESTIMATOR_TARGETS: tuple[ObsTerm, ...] = (
     ObsTerm("base_lin_vel", _lin_vel),
@@ -135,12 +143,14 @@ def default_groups(categories: str = "types") -> dict[str, ObsGroup]:
 
     - ``policy``: o_t, noisy: what the robot itself measures (29);
     - ``privileged``: o_p, clean (3 + 8 + 2 = 13);
-    - ``height_map``: m_t, clean (11 x 11 = 121; constant on flat ground);
+    - ``height_map``: m_t (11 x 11 = 121; constant on flat ground), clean unless ``HeightMapCfg``
+      sets its noise or grid shift;
     - ``terrain_type``: t_p, one-hot (7, or 4 with ``categories="paper"``);
-    - ``critic``: o_t + o_p + m_t, clean: the value function's s_t, the same for every method;
+    - ``critic``: o_t + o_p + m_t, clean (m_t on the true grid): the value function's s_t, the same
+      for every method;
     - ``estimator_targets``: base velocity and foot clearances, clean (3 + 2): PIE's regression targets.
     """
-    privileged = PRIVILEGED + (HEIGHT_MAP,)
+    privileged = PRIVILEGED + (HEIGHT_MAP_CLEAN,)
     return {
         "policy": ObsGroup(PROPRIOCEPTION, noisy=True),
         "privileged": ObsGroup(PRIVILEGED, noisy=False),

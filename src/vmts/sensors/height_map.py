@@ -34,7 +34,28 @@ class HeightMapCfg:
     scale: float = 5.0
     """Multiplier after clipping."""
     noise_m: float = 0.0
-    """Uniform noise on the heights (m) before the transform; 0 = none."""
+    """Half-width of a uniform noise on every height of the actor's map, drawn anew each step (m;
+    legged_gym: 0.1). The critic reads the map without it. 0 = none."""
+    shift_m: float = 0.0
+    """Half-width of a uniform offset of the actor's whole grid, in x and in y of the yaw frame (m),
+    drawn per robot at each reset and held for the episode: the map is read where the robot wrongly
+    believes the ground to be, as the scan-offset noise of Miki et al. (2022) models a map's
+    misregistration, so that a teacher cannot place its feet to the centimetre a student cannot
+    know. The critic reads the true grid. 0 = none."""
+
+
+def check_height_map_cfg(cfg: HeightMapCfg) -> HeightMapCfg:
+    """``cfg`` if its layout and noise are valid; otherwise a ``ConfigError`` naming the bad value."""
+    if cfg.size_x < 1 or cfg.size_y < 1 or not cfg.resolution_m > 0:
+        raise ConfigError(
+            f"height map needs size_x, size_y >= 1 and resolution_m > 0, "
+            f"got {cfg.size_x}, {cfg.size_y}, {cfg.resolution_m}"
+        )
+    for name in ("noise_m", "shift_m"):
+        value = getattr(cfg, name)
+        if not value >= 0:  # also refuses NaN
+            raise ConfigError(f"env.height_map.{name} must be a half-width >= 0 m, got {value}")
+    return cfg
 
 
 def grid_points(cfg: HeightMapCfg, device: torch.device | str = "cpu") -> torch.Tensor:
@@ -42,11 +63,7 @@ def grid_points(cfg: HeightMapCfg, device: torch.device | str = "cpu") -> torch.
 
     Point k is (x_i, y_j) with k = i * size_y + j, x_i and y_j centred on the base.
     """
-    if cfg.size_x < 1 or cfg.size_y < 1 or not cfg.resolution_m > 0:
-        raise ConfigError(
-            f"height map needs size_x, size_y >= 1 and resolution_m > 0, "
-            f"got {cfg.size_x}, {cfg.size_y}, {cfg.resolution_m}"
-        )
+    check_height_map_cfg(cfg)
     xs = (torch.arange(cfg.size_x, device=device) - (cfg.size_x - 1) / 2) * cfg.resolution_m
     ys = (torch.arange(cfg.size_y, device=device) - (cfg.size_y - 1) / 2) * cfg.resolution_m
     gx, gy = torch.meshgrid(xs, ys, indexing="ij")
@@ -59,20 +76,28 @@ def scan_points_w(base_pos_w: torch.Tensor, base_quat_w: torch.Tensor, points_b:
     Args:
         base_pos_w: [N, 3] base positions (m).
         base_quat_w: [N, 4] base orientations (w, x, y, z).
-        points_b: [P, 3] grid offsets from ``grid_points``.
+        points_b: [P, 2 or 3] grid offsets from ``grid_points``, or [N, P, 2 or 3] a grid per robot
+            (the shifted grids of ``HeightMapCfg.shift_m``), in the yaw frame (m).
     """
     yaw = yaw_from_quat(base_quat_w)[:, None, None]
-    pts = points_b[:, :2]
-    perp = torch.stack([-pts[:, 1], pts[:, 0]], dim=1)  # the points turned by +90 deg
+    pts = points_b[..., :2]
+    perp = torch.stack([-pts[..., 1], pts[..., 0]], dim=-1)  # the points turned by +90 deg
     return torch.addcmul(base_pos_w[:, None, :2], torch.cos(yaw), pts).addcmul_(torch.sin(yaw), perp)
 
 
 def height_map_from_ground(
-    cfg: HeightMapCfg, base_z_m: torch.Tensor, ground_m: torch.Tensor, generator: torch.Generator | None = None
+    cfg: HeightMapCfg,
+    base_z_m: torch.Tensor,
+    ground_m: torch.Tensor,
+    generator: torch.Generator | None = None,
+    noisy: bool = True,
 ) -> torch.Tensor:
-    """[N, P] the observation from [N] base heights and [N, P] ground heights under the grid (m)."""
+    """[N, P] the observation from [N] base heights and [N, P] ground heights under the grid (m).
+
+    ``noisy`` adds ``cfg.noise_m`` (the actor's map); ``noisy=False`` gives the critic's.
+    """
     h = ground_m
-    if cfg.noise_m > 0:
+    if noisy and cfg.noise_m > 0:
         h = h + (torch.rand(h.shape, generator=generator, device=h.device) * 2 - 1) * cfg.noise_m
     rel = base_z_m[:, None] - cfg.offset_m - h
     return torch.clamp(rel, -cfg.clip_m, cfg.clip_m) * cfg.scale
