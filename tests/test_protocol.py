@@ -111,13 +111,14 @@ class ScriptedEnv:
 
     Robot 0: command (0.5, 0, 0), velocity (0.3, 0.4, 0), yaw rate 0.1, height target + 0.02 m,
     walking out along x at 1 m per step (steps 1..5 at x = 1..5: inside the terrain part, |x| <= 3.5,
-    for x <= 3; on the platform, |x| <= 1, at x = 1). Robot 1: like robot 0 but its height is
-    target - 0.04 m, and it is done at step 3 (counted on steps 1, 2).
+    for x <= 3; on the platform, |x| <= 1, at x = 1; out past the 2 m promotion distance from x = 3).
+    Robot 1: like robot 0 but its height is target - 0.04 m, and it is done at step 3 (counted on
+    steps 1, 2).
     """
 
     def __init__(self) -> None:
         self.num_envs, self.device, self.dt, self.t = 2, torch.device("cpu"), 0.02, 0
-        terrain = SimpleNamespace(kind="curriculum", tile_size_m=8.0, platform_half_m=1.0)
+        terrain = SimpleNamespace(kind="curriculum", tile_size_m=8.0, platform_half_m=1.0, promote_threshold_m=2.0)
         self.cfg = SimpleNamespace(rewards=SimpleNamespace(params=SimpleNamespace(base_height_target_m=0.6)))
         self.cfg.terrain = terrain
         self.commands = torch.tensor([[0.5, 0.0, 0.0], [0.5, 0.0, 0.0]])
@@ -162,6 +163,9 @@ def test_metrics_of_a_scripted_robot_that_falls_at_a_known_time():
     # alive robot-time: robot 0 steps x = 1..5, robot 1 steps x = 1, 2; inside |x| <= 3.5: 3 + 2 of 7
     assert out["on_terrain_fraction"] == pytest.approx(5 / 7) and out["on_platform_fraction"] == pytest.approx(2 / 7)
     assert plane["on_terrain_fraction"] == pytest.approx(3 / 5) and rough["on_terrain_fraction"] == 1.0
+    # robot 0 is past x = 2 alive from step 3; robot 1 is at x = 3 only at its fall, which is not counted
+    assert out["walked_out_fraction"] == 0.5
+    assert plane["walked_out_fraction"] == 1.0 and rough["walked_out_fraction"] == 0.0
 
 
 class _AllFallAtStep3(ScriptedEnv):

@@ -17,7 +17,11 @@ Metrics, per robot, then averaged over robots (and over seeds):
 - ``survival_time_s``: time to the first termination, the duration if none;
 - ``survival_fraction``: share of robots alive at the end;
 - ``on_terrain_fraction`` / ``on_platform_fraction`` (tile worlds): share of alive robot-time with
-  the base inside the terrain part of its tile (0.5 m inside its edge) / on its spawn platform.
+  the base inside the terrain part of its tile (0.5 m inside its edge) / on its spawn platform;
+- ``walked_out_fraction`` (tile worlds): share of robots that, alive, took their base farther from
+  the tile centre, in x or y, than the curriculum's promotion distance (``TerrainCfg.promote_threshold_m``, 2 m
+  by default: past the first steps of a stair pyramid, onto the slope of a slope tile). Survival
+  alone does not say a robot crossed its terrain: one that steps in place on its platform survives.
 """
 
 from __future__ import annotations
@@ -211,6 +215,7 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
     tc = env.cfg.terrain
     tiles = tc.kind != "flat"
     on_terrain, on_platform = torch.zeros(n, device=dev), torch.zeros(n, device=dev)
+    walked_out = torch.zeros(n, dtype=torch.bool, device=dev)
     target = env.cfg.rewards.params.base_height_target_m
     obs = env.get_observations()
     for t in range(steps):
@@ -229,6 +234,7 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
             r = env.base_pos_w[:, :2].abs().amax(dim=1)
             on_terrain += (counted & (r <= tc.tile_size_m / 2 - TILE_RIM_M)).float()
             on_platform += (counted & (r <= tc.platform_half_m)).float()
+            walked_out |= counted & (r > tc.promote_threshold_m)
         newly_dead = alive & dones
         survival[newly_dead] = float(t + 1)
         for cause, hit in extras.get("termination_causes", {}).items():
@@ -246,6 +252,8 @@ def rollout_metrics(env: LocomotionEnv, policy: Policy, duration_s: float) -> di
         "survival_fraction": alive.float(),
         **{f"fell_by_{cause}": hit.float() for cause, hit in fell_by.items()},
     }
+    if tiles:
+        per_env["walked_out_fraction"] = walked_out.float()
 
     out: dict = {k: float(v.mean()) for k, v in per_env.items()}
     if tiles:  # shares of all alive robot-time
