@@ -89,7 +89,9 @@ class RewardParams:
     feet_height_max_m: float = 0.03
     """Apex of the reference swing trajectory, h_feet^max (paper: 0.03 m)."""
     tracking_sigma: float = 0.25
-    """exp(-err / sigma); the paper's exp(-4 err) is sigma = 0.25."""
+    """exp(-err / sigma); the paper's exp(-4 err) is sigma = 0.25. Under the paper's commands a robot
+    that stands still keeps 0.71 of the linear term on average (legged_gym, commands to 1 m/s: 0.19);
+    0.0625 scales sigma to the command range (0.36; docs/recipe.md)."""
     air_time_min_s: float = 0.1
     """t_min: swings shorter than this are penalised by ``feet_air_time``."""
     air_time_max_s: float = 0.25
