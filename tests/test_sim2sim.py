@@ -12,7 +12,7 @@ import pytest
 from vmts.cli import main
 from vmts.deploy.courses import SHIPPED, CourseError, load_course, parse_course
 from vmts.deploy.metadata import read_policy_metadata
-from vmts.deploy.sim2sim import CameraMount, DepthSource, build_model
+from vmts.deploy.sim2sim import HOLD_S, CameraMount, DepthSource, build_model, held_crossings
 from vmts.robots.p1 import P1
 
 
@@ -192,3 +192,14 @@ def test_sim2sim_bad_options_are_one_line(policy_exports, capsys):
     _, teacher = policy_exports["vmts_teacher"]
     assert main(["sim2sim", "--policy", str(teacher)]) == 2
     assert "privileged inputs" in capsys.readouterr().err
+
+
+def test_an_obstacle_passed_just_before_a_fall_is_not_crossed():
+    # step up passed at 5.0 s, step down at 8.0 s
+    passed = {0: 5.0, 1: 8.0}
+    assert HOLD_S == 1.0
+    assert held_crossings(passed, None) == {0, 1}  # no fall: both crossed
+    assert held_crossings(passed, 8.5) == {0}  # fell 0.5 s after passing the step down
+    assert held_crossings(passed, 6.0) == {0}  # 1.0 s after the step up, exactly the hold: crossed
+    assert held_crossings(passed, 5.9) == set()  # tumbled over the step up
+    assert held_crossings({}, 3.0) == set()

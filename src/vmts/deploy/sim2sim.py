@@ -11,7 +11,9 @@ rays instead, for machines without OpenGL). The policy runs from its export fold
   tau = clip(kp (q* - q) - kd dq, +-effort) computed every 1 ms on torque motors, Euler integration.
 
 The command is the course's (v_x, v_y) with the heading held at 0 (training's heading controller).
-Reported: distance, each obstacle crossed, the fall and its cause (the training's terminations:
+Reported: distance, each obstacle crossed (the base 0.3 m past its end, and still up
+:data:`HOLD_S` later or at the end of the run: a robot that tumbles over a step's edge is past it
+for a moment), the fall and its cause (the training's terminations:
 base or abad contact, tilt > 1 rad, base < 0.25 m over the ground), velocity tracking error and
 foot clearance (each swing's highest point over the ground under the foot: on average, before the
 obstacles and on flat ground away from them, and every swing's apex with where it was); a JSON and a
@@ -43,6 +45,25 @@ SPAWN_CLEARANCE_M = 0.02
 """The robot spawns this far above its zero-pose standing height."""
 CONTACT_N = 1.0
 """A touch sensor above this force is a contact (the training's termination threshold)."""
+PAST_M = 0.3
+"""An obstacle is passed when the base is this far beyond its end."""
+HOLD_S = 1.0
+"""A passed obstacle counts as crossed if the robot has not fallen this long after passing it."""
+
+
+def held_crossings(passed_s: dict[int, float], fell_at_s: float | None) -> set[int]:
+    """The indices of the obstacles crossed.
+
+    Args:
+        passed_s: obstacle index -> the time (s) the base passed ``PAST_M`` beyond its end.
+        fell_at_s: time of the fall (s), or None when the robot did not fall.
+
+    Returns:
+        Those passed at least ``HOLD_S`` before the fall; all of them without a fall.
+    """
+    if fell_at_s is None:
+        return set(passed_s)
+    return {i for i, t in passed_s.items() if fell_at_s - t >= HOLD_S}
 
 
 @dataclass
@@ -265,7 +286,7 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
     pixel_rng = np.random.default_rng([cfg.seed, trial, 1])
     strip_x: list[float] = []
     strip: list[np.ndarray] = []
-    crossed: dict[int, float] = {}
+    passed: dict[int, float] = {}
     fall = None
     t = 0.0
     for k in range(steps):
@@ -319,8 +340,8 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
                 clear_now[i], apex_x[i] = h, float(pos[0])
         x = float(data.qpos[0])
         for ob in course.obstacles:
-            if ob.index not in crossed and x > ob.end_m + 0.3:
-                crossed[ob.index] = t
+            if ob.index not in passed and x > ob.end_m + PAST_M:
+                passed[ob.index] = t
         fall = _fall_cause(model, data, course)
         if video_renderer is not None and k % 2 == 0:
             frames.append(render_following(video_renderer, data, 2.5, 90.0, -12.0, 0.2))
@@ -330,6 +351,7 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
         depth.close()
     if video_renderer is not None:
         video_renderer.close()
+    crossed = held_crossings(passed, t if fall else None)
     summary = {
         "course": course.name,
         "trial": trial,
@@ -349,7 +371,7 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
                 "start_m": ob.start_m,
                 "end_m": ob.end_m,
                 "crossed": ob.index in crossed,
-                "time_s": crossed.get(ob.index),
+                "time_s": passed.get(ob.index),
             }
             for ob in course.obstacles
         ],
