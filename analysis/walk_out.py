@@ -69,7 +69,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policies", nargs="+", required=True, help="NAME=path/to/model_N.pt")
     ap.add_argument("--levels", nargs="+", type=int, default=[1, 3, 5, 7, 9])
-    ap.add_argument("--num-envs", type=int, default=140, help="robots per run (20 per column of the 7 types)")
+    ap.add_argument("--num-envs", type=int, default=140, help="robots per run, by the checkpoint's type shares")
     ap.add_argument("--seeds", type=int, default=1, help="seeds run one after the other, averaged")
     ap.add_argument("--out", type=Path, default=Path("logs/walk_out"))
     args = ap.parse_args()
