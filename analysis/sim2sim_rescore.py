@@ -21,6 +21,8 @@ import argparse
 import json
 from pathlib import Path
 
+from sim2sim_table import crossed_cell  # this folder is on the path, as `python analysis/...` puts it
+
 from vmts.deploy.sim2sim import HOLD_S, held_crossings
 from vmts.outputs import atomic_write_text
 
@@ -44,22 +46,18 @@ def rescore(run: dict) -> bool:
     return changed
 
 
-def rescore_folder(folder: Path) -> int:
-    """Rescore every sim2sim JSON directly in ``folder``; the number of runs changed."""
-    changed = 0
+def rescore_folder(folder: Path) -> None:
+    """Rescore every sim2sim JSON directly in ``folder``, rewriting those that change."""
     for path in sorted(folder.glob("*.json")):
         data = json.loads(path.read_text())
         runs = data if isinstance(data, list) else [data]
         if not all(isinstance(r, dict) and "obstacles" in r and "fell" in r for r in runs):
             continue
-        hits = [rescore(r) for r in runs]
-        if any(hits):
+        if any([rescore(r) for r in runs]):  # a list: every run is rescored
             atomic_write_text(path, json.dumps(data, indent=2) + "\n")
-            changed += 0 if path.name.startswith("summary_") else sum(hits)
-    return changed
 
 
-def crossed_cell(folder: Path, course: str, actuator: str) -> str | None:
+def row_cell(folder: Path, course: str, actuator: str) -> str | None:
     """The "obstacles crossed" cell of one row from its per-trial JSONs, or None where there are none."""
     name, sub = course, None
     for marker, subfolder in SUBFOLDERS.items():
@@ -68,14 +66,7 @@ def crossed_cell(folder: Path, course: str, actuator: str) -> str | None:
     where = folder / sub if sub else folder
     runs = [json.loads(p.read_text()) for p in sorted(where.glob(f"{name}_{actuator}*.json"))]
     runs = [r for r in runs if isinstance(r, dict) and r.get("course") == name]
-    if not runs:
-        return None
-    n = len(runs)
-    cells = [
-        f"{o['label']} {sum(r['obstacles'][i]['crossed'] for r in runs)}/{n}"
-        for i, o in enumerate(runs[0]["obstacles"])
-    ]
-    return ", ".join(cells) or "-"
+    return crossed_cell(runs) if runs else None
 
 
 def rescore_table(table: Path) -> list[str]:
@@ -92,7 +83,7 @@ def rescore_table(table: Path) -> list[str]:
             if f.is_dir() and f not in folders:
                 folders.add(f)
                 rescore_folder(f)
-        new = crossed_cell(folder, course, actuator)
+        new = row_cell(folder, course, actuator)
         if new is not None and new != cells[3]:
             changes.append(f"{table}: {label} / {actuator} / {course}: {cells[3]} -> {new}")
             cells[3] = new

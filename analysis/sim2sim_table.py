@@ -42,6 +42,14 @@ def _mean_cm(values: list[float | None]) -> str:
     return f"{100 * sum(got) / len(got):.1f}" if got else "-"
 
 
+def crossed_cell(runs: list[dict]) -> str:
+    """The table's "obstacles crossed" cell of one course's trials: each obstacle with the trials that crossed it."""
+    n = len(runs)
+    obstacles = runs[0]["obstacles"]
+    cells = [f"{o['label']} {sum(r['obstacles'][i]['crossed'] for r in runs)}/{n}" for i, o in enumerate(obstacles)]
+    return ", ".join(cells) or "-"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", type=Path, default=Path("logs/benchmarks/sim2sim"))
@@ -90,13 +98,7 @@ def main() -> None:
             for course in dict.fromkeys(r["course"] for r in runs):
                 rs = [r for r in runs if r["course"] == course]
                 n = len(rs)
-                crossed = (
-                    ", ".join(
-                        f"{o['label']} {sum(r['obstacles'][i]['crossed'] for r in rs)}/{n}"
-                        for i, o in enumerate(rs[0]["obstacles"])
-                    )
-                    or "-"
-                )
+                crossed = crossed_cell(rs)
                 falls = [f"{r['time_s']:.1f} s {r['fall_cause']}" for r in rs if r["fell"]]
                 clear = [r["foot_clearance_m"] for r in rs if r["foot_clearance_m"]]
                 fell = f"{len(falls)}/{n}" + (f" ({'; '.join(falls)})" if falls else "")

@@ -27,17 +27,15 @@ from vmts.evaluation.policy import load_train_cfg
 from vmts.measurements import machine_info
 from vmts.outputs import atomic_write_text
 from vmts.terrain.config import TerrainCfg
+from vmts.terrain.tile_types import SlopeCfg, StairsCfg
 
 
 def level_label(terrain: TerrainCfg, kind: str, level: int) -> str:
     """What row ``level`` of tile type ``kind`` asks of a robot, in the field's units ('' for other types)."""
-    d = terrain.difficulty(level)
-    base = kind.removesuffix("_up").removesuffix("_down")
-    if base == "stairs":
-        s = terrain.types.stairs_up if kind == "stairs_up" else terrain.types.stairs_down
+    d, s = terrain.difficulty(level), terrain.types.of(kind)
+    if isinstance(s, StairsCfg):
         return f"{100 * (s.step_min_m + (s.step_max_m - s.step_min_m) * d):.0f} cm"
-    if base == "slope":
-        s = terrain.types.slope_up if kind == "slope_up" else terrain.types.slope_down
+    if isinstance(s, SlopeCfg):
         return f"{math.degrees(math.atan(s.max_slope * d)):.0f} deg"
     return ""
 
@@ -87,6 +85,7 @@ def main() -> None:
         train_cfg, _ = load_train_cfg(ckpt)
         terrain = terrain or train_cfg.env.terrain
         runs[name] = {}
+        slug = name.lower().replace(" ", "_").replace("/", "_")
         for lv in args.levels:
             cfg = EvalCfg(
                 checkpoint=ckpt,
@@ -98,7 +97,6 @@ def main() -> None:
                 terrain_level=lv,
             )
             result = evaluate(cfg)
-            slug = name.lower().replace(" ", "_").replace("/", "_")
             atomic_write_text(args.out / f"{slug}_level{lv}.json", json.dumps(result, indent=1))
             runs[name][lv] = result
             print(f"{name} level {lv}: walked out {100 * result['policy']['walked_out_fraction']:.0f}%", flush=True)
