@@ -5,6 +5,12 @@ Run:  python analysis/protocol_table.py --evals NAME=EVAL.json [NAME=EVAL.json .
 Each cell is the mean over the eval's seeds +- the 95% half-width over seeds (``policy_ci95``) of the
 survival time (s, of the protocol's 100 s) and of the linear-velocity error (m/s); the first row is all
 terrain types together, then one row per type, and the last row the base-height error (m).
+
+The protocol gives each terrain type the robots of the policy's own training proportions, so two
+policies trained on different mixes are not compared on the same worlds by their "all" row. Where
+the mixes differ, each row names every eval's robots, and one more row gives every policy's
+survival weighted to the first eval's robots per type (``survival_on_mix``): the figure for a
+teacher and its student, the student first.
 """
 
 from __future__ import annotations
@@ -19,10 +25,26 @@ def _cell(mean: dict, ci: dict) -> str:
     return f"{s:.1f} +- {ci.get('survival_time_s', 0.0):.1f} s / {v:.3f} +- {ci.get('lin_vel_error_m_s', 0.0):.3f}"
 
 
+def survival_on_mix(per_type: dict[str, dict], counts: dict[str, int]) -> float:
+    """Survival (s) of a policy's per-type results weighted by ``counts`` (type -> robots).
+
+    ``per_type`` is an eval's ``policy.per_terrain_type``; every type of ``counts`` must be in it.
+    """
+    missing = sorted(set(counts) - set(per_type))
+    if missing:
+        raise ValueError(f"the eval has no robots on {missing}; it has {sorted(per_type)}")
+    total = sum(counts.values())
+    if total <= 0:
+        raise ValueError(f"robot counts must sum to a positive number, got {counts!r}")
+    return sum(per_type[t]["survival_time_s"] * n for t, n in counts.items()) / total
+
+
 def table(evals: dict[str, dict]) -> str:
     """The markdown table of ``evals`` (name -> a paper-protocol eval JSON)."""
     names = list(evals)
     first = evals[names[0]]["policy"]["per_terrain_type"]
+    robots = [{t: m["num_robots"] for t, m in e["policy"]["per_terrain_type"].items()} for e in evals.values()]
+    same_mix = all(r == robots[0] for r in robots)
     lines = [
         "| terrain | " + " | ".join(f"{n}: survival / vel. error" for n in names) + " |",
         "|---|" + "---|" * len(names),
@@ -34,12 +56,16 @@ def table(evals: dict[str, dict]) -> str:
             m = e["policy"]["per_terrain_type"].get(t)
             ci = e.get("policy_ci95", {}).get("per_terrain_type", {}).get(t, {})
             cells.append(_cell(m, ci) if m else "-")
-        lines.append(f"| {t} ({first[t]['num_robots']} robots) | " + " | ".join(cells) + " |")
+        counts = first[t]["num_robots"] if same_mix else " / ".join(str(r.get(t, 0)) for r in robots)
+        lines.append(f"| {t} ({counts} robots) | " + " | ".join(cells) + " |")
     heights = [
         f"{e['policy']['base_height_error_m']:.4f} +- {e.get('policy_ci95', {}).get('base_height_error_m', 0.0):.4f} m"
         for e in evals.values()
     ]
     lines.append("| base height error | " + " | ".join(heights) + " |")
+    if not same_mix:
+        weighted = [f"{survival_on_mix(e['policy']['per_terrain_type'], robots[0]):.1f} s" for e in evals.values()]
+        lines.append(f"| all, survival on {names[0]}'s robots per type | " + " | ".join(weighted) + " |")
     return "\n".join(lines) + "\n"
 
 

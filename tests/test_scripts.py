@@ -82,3 +82,13 @@ def test_imitation_gap_scores_a_decoded_height_map_by_hand(monkeypatch):
     assert e["flat_"].tolist() == pytest.approx([(3 * 0.25 + 2.25) / 4] * 2)
     assert e["shape_under_"].tolist() == pytest.approx([(0.5625 + 0.0625) / 2, 0.0])
     assert e["flat_under_"].tolist() == pytest.approx([0.25, 0.25])
+
+
+def test_protocol_table_weights_survival_to_the_first_mix(monkeypatch):
+    """A teacher's per-type survival, weighted to its student's robots: hand-computed."""
+    table_script = load_script(ROOT / "analysis" / "protocol_table.py", monkeypatch)
+    per_type = {"plane": {"survival_time_s": 90.0}, "stairs_up": {"survival_time_s": 60.0}}
+    # 1 robot at 90 s and 3 at 60 s: (90 + 180) / 4
+    assert table_script.survival_on_mix(per_type, {"plane": 1, "stairs_up": 3}) == pytest.approx(67.5)
+    with pytest.raises(ValueError, match="rough"):
+        table_script.survival_on_mix(per_type, {"rough": 2})
