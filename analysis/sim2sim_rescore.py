@@ -21,7 +21,7 @@ import argparse
 import json
 from pathlib import Path
 
-from sim2sim_table import crossed_cell  # this folder is on the path, as `python analysis/...` puts it
+from sim2sim_table import crossed_cell, policy_folder  # this folder is on the path, as `python analysis/...` puts it
 
 from vmts.deploy.sim2sim import HOLD_S, held_crossings
 from vmts.outputs import atomic_write_text
@@ -78,7 +78,7 @@ def rescore_table(table: Path) -> list[str]:
         if len(cells) < 4 or cells[1] not in ("servo", "pd_1khz"):
             continue
         label, actuator, course = cells[0], cells[1], cells[2]
-        folder = root / label.lower().replace(" ", "_")
+        folder = policy_folder(root, label)
         for f in (folder, *(folder / s for s in SUBFOLDERS.values())):
             if f.is_dir() and f not in folders:
                 folders.add(f)

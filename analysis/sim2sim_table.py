@@ -42,6 +42,11 @@ def _mean_cm(values: list[float | None]) -> str:
     return f"{100 * sum(got) / len(got):.1f}" if got else "-"
 
 
+def policy_folder(out: Path, label: str) -> Path:
+    """The folder under ``out`` of one policy's runs (its export and per-trial JSONs)."""
+    return out / label.lower().replace(" ", "_")
+
+
 def crossed_cell(runs: list[dict]) -> str:
     """The table's "obstacles crossed" cell of one course's trials: each obstacle with the trials that crossed it."""
     n = len(runs)
@@ -68,7 +73,7 @@ def main() -> None:
     ]
     rows.append("|---|---|---|---|---|---|---|---|---|")
     for label, ckpt in policies.items():
-        folder = args.out / label.lower().replace(" ", "_")
+        folder = policy_folder(args.out, label)
         export = folder / "export"
         subprocess.run(
             [*VMTS, "export", "--checkpoint", ckpt, "--output", str(export)], check=True, capture_output=True
