@@ -194,6 +194,8 @@ def test_protocol_defaults_and_bad_values():
         resolved(EvalCfg("x", num_seeds=0))
     with pytest.raises(ValueError, match="--terrain-level 3 is for the tile protocol"):
         resolved(EvalCfg("x", protocol="paper", terrain_level=3))
+    with pytest.raises(ValueError, match="--robots-from 'y.pt' sets the paper protocol's robots per type"):
+        resolved(EvalCfg("x", protocol="tile", robots_from="y.pt"))
 
 
 def test_eval_keeps_or_drops_the_trained_depth_artifacts():
@@ -238,3 +240,18 @@ def test_paper_protocol_end_to_end_with_two_seeds(terrain_checkpoint):
     assert len(out["policy_per_seed"]) == 2 and len(out["zero_action_per_seed"]) == 2
     assert out["policy"]["on_terrain_fraction"] == 1.0  # 0.1 s: every robot is still near its centre
     assert set(out["policy_ci95"]) >= {"lin_vel_error_m_s", "survival_time_s"}
+
+
+def test_paper_protocol_takes_its_robots_per_type_from_another_checkpoint(terrain_checkpoint, tmp_path):
+    data = torch.load(terrain_checkpoint, weights_only=False)
+    data["train_cfg"]["env"]["terrain"]["proportions"] = {"plane": 1.0, "stairs_up": 2.0, "stairs_down": 0.0}
+    other = tmp_path / "model_other.pt"
+    torch.save(data, other)
+    out = evaluate(
+        EvalCfg(terrain_checkpoint, protocol="paper", num_envs=6, duration_s=0.1, num_seeds=1, robots_from=str(other))
+    )
+    assert out["robots_from"] == str(other)
+    assert out["robot_counts"] == {"plane": 2, "stairs_up": 4}  # 6 robots split 1 : 2, stairs down has no share
+    assert out["eval_terrain"]["proportions"] == {"plane": 1.0, "stairs_up": 1.0}  # one column per type
+    assert {k: v["num_robots"] for k, v in out["policy"]["per_terrain_type"].items()} == {"plane": 2, "stairs_up": 4}
+    assert out["terrain"]["proportions"] == TerrainCfg().proportions  # the evaluated checkpoint's training mix

@@ -90,6 +90,10 @@ class EvalCfg:
     """Also evaluate the zero-action policy."""
     terrain_level: int = -1
     """Tile protocol on terrain: put every robot on this level (-1: the random initial levels of training)."""
+    robots_from: str = ""
+    """Paper protocol: another checkpoint whose training proportions set the world's terrain types and
+    the robots per type, in place of the evaluated checkpoint's (a teacher trained on another mix
+    measured on its student's worlds); "" (default): the evaluated checkpoint's own."""
     output: str = ""
     """Write the JSON here as well as printing it."""
 
@@ -119,6 +123,11 @@ def resolved(cfg: EvalCfg) -> EvalCfg:
         raise ConfigError(
             f"--friction-combine must be one of {list(FRICTION_COMBINES)} (or empty: the checkpoint's), "
             f"got {cfg.friction_combine!r}"
+        )
+    if cfg.robots_from and cfg.protocol != "paper":
+        raise ConfigError(
+            f"--robots-from {cfg.robots_from!r} sets the paper protocol's robots per type; expected --protocol paper, "
+            f"got {cfg.protocol!r}"
         )
     if cfg.protocol == "paper" and cfg.terrain_level != -1:
         raise ConfigError(
@@ -292,16 +301,19 @@ def evaluate(cfg: EvalCfg) -> dict:
         raise ConfigError(
             f"--depth {cfg.depth!r} is for methods with a camera; checkpoint of method {train_cfg.method!r} has none"
         )
-    checked = eval_env_cfg(copy.deepcopy(train_cfg.env), cfg)  # every setting is refused before the first run
+    proportions = protocol_proportions(cfg, train_cfg)
+    base = copy.deepcopy(train_cfg.env)
+    base.terrain.proportions = dict(proportions)  # the world's types (one column each)
+    checked = eval_env_cfg(base, cfg)  # every setting is refused before the first run
     seeds = [cfg.seed + k for k in range(filled(cfg.num_seeds))]
     runs: dict[str, list[dict]] = {"policy": [], "zero_action": []}
     for seed in seeds:
         env_cfg = copy.deepcopy(checked)  # the seed is the only difference between the seeds' envs
         env_cfg.seed = seed
         validate_env_cfg(env_cfg)  # once: the policy's and the zero action's envs are copies of it
-        runs["policy"].append(_run(cfg, train_cfg, data, env_cfg, zero_action=False))
+        runs["policy"].append(_run(cfg, train_cfg, data, env_cfg, proportions, zero_action=False))
         if cfg.zero_action_baseline:
-            runs["zero_action"].append(_run(cfg, train_cfg, data, env_cfg, zero_action=True))
+            runs["zero_action"].append(_run(cfg, train_cfg, data, env_cfg, proportions, zero_action=True))
     result: dict = {
         "checkpoint": cfg.checkpoint,
         "iteration": int(data["iter"]),
@@ -319,14 +331,38 @@ def evaluate(cfg: EvalCfg) -> dict:
     result["terrain"] = asdict(train_cfg.env.terrain)
     if cfg.protocol == "paper":
         result["eval_terrain"] = asdict(checked.terrain)
-        result["robot_counts"] = robot_counts(train_cfg.env.terrain.proportions, filled(cfg.num_envs))
+        result["robot_counts"] = robot_counts(proportions, filled(cfg.num_envs))
+        if cfg.robots_from:
+            result["robots_from"] = cfg.robots_from
     result["machine"] = f"{platform.node()} {platform.processor() or platform.machine()}"
     return result
 
 
-def _run(cfg: EvalCfg, train_cfg: TrainCfg, data: dict, env_cfg: EnvCfg, zero_action: bool) -> dict:
-    """One rollout of the checkpoint's policy (or of the zero action) in the evaluation env ``env_cfg``."""
-    env = build_eval_env(copy.deepcopy(env_cfg), cfg, train_cfg.env.terrain.proportions)
+def protocol_proportions(cfg: EvalCfg, train_cfg: TrainCfg) -> dict[str, float]:
+    """The terrain shares that set the paper protocol's world and robots per type.
+
+    The evaluated checkpoint's training proportions, or those of ``cfg.robots_from``'s checkpoint.
+    The tile types' parameters stay the evaluated checkpoint's either way.
+    """
+    if not cfg.robots_from:
+        return dict(train_cfg.env.terrain.proportions)
+    other, _ = load_train_cfg(cfg.robots_from)
+    if other.env.terrain.kind == "flat":
+        raise ConfigError(
+            f"--robots-from {cfg.robots_from!r} was trained on flat ground; expected a checkpoint trained on "
+            "the terrain curriculum, whose proportions set the robots per type"
+        )
+    return dict(other.env.terrain.proportions)
+
+
+def _run(
+    cfg: EvalCfg, train_cfg: TrainCfg, data: dict, env_cfg: EnvCfg, proportions: dict[str, float], zero_action: bool
+) -> dict:
+    """One rollout of the checkpoint's policy (or of the zero action) in the evaluation env ``env_cfg``.
+
+    ``proportions`` set the paper protocol's robots per type.
+    """
+    env = build_eval_env(copy.deepcopy(env_cfg), cfg, proportions)
     try:
         if cfg.depth == "flat" and not zero_action:
             show_flat_ground(env)
