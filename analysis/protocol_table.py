@@ -1,6 +1,6 @@
 """A markdown table of ``vmts eval --protocol paper`` results, per terrain type, side by side.
 
-Run:  python analysis/protocol_table.py --evals NAME=EVAL.json [NAME=EVAL.json ...] [--out TABLE.md]
+Run:  python analysis/protocol_table.py --evals NAME=EVAL.json [NAME=EVAL.json ...] [--reference NAME] [--out TABLE.md]
 
 Each cell is the mean over the eval's seeds +- the 95% half-width over seeds (``policy_ci95``) of the
 survival time (s, of the protocol's 100 s) and of the linear-velocity error (m/s); the first row is all
@@ -10,7 +10,14 @@ The protocol gives each terrain type the robots of the policy's own training pro
 policies trained on different mixes are not compared on the same worlds by their "all" row. Where
 the mixes differ, each row names every eval's robots, and one more row gives every policy's
 survival weighted to the first eval's robots per type (``survival_on_mix``): the figure for a
-teacher and its student, the student first.
+teacher and its student, the student first. ``vmts eval --robots-from STUDENT_CKPT`` measures the
+teacher on the student's worlds directly instead.
+
+``--reference NAME`` adds a row of every eval's survival as a share of NAME's: where the two ran the
+same seeds on the same robots per type (the same worlds, commands and spawn states), the mean of
+the seed-by-seed ratios +- its 95% half-width (``paired_share``); otherwise the ratio of the means.
+
+Run:  python analysis/protocol_table.py --evals STUDENT=s.json TEACHER=t.json --reference TEACHER
 """
 
 from __future__ import annotations
@@ -18,6 +25,8 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+
+from vmts.evaluation.protocol import ci95
 
 
 def _cell(mean: dict, ci: dict) -> str:
@@ -39,11 +48,32 @@ def survival_on_mix(per_type: dict[str, dict], counts: dict[str, int]) -> float:
     return sum(per_type[t]["survival_time_s"] * n for t, n in counts.items()) / total
 
 
-def table(evals: dict[str, dict]) -> str:
-    """The markdown table of ``evals`` (name -> a paper-protocol eval JSON)."""
+def _robots(e: dict) -> dict[str, int]:
+    return {t: m["num_robots"] for t, m in e["policy"]["per_terrain_type"].items()}
+
+
+def paired_share(e: dict, ref: dict) -> tuple[float, float | None, bool]:
+    """Survival of eval ``e`` as a share of eval ``ref``'s: (share, 95% half-width or None, paired).
+
+    Paired (same seeds, same robots per type): the mean over seeds of e's survival / ref's, with
+    the half-width of that mean. Otherwise the ratio of the two means, without an interval.
+    """
+    paired = e.get("seeds") == ref.get("seeds") and _robots(e) == _robots(ref) and "policy_per_seed" in e
+    if not paired or "policy_per_seed" not in ref:
+        return e["policy"]["survival_time_s"] / ref["policy"]["survival_time_s"], None, False
+    ratios = [
+        a["survival_time_s"] / b["survival_time_s"]
+        for a, b in zip(e["policy_per_seed"], ref["policy_per_seed"], strict=True)
+    ]
+    return sum(ratios) / len(ratios), ci95(ratios), True
+
+
+def table(evals: dict[str, dict], reference: str | None = None) -> str:
+    """The markdown table of ``evals`` (name -> a paper-protocol eval JSON), with the share of
+    ``reference``'s survival if named."""
     names = list(evals)
     first = evals[names[0]]["policy"]["per_terrain_type"]
-    robots = [{t: m["num_robots"] for t, m in e["policy"]["per_terrain_type"].items()} for e in evals.values()]
+    robots = [_robots(e) for e in evals.values()]
     same_mix = all(r == robots[0] for r in robots)
     lines = [
         "| terrain | " + " | ".join(f"{n}: survival / vel. error" for n in names) + " |",
@@ -66,12 +96,22 @@ def table(evals: dict[str, dict]) -> str:
     if not same_mix:
         weighted = [f"{survival_on_mix(e['policy']['per_terrain_type'], robots[0]):.1f} s" for e in evals.values()]
         lines.append(f"| all, survival on {names[0]}'s robots per type | " + " | ".join(weighted) + " |")
+    if reference is not None:
+        if reference not in evals:
+            raise ValueError(f"--reference {reference!r} is not one of the evals {names}")
+        cells = []
+        for e in evals.values():
+            share, half, paired = paired_share(e, evals[reference])
+            cells.append(f"{100 * share:.0f}" + (f" +- {100 * half:.0f}%" if half is not None else "%"))
+            cells[-1] += " (paired by seed)" if paired else " (ratio of means)"
+        lines.append(f"| all, survival as a share of {reference}'s | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--evals", nargs="+", required=True, help="NAME=path/to/eval.json")
+    ap.add_argument("--reference", default=None, help="NAME of the eval that the share-of-survival row divides by")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     evals = {}
@@ -84,7 +124,9 @@ def main() -> None:
             raise SystemExit(f"{path} is a {data.get('protocol')!r}-protocol eval; expected --protocol paper")
         evals[name] = data
     seeds = {n: e.get("seeds") for n, e in evals.items()}
-    out = table(evals) + f"\nSeeds: {seeds}; mean over seeds +- 95% half-width.\n"
+    if args.reference is not None and args.reference not in evals:
+        raise SystemExit(f"--reference {args.reference!r} is not one of the evals {list(evals)}")
+    out = table(evals, args.reference) + f"\nSeeds: {seeds}; mean over seeds +- 95% half-width.\n"
     print(out)
     if args.out:
         args.out.write_text(out)
