@@ -102,9 +102,9 @@ def table(evals: dict[str, dict], reference: str | None = None) -> str:
         cells = []
         for e in evals.values():
             share, half, paired = paired_share(e, evals[reference])
-            cells.append(f"{100 * share:.0f}" + (f" +- {100 * half:.0f}%" if half is not None else "%"))
+            cells.append(f"{100 * share:.1f}" + (f" +- {100 * half:.1f}%" if half is not None else "%"))
             cells[-1] += " (paired by seed)" if paired else " (ratio of means)"
-        lines.append(f"| all, survival as a share of {reference}'s | " + " | ".join(cells) + " |")
+        lines.append(f"| all, survival as a share of the survival of {reference} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
