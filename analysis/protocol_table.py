@@ -17,7 +17,7 @@ teacher on the student's worlds directly instead.
 same seeds on the same robots per type (the same worlds, commands and spawn states), the mean of
 the seed-by-seed ratios +- its 95% half-width (``paired_share``); otherwise the ratio of the means.
 
-Run:  python analysis/protocol_table.py --evals STUDENT=s.json TEACHER=t.json --reference TEACHER
+Example:  python analysis/protocol_table.py --evals STUDENT=s.json TEACHER=t.json --reference TEACHER
 """
 
 from __future__ import annotations
@@ -58,8 +58,8 @@ def paired_share(e: dict, ref: dict) -> tuple[float, float | None, bool]:
     Paired (same seeds, same robots per type): the mean over seeds of e's survival / ref's, with
     the half-width of that mean. Otherwise the ratio of the two means, without an interval.
     """
-    paired = e.get("seeds") == ref.get("seeds") and _robots(e) == _robots(ref) and "policy_per_seed" in e
-    if not paired or "policy_per_seed" not in ref:
+    per_seed = "policy_per_seed" in e and "policy_per_seed" in ref
+    if not (per_seed and e.get("seeds") == ref.get("seeds") and _robots(e) == _robots(ref)):
         return e["policy"]["survival_time_s"] / ref["policy"]["survival_time_s"], None, False
     ratios = [
         a["survival_time_s"] / b["survival_time_s"]
