@@ -124,9 +124,11 @@ def main() -> None:
             raise SystemExit(f"{path} is a {data.get('protocol')!r}-protocol eval; expected --protocol paper")
         evals[name] = data
     seeds = {n: e.get("seeds") for n, e in evals.items()}
-    if args.reference is not None and args.reference not in evals:
-        raise SystemExit(f"--reference {args.reference!r} is not one of the evals {list(evals)}")
-    out = table(evals, args.reference) + f"\nSeeds: {seeds}; mean over seeds +- 95% half-width.\n"
+    try:
+        body = table(evals, args.reference)
+    except ValueError as e:  # an unknown --reference, or a mix the weighting cannot take: one line, no traceback
+        raise SystemExit(str(e)) from None
+    out = body + f"\nSeeds: {seeds}; mean over seeds +- 95% half-width.\n"
     print(out)
     if args.out:
         args.out.write_text(out)
