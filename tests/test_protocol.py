@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from types import SimpleNamespace
 
@@ -207,6 +208,10 @@ def test_eval_keeps_or_drops_the_trained_depth_artifacts():
     clean = eval_env_cfg(copy.deepcopy(base), EvalCfg("x", protocol="paper", depth_artifacts=False))
     assert not clean.depth_camera.artifacts.enabled
     assert clean.depth_camera.noise_std_m == base.depth_camera.noise_std_m  # the camera's own noise stays
+    never_blank = eval_env_cfg(copy.deepcopy(base), EvalCfg("x", protocol="paper", blank_stretches=False))
+    assert never_blank.depth_camera.artifacts.blank_frame_prob == 0.0
+    assert never_blank.depth_camera.artifacts == dataclasses.replace(D435I, blank_frame_prob=0.0)
+    assert D435I.blank_frame_prob > 0  # the recipe's own set is left as it was
 
 
 def test_eval_keeps_or_overrides_the_trained_friction_law():

@@ -31,7 +31,7 @@ import json
 import math
 import platform
 import sys
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import TypeVar
 
 import torch
@@ -86,6 +86,10 @@ class EvalCfg:
     late frames, blank stretches; ``depth.training_artifacts`` of their ``policy.json``);
     ``--no-depth-artifacts``: the clean ray-cast image (with its Gaussian noise), as in the paper's
     simulated evaluation."""
+    blank_stretches: bool = True
+    """Methods with a camera, with their artifacts kept: keep the blank stretches among them (frames
+    without a return anywhere, ``blank_frame_prob``); ``--no-blank-stretches``: every other artifact
+    stays, so the survival a camera that never goes blank adds is measured alone."""
     zero_action_baseline: bool = True
     """Also evaluate the zero-action policy."""
     terrain_level: int = -1
@@ -161,6 +165,8 @@ def eval_env_cfg(base: EnvCfg, cfg: EvalCfg, seed: int | None = None) -> EnvCfg:
         base.randomization.friction_combine = cfg.friction_combine
     if not cfg.depth_artifacts:
         base.depth_camera.artifacts = DepthArtifactsCfg()
+    elif not cfg.blank_stretches:
+        base.depth_camera.artifacts = replace(base.depth_camera.artifacts, blank_frame_prob=0.0)
     if not cfg.pushes:
         base.randomization.push_interval_s = 0.0
     base.terrain.curriculum = False
