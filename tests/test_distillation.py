@@ -293,3 +293,73 @@ def test_a_height_map_coefficient_needs_the_decoder(teachers):
     with pytest.raises(ConfigError, match="height_map_coef 0.5 needs a student with a height-map decoder"):
         BarlowTwinsDistillation(alg.student, alg.teacher, alg.storage, gradient_length=8, height_map_coef=0.5)
     env.close()
+
+
+def test_the_terrain_weighted_loss_by_hand():
+    """Two robots, plane (weight 1) and stairs (weight 3): (1 x 0.5 + 3 x 1.0) / 4 = 0.875."""
+    from vmts.algorithms.distillation import terrain_weighted_mse
+
+    actions = torch.tensor([[1.0, 0.0], [2.0, -2.0]])
+    labels = torch.tensor([[0.0, 0.0], [1.0, -1.0]])  # per-robot MSE: (1 + 0) / 2 = 0.5, (1 + 1) / 2 = 1.0
+    category = torch.tensor([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    weights = torch.tensor([1.0, 1.0, 1.0, 3.0])
+    assert terrain_weighted_mse(actions, labels, category, weights).item() == pytest.approx((0.5 + 3 * 1.0) / 4)
+    equal = terrain_weighted_mse(actions, labels, category, torch.full((4,), 2.5))
+    assert equal.item() == pytest.approx(torch.nn.functional.mse_loss(actions, labels).item())  # the plain MSE
+    assert terrain_weighted_mse(actions, labels, category, torch.tensor([0.0, 1.0, 1.0, 0.0])).item() == 0.0
+
+
+def _one_update(cfg):
+    """A student's one-step rollout and update from a fixed seed: (its parameters after, the losses)."""
+    env = LocomotionEnv(cfg.env)
+    torch.manual_seed(0)
+    alg = build_algorithm_for(env, cfg)
+    load_teacher(alg, env, cfg)
+    obs = env.get_observations()
+    torch.manual_seed(1)
+    with torch.inference_mode():
+        alg.act(obs)
+        obs_next, rewards, dones, extras = env.step(alg.transition.actions)
+        alg.process_env_step(obs_next, rewards, dones, extras)
+    categories = alg.storage.observations[0]["terrain_type"].argmax(-1).tolist()
+    losses = alg.update()
+    env.close()
+    return torch.cat([p.detach().flatten() for p in alg.student.parameters()]), losses, categories
+
+
+def test_terrain_loss_weights_lean_the_update_and_leave_the_logged_loss(teachers):
+    """Equal weights are the plain loss (normalised); weighing a present category 0 changes the update,
+    and the logged behaviour loss stays the unweighted MSE. A TS student reads the categories too."""
+    from vmts.training.methods import get_method
+
+    assert "terrain_type" in get_method("ts_student").observed_groups  # its TS teacher does not read them
+    cfg = _student_cfg("vmts_student_no_bt", teachers["vmts_teacher"])
+    cfg.num_steps_per_env, cfg.student.gradient_length = 1, 1
+    plain, plain_losses, categories = _one_update(cfg)
+    cfg.student.terrain_loss_weights = {name: 4.0 for name in ("plane", "slope", "rough", "stairs")}
+    equal, equal_losses, _ = _one_update(cfg)
+    torch.testing.assert_close(equal, plain)
+    assert len(set(categories)) > 1  # the 4 robots stand on more than one category
+    names = ("plane", "slope", "rough", "stairs")
+    cfg.student.terrain_loss_weights = {names[categories[0]]: 0.0}
+    leaned, leaned_losses, _ = _one_update(cfg)
+    assert not torch.allclose(leaned, plain)
+    assert leaned_losses["behavior"] == pytest.approx(plain_losses["behavior"], rel=1e-6)  # logged: unweighted
+
+
+@pytest.mark.parametrize(
+    ("weights", "match"),
+    [
+        ({"stair": 2.0}, r"names \['stair'\], not terrain categories of env.terrain_categories='paper'"),
+        ({"stairs": -1.0}, r"terrain_loss_weights\['stairs'\] must be >= 0, got -1.0"),
+        ({n: 0.0 for n in ("plane", "slope", "rough", "stairs")}, "weigh every terrain category 0"),
+    ],
+)
+def test_bad_terrain_loss_weights_are_refused(weights, match):
+    from vmts.errors import ConfigError
+    from vmts.training.config import validate_train_cfg
+
+    cfg = preset("smoke")
+    cfg.student.terrain_loss_weights = weights
+    with pytest.raises(ConfigError, match=match):
+        validate_train_cfg(cfg)

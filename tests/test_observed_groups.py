@@ -42,6 +42,7 @@ def test_a_method_observes_what_its_actor_critic_teacher_and_losses_read():
         "depth",
         "privileged",
         "height_map",
+        "terrain_type",  # the distillation's loss can weigh each robot by it (student.terrain_loss_weights)
     )
     assert get_method("pie").observed_groups[-3:] == ("critic", "estimator_targets", "height_map")
 

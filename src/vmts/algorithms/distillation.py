@@ -12,6 +12,10 @@ teacher's actions). beta = 0 gives the paper's "w/o Barlow" and TS students (act
 The last term, off by default (gamma = ``height_map_coef`` = 0), is not the paper's: the student's
 height-map decoder reconstructs the privileged height map m_t stored with the step from the GRU
 output h_S (Miki et al. 2022's belief decoder; :class:`~vmts.policies.student.DepthStudent`).
+Also not the paper's and off by default: ``terrain_loss_weights`` weighs each robot's action MSE by
+its terrain category t_p, the weights normalised to a mean of 1 over the step's robots, so that
+the gradient leans towards the terrains it names at the same loss scale; the logged behaviour loss
+stays the unweighted MSE, comparable across runs.
 Gradients are accumulated over ``gradient_length`` steps (truncated backpropagation through time),
 as in rsl_rl. The teacher never receives a gradient and is never updated.
 
@@ -23,6 +27,7 @@ as encoding every step.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, cast
 
 import torch
@@ -50,6 +55,9 @@ class BarlowTwinsDistillation(Distillation):
         height_map_coef: gamma, the weight of the height-map reconstruction loss (0: none; the
             student then needs its decoder).
         height_map_group: the observation group of the reconstructed height map [B, P].
+        terrain_loss_weights: the weight of the behaviour loss of a robot on each terrain category,
+            in category order (None: every robot alike); each >= 0 and not all 0.
+        terrain_group: the observation group of the one-hot terrain category [B, C] they index.
         *args, **kwargs: rsl_rl's ``Distillation`` arguments.
     """
 
@@ -68,6 +76,8 @@ class BarlowTwinsDistillation(Distillation):
         teacher_rollout_seed: int = 0,
         height_map_coef: float = 0.0,
         height_map_group: str = "height_map",
+        terrain_loss_weights: Sequence[float] | None = None,
+        terrain_group: str = "terrain_type",
         **kwargs,
     ) -> None:
         super().__init__(*args, **kwargs)
@@ -90,6 +100,17 @@ class BarlowTwinsDistillation(Distillation):
             )
         self.height_map_coef = float(height_map_coef)
         self.height_map_group = height_map_group
+        self.terrain_loss_weights: torch.Tensor | None = None
+        """[C] the behaviour loss's weight per terrain category (None: unweighted)."""
+        if terrain_loss_weights is not None:
+            weights = torch.as_tensor(list(terrain_loss_weights), dtype=torch.float32, device=self.device)
+            if weights.ndim != 1 or weights.numel() == 0 or not bool((weights >= 0).all()) or not weights.sum() > 0:
+                raise ConfigError(
+                    f"terrain_loss_weights must be one weight >= 0 per terrain category, not all 0; "
+                    f"got {list(terrain_loss_weights)!r}"
+                )
+            self.terrain_loss_weights = weights
+        self.terrain_group = terrain_group
         for p in self.teacher.parameters():
             p.requires_grad_(False)
 
@@ -142,11 +163,13 @@ class BarlowTwinsDistillation(Distillation):
                         actions = self.student.step_with_depth_latent(obs, depth_latents[k])
                     behavior = self.loss_fn(actions, storage.privileged_actions[i])
                     step_loss = behavior
+                    if self.terrain_loss_weights is not None:
+                        step_loss = self._terrain_weighted_mse(actions, storage.privileged_actions[i], obs)
                     if self.bt_coef > 0:
                         with torch.no_grad():
                             z_t = self.teacher.encode(obs)
                         bt = barlow_twins_loss(self.student.last_encoding, z_t, self.bt_lambda)
-                        step_loss = behavior + self.bt_coef * bt.loss
+                        step_loss = step_loss + self.bt_coef * bt.loss
                         sums["barlow_twins"] += bt.loss.item()
                         sums["bt_on_diagonal"] += bt.on_diagonal.item()
                         sums["bt_off_diagonal"] += bt.off_diagonal.item()
@@ -176,6 +199,25 @@ class BarlowTwinsDistillation(Distillation):
             out.pop("height_map")
         return out
 
+    def _terrain_weighted_mse(self, actions: torch.Tensor, labels: torch.Tensor, obs: TensorDict) -> torch.Tensor:
+        """:func:`terrain_weighted_mse` of the step, its categories read from ``obs[terrain_group]``.
+
+        Raises:
+            ConfigError: the observations lack the group, or its width is not the weights'.
+        """
+        weights = cast(torch.Tensor, self.terrain_loss_weights)
+        if self.terrain_group not in obs:
+            raise ConfigError(
+                f"terrain_loss_weights need the observation group {self.terrain_group!r}; got {sorted(obs.keys())}"
+            )
+        category = obs[self.terrain_group]
+        if category.shape[-1] != weights.numel():
+            raise ConfigError(
+                f"terrain_loss_weights has {weights.numel()} weights for the {category.shape[-1]} terrain categories "
+                f"of {self.terrain_group!r}"
+            )
+        return terrain_weighted_mse(actions, labels, category, weights)
+
     def _depth_latents(self, window: range) -> torch.Tensor | None:
         """[T, B, depth_dim] latents of the window's stored images (None for a student without a CNN)."""
         group = getattr(self.student, "depth_group", None)
@@ -193,3 +235,25 @@ class BarlowTwinsDistillation(Distillation):
             nn.utils.clip_grad_norm_(self.student.parameters(), self.max_grad_norm)
         self.optimizer.step()
         self.student.detach_hidden_state()
+
+
+def terrain_weighted_mse(
+    actions: torch.Tensor, labels: torch.Tensor, category: torch.Tensor, weights: torch.Tensor
+) -> torch.Tensor:
+    """The action MSE with each robot's term weighted by its terrain category, the weights averaging 1.
+
+    sum_b w_b * mean_a (a_S - a_T)^2 / sum_b w_b, with w_b = category_b . weights: equal weights give
+    the plain MSE, and scaling every weight leaves it unchanged.
+
+    Args:
+        actions: [B, A] the student's actions.
+        labels: [B, A] the teacher's.
+        category: [B, C] each robot's one-hot terrain category.
+        weights: [C] the weight of each category (>= 0).
+
+    Returns:
+        [] the weighted loss (0 where every robot of the step weighs 0).
+    """
+    w = category @ weights  # [B]
+    per_robot = (actions - labels).square().mean(dim=-1)  # [B]
+    return (w * per_robot).sum() / w.sum().clamp_min(1e-8)

@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass, field
 
 from vmts.envs.config import EnvCfg, validate_env_cfg
 from vmts.errors import ConfigError
+from vmts.terrain.categories import CATEGORY_NAMES
 from vmts.validation import check_once
 
 
@@ -113,6 +114,12 @@ class StudentCfg:
     the states where the teacher's path goes, further up the stairs than its own falls let it. Every
     state is labelled by the teacher and learned from alike. 0 (the default): the student drives every
     robot; a 60-min student at 0.25 survived the protocol less (51.4 s against 59.8, docs/students.md)."""
+    terrain_loss_weights: dict[str, float] = field(default_factory=dict)
+    """Weight of the action-imitation loss of the robots on each terrain category, by its name in
+    ``env.terrain_categories``' map (``paper``: plane, slope, rough, stairs, the last with the
+    obstacles), e.g. ``--student.terrain-loss-weights stairs 2``; a category not named weighs 1, and
+    each step's weights are normalised to a mean of 1 over its robots, so only where the gradient
+    leans changes. Not the paper's; empty (the default): every robot alike."""
 
 
 @dataclass
@@ -305,6 +312,7 @@ def validate_train_cfg(cfg: TrainCfg) -> TrainCfg:
     if cfg.max_minutes < 0:
         raise ConfigError(f"max_minutes must be >= 0, got {cfg.max_minutes!r}")
     _check_student(cfg.student)
+    _check_terrain_loss_weights(cfg.student.terrain_loss_weights, cfg.env.terrain_categories)
     for name in ("actor_hidden_dims", "critic_hidden_dims"):
         dims = getattr(cfg, name)
         if not dims or any(not isinstance(d, int) or d < 1 for d in dims):
@@ -340,6 +348,26 @@ def _check_student(st: StudentCfg) -> None:
         raise ConfigError(f"student.teacher_rollout_fraction must be in [0, 1], got {st.teacher_rollout_fraction!r}")
     if not st.learning_rate > 0:
         raise ConfigError(f"student.learning_rate must be > 0, got {st.learning_rate!r}")
+
+
+def _check_terrain_loss_weights(weights: dict[str, float], categories: str) -> None:
+    """Each named terrain category exists in the map ``categories`` and weighs >= 0.
+
+    Raises:
+        ConfigError: naming the unknown category or the bad weight, and what was expected.
+    """
+    names = CATEGORY_NAMES[categories]
+    unknown = sorted(set(weights) - set(names))
+    if unknown:
+        raise ConfigError(
+            f"student.terrain_loss_weights names {unknown}, not terrain categories of "
+            f"env.terrain_categories={categories!r}; expected some of {list(names)}"
+        )
+    for name, w in weights.items():
+        if not w >= 0:
+            raise ConfigError(f"student.terrain_loss_weights[{name!r}] must be >= 0, got {w!r}")
+    if weights and not any(weights.get(n, 1.0) > 0 for n in names):
+        raise ConfigError(f"student.terrain_loss_weights {weights} weigh every terrain category 0")
 
 
 def check_device(device: str) -> None:

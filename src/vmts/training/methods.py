@@ -31,6 +31,7 @@ from vmts.errors import ConfigError
 from vmts.policies.pie import PIEActor
 from vmts.policies.student import DepthStudent
 from vmts.policies.teachers import MoETeacher, TSTeacher
+from vmts.terrain.categories import CATEGORY_NAMES
 
 if TYPE_CHECKING:
     from vmts.training.config import TrainCfg
@@ -179,6 +180,7 @@ METHODS: dict[str, Method] = {
                 teacher_method=teacher,
                 barlow_twins=bt,
                 depth_frames=1,
+                loss_groups=("terrain_type",),
                 model_kwargs=_student_kwargs,
             )
             for name, teacher, bt, summary in (
@@ -252,6 +254,14 @@ def rsl_rl_cfg(cfg: TrainCfg) -> dict:
     }
 
 
+def _terrain_loss_weights(cfg: TrainCfg) -> list[float] | None:
+    """``student.terrain_loss_weights`` as one weight per terrain category, in category order (None: unweighted)."""
+    weights = cfg.student.terrain_loss_weights
+    if not weights:
+        return None
+    return [float(weights.get(name, 1.0)) for name in CATEGORY_NAMES[cfg.env.terrain_categories]]
+
+
 def _distillation_cfg(cfg: TrainCfg, method: Method) -> dict:
     st, teacher = cfg.student, get_method(method.teacher_method)
     return {
@@ -267,6 +277,7 @@ def _distillation_cfg(cfg: TrainCfg, method: Method) -> dict:
             "teacher_rollout_fraction": st.teacher_rollout_fraction,
             "teacher_rollout_seed": cfg.env.seed,
             "height_map_coef": st.height_map_coef,
+            "terrain_loss_weights": _terrain_loss_weights(cfg),
             "loss_type": "mse",
         },
         "student": method.actor_cfg(cfg),
