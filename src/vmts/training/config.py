@@ -119,7 +119,9 @@ class StudentCfg:
     ``env.terrain_categories``' map (``paper``: plane, slope, rough, stairs, the last with the
     obstacles), e.g. ``--student.terrain-loss-weights stairs 2``; a category not named weighs 1, and
     each step's weights are normalised to a mean of 1 over its robots, so only where the gradient
-    leans changes. Not the paper's; empty (the default): every robot alike."""
+    leans changes. Not the paper's; empty (the default): every robot alike. A 60-min student at
+    ``stairs 2`` kept 85.9% of its teacher's protocol survival (unweighted seeds: 79.8-84.7%) but lost
+    the 15 cm step of the sim2sim courses (docs/students.md)."""
 
 
 @dataclass
