@@ -310,7 +310,8 @@ def test_the_terrain_weighted_loss_by_hand():
 
 
 def _one_update(cfg):
-    """A student's one-step rollout and update from a fixed seed: (its parameters after, the losses)."""
+    """A student's one-step rollout and update from a fixed seed: (its parameters after, the losses, the
+    stored robots' terrain categories)."""
     env = LocomotionEnv(cfg.env)
     torch.manual_seed(0)
     alg = build_algorithm_for(env, cfg)
@@ -333,14 +334,14 @@ def test_terrain_loss_weights_lean_the_update_and_leave_the_logged_loss(teachers
     from vmts.training.methods import get_method
 
     assert "terrain_type" in get_method("ts_student").observed_groups  # its TS teacher does not read them
+    names = ("plane", "slope", "rough", "stairs")
     cfg = _student_cfg("vmts_student_no_bt", teachers["vmts_teacher"])
     cfg.num_steps_per_env, cfg.student.gradient_length = 1, 1
     plain, plain_losses, categories = _one_update(cfg)
-    cfg.student.terrain_loss_weights = {name: 4.0 for name in ("plane", "slope", "rough", "stairs")}
-    equal, equal_losses, _ = _one_update(cfg)
+    cfg.student.terrain_loss_weights = dict.fromkeys(names, 4.0)
+    equal, _, _ = _one_update(cfg)
     torch.testing.assert_close(equal, plain)
     assert len(set(categories)) > 1  # the 4 robots stand on more than one category
-    names = ("plane", "slope", "rough", "stairs")
     cfg.student.terrain_loss_weights = {names[categories[0]]: 0.0}
     leaned, leaned_losses, _ = _one_update(cfg)
     assert not torch.allclose(leaned, plain)
