@@ -364,3 +364,36 @@ def test_bad_terrain_loss_weights_are_refused(weights, match):
     cfg.student.terrain_loss_weights = weights
     with pytest.raises(ConfigError, match=match):
         validate_train_cfg(cfg)
+
+
+def test_the_cosine_learning_rate_by_hand():
+    from vmts.training.lr_schedule import scheduled_learning_rate
+
+    def cosine(it: int) -> float:
+        return scheduled_learning_rate("cosine", 1e-3, 1e-4, it, 1000)
+
+    assert cosine(0) == pytest.approx(1e-3)
+    assert cosine(500) == pytest.approx(5.5e-4)  # the mean of the two at half the horizon
+    assert cosine(250) == pytest.approx(1e-4 + 9e-4 * (1 + 2**-0.5) / 2)  # cos(pi / 4) = 1 / sqrt(2)
+    assert cosine(1000) == cosine(5000) == pytest.approx(1e-4)  # held after the horizon
+    assert scheduled_learning_rate("constant", 1e-3, 1e-4, 700, 1000) == 1e-3
+    with pytest.raises(ValueError, match="unknown learning-rate schedule 'step'; expected one of"):
+        scheduled_learning_rate("step", 1e-3, 1e-4, 0, 1000)
+
+
+def test_a_student_run_follows_its_cosine_schedule_and_resumes_on_it(teachers, tmp_path):
+    cfg = _student_cfg("vmts_student", teachers["vmts_teacher"])
+    cfg.student.lr_schedule, cfg.student.lr_decay_iterations = "cosine", 2
+    cfg.max_iterations = 2
+    t = Trainer(cfg, run_dir=tmp_path / "run")
+    t.learn()
+    t.close()
+    cfg.max_iterations, cfg.resume = 3, str(tmp_path / "run" / "model_2.pt")
+    t = Trainer(cfg, run_dir=tmp_path / "run")
+    t.learn()
+    assert [g["lr"] for g in t.alg.optimizer.param_groups] == pytest.approx([1e-4])
+    t.close()
+    rows = (tmp_path / "run" / "metrics.csv").read_text().splitlines()
+    column = rows[0].split(",").index("learning_rate")
+    rates = [float(r.split(",")[column]) for r in rows[1:]]
+    assert rates == pytest.approx([1e-3, 5.5e-4, 1e-4])  # iterations 0, 1 (half the horizon), 2 (resumed)

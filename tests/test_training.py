@@ -137,6 +137,9 @@ def test_bad_train_values():
         ("height_map_coef", -1.0, "student.height_map_coef must be >= 0, got -1.0"),
         ("learning_rate", 0.0, "student.learning_rate must be > 0, got 0.0"),
         ("teacher_rollout_fraction", 1.5, "student.teacher_rollout_fraction must be in [0, 1], got 1.5"),
+        ("lr_schedule", "linear", "student.lr_schedule must be one of ['constant', 'cosine'], got 'linear'"),
+        ("final_learning_rate", -1e-4, "student.final_learning_rate must be >= 0, got -0.0001"),
+        ("lr_decay_iterations", 0, "student.lr_decay_iterations must be an integer >= 1, got 0"),
     ],
 )
 def test_bad_student_values(field, value, words):

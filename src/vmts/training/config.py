@@ -8,6 +8,7 @@ from dataclasses import asdict, dataclass, field
 from vmts.envs.config import EnvCfg, validate_env_cfg
 from vmts.errors import ConfigError
 from vmts.terrain.categories import CATEGORY_NAMES
+from vmts.training.lr_schedule import LR_SCHEDULES
 from vmts.validation import check_once
 
 
@@ -88,7 +89,14 @@ class StudentCfg:
     bt_lambda: float = 5e-3
     """lambda, weight of the Barlow Twins redundancy-reduction term (Zbontar et al.)."""
     learning_rate: float = 1e-3
-    """Adam learning rate (rsl_rl's default)."""
+    """Adam learning rate (rsl_rl's default); the start of the schedule."""
+    lr_schedule: str = "constant"
+    """``constant`` (rsl_rl's) or ``cosine``: anneal from ``learning_rate`` to ``final_learning_rate``
+    over ``lr_decay_iterations``, then hold it (``vmts.training.lr_schedule``; not the paper's)."""
+    final_learning_rate: float = 1e-4
+    """The cosine schedule's rate at and after ``lr_decay_iterations``."""
+    lr_decay_iterations: int = 1000
+    """Iterations of the cosine anneal (this machine's 60-min student runs about 1000)."""
     gradient_length: int = 24
     """Steps per truncated backpropagation window (the whole 24-step rollout; a window longer than
     the rollout is the rollout)."""
@@ -339,7 +347,15 @@ def _check_student(st: StudentCfg) -> None:
     Raises:
         ConfigError: naming the setting, its value and what it must be.
     """
-    for name in ("depth_dim", "history_dim", "fusion_dim", "rnn_hidden_dim", "gradient_length", "num_learning_epochs"):
+    for name in (
+        "depth_dim",
+        "history_dim",
+        "fusion_dim",
+        "rnn_hidden_dim",
+        "gradient_length",
+        "num_learning_epochs",
+        "lr_decay_iterations",
+    ):
         v = getattr(st, name)
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise ConfigError(f"student.{name} must be an integer >= 1, got {v!r}")
@@ -350,6 +366,10 @@ def _check_student(st: StudentCfg) -> None:
         raise ConfigError(f"student.teacher_rollout_fraction must be in [0, 1], got {st.teacher_rollout_fraction!r}")
     if not st.learning_rate > 0:
         raise ConfigError(f"student.learning_rate must be > 0, got {st.learning_rate!r}")
+    if st.lr_schedule not in LR_SCHEDULES:
+        raise ConfigError(f"student.lr_schedule must be one of {list(LR_SCHEDULES)}, got {st.lr_schedule!r}")
+    if not st.final_learning_rate >= 0:
+        raise ConfigError(f"student.final_learning_rate must be >= 0, got {st.final_learning_rate!r}")
 
 
 def _check_terrain_loss_weights(weights: dict[str, float], categories: str) -> None:

@@ -35,6 +35,7 @@ from vmts.training.checkpoint import (
 from vmts.training.code_state import record_code_state
 from vmts.training.config import TrainCfg, validate_train_cfg
 from vmts.training.gate_stats import GateStats
+from vmts.training.lr_schedule import scheduled_learning_rate
 from vmts.training.methods import apply_method, get_method
 from vmts.training.metrics_csv import MetricsCsv, metrics_file
 from vmts.training.students import load_teacher
@@ -282,6 +283,7 @@ class Trainer:
                         break
                     alg.compute_returns(obs)
                 t1 = time.time()
+                self._schedule_learning_rate()
                 losses = alg.update()
                 t2 = time.time()
                 self.iteration += 1
@@ -319,6 +321,18 @@ class Trainer:
             self.stop_signal = signum
 
         return {sig: signal.signal(sig, stop) for sig in STOP_SIGNALS}
+
+    def _schedule_learning_rate(self) -> None:
+        """Set a student's Adam rate for the coming update from ``student.lr_schedule`` (PPO keeps its own)."""
+        st = self.cfg.student
+        if not self.method.is_student or st.lr_schedule == "constant":
+            return
+        lr = scheduled_learning_rate(
+            st.lr_schedule, st.learning_rate, st.final_learning_rate, self.iteration, st.lr_decay_iterations
+        )
+        self.alg.learning_rate = lr
+        for group in self.alg.optimizer.param_groups:
+            group["lr"] = lr
 
     def _action_std(self) -> float:
         """Mean std of the Gaussian the policy collected with (0: a student acting with its mean)."""
