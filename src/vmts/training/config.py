@@ -92,11 +92,14 @@ class StudentCfg:
     """Adam learning rate (rsl_rl's default); the start of the schedule."""
     lr_schedule: str = "constant"
     """``constant`` (rsl_rl's) or ``cosine``: anneal from ``learning_rate`` to ``final_learning_rate``
-    over ``lr_decay_iterations``, then hold it (``vmts.training.lr_schedule``; not the paper's)."""
+    over ``lr_decay_iterations``, then hold it (``vmts.training.lr_schedule``; not the paper's). A
+    60-min student annealed over 1000 iterations fit its teacher's actions closer and survived the
+    protocol less (78.0% of its teacher against 79.8-84.7% for three constant-rate seeds;
+    docs/students.md)."""
     final_learning_rate: float = 1e-4
     """The cosine schedule's rate at and after ``lr_decay_iterations``."""
     lr_decay_iterations: int = 1000
-    """Iterations of the cosine anneal (this machine's 60-min student runs about 1000)."""
+    """Iterations of the cosine anneal (a 60-min student runs 1000-1260 on a quiet 2-core machine)."""
     gradient_length: int = 24
     """Steps per truncated backpropagation window (the whole 24-step rollout; a window longer than
     the rollout is the rollout)."""
