@@ -1,12 +1,15 @@
 """Where a student's actions leave its teacher's: the imitation gap per terrain type, and before falls.
 
 Run:  python analysis/imitation_gap.py --checkpoint results/students/recipe/vmts_student/model_1742.pt \
-          [--num-envs 128] [--duration-s 20] [--seed 1] [--out results/students/recipe/imitation_gap.json]
+          [--num-envs 128] [--duration-s 20] [--seed 1] [--driver student] \
+          [--out results/students/recipe/imitation_gap.json]
 
 The student drives the robots on the paper protocol's worlds (its camera with the D435i artifacts it
 was trained with, physics randomized, as ``vmts eval --protocol paper``); at every step the frozen
 teacher stored in the student's checkpoint labels the same state from its privileged observations,
-as distillation does. Per terrain type, over the steps each robot is alive until its first fall:
+as distillation does (``--driver teacher``: the teacher drives and the student answers the same
+states, so the teacher's falls and where they happen compare with the student's). Per terrain type,
+over the steps each robot is alive until its first fall:
 
 - ``action_mse``: mean over steps and joints of (a_S - a_T)^2, the distillation's behaviour loss with
   the student's mean action (rad^2 of joint targets / action scale^2; training's figure uses the
@@ -26,6 +29,13 @@ as distillation does. Per terrain type, over the steps each robot is alive until
   the terrain's shape alone; the flat map's is ``height_map_flat_mse``); and both over the map's
   points within 0.1 m of the base along its heading (``..._under``: the ground under the feet, which
   the camera lost from view, from 0.11 m ahead, before the robot reached it).
+
+- ``by_command``: the same robots' alive steps split by the commanded forward speed v_x (base
+  frame) of the step: ``forward`` (v_x > ``DIRECTION_MPS``: into the camera's view), ``backward``
+  (v_x < -``DIRECTION_MPS``: onto ground the forward camera may never have seen, which the teacher's
+  map, centred on the base, covers), ``other`` (turning, side steps, standing); per class its share
+  of the robot-time, its action gap outside the run-ups, the falls whose last step had that command
+  and the falls per robot-minute in it.
 
 A gap that is large on one terrain type, or that grows before the falls, names where the student
 does not do what its teacher would in its own states (the question distillation answers); a small
@@ -51,6 +61,53 @@ from vmts.training.methods import get_method
 
 UNDER_M = 0.1
 """Height-map points within this distance of the base along its heading count as under the feet (m)."""
+DIRECTION_MPS = 0.1
+"""A step's commanded v_x beyond +-this is walking forward or backward (m/s); within it, "other"."""
+COMMAND_CLASSES = ("forward", "backward", "other")
+
+
+def command_classes(cmd_x: torch.Tensor) -> torch.Tensor:
+    """[...] long: each commanded v_x's index in ``COMMAND_CLASSES`` (forward, backward, other)."""
+    cls = torch.full_like(cmd_x, 2, dtype=torch.long)
+    cls[cmd_x > DIRECTION_MPS] = 0
+    cls[cmd_x < -DIRECTION_MPS] = 1
+    return cls
+
+
+def by_command(
+    sq_mean: torch.Tensor,
+    cls: torch.Tensor,
+    alive_at: torch.Tensor,
+    steady: torch.Tensor,
+    fell_at: torch.Tensor,
+    dt: float,
+) -> dict[str, dict]:
+    """Per command class: share of the alive robot-steps, action gap outside run-ups, falls, falls per minute.
+
+    Args:
+        sq_mean: [T, N] each step's mean over the joints of (a_S - a_T)^2.
+        cls: [T, N] each step's command class (:func:`command_classes`).
+        alive_at: [T, N] the robot was alive when the step began (only the robots to report).
+        steady: [T, N] alive steps outside the run-ups to falls.
+        fell_at: [N] the step each robot fell at (-1: never; only robots in ``alive_at`` count).
+        dt: seconds a step.
+    """
+    total = alive_at.sum().clamp(min=1)
+    robots = alive_at.any(dim=0)
+    fallen = (fell_at >= 0) & robots
+    fall_cls = cls.gather(0, fell_at.clamp(min=0)[None]).squeeze(0)[fallen]  # class of each fall's last step
+    out = {}
+    for k, name in enumerate(COMMAND_CLASSES):
+        m, ms = alive_at & (cls == k), steady & (cls == k)
+        minutes = float(m.sum()) * dt / 60.0
+        falls = int((fall_cls == k).sum())
+        out[name] = {
+            "time_share": float(m.sum() / total),
+            "action_mse_outside_falls": None if ms.sum() == 0 else float((sq_mean * ms).sum() / ms.sum()),
+            "falls": falls,
+            "falls_per_robot_minute": None if minutes == 0 else falls / minutes,
+        }
+    return out
 
 
 def fall_windows(alive_at: torch.Tensor, fell_at: torch.Tensor, window: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -83,8 +140,10 @@ def height_map_errors(decoded: torch.Tensor, true: torch.Tensor, under: torch.Te
     }
 
 
-def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, before_fall_s: float) -> dict:
-    """Roll the student out under the protocol and compare its mean actions with its teacher's; see the module."""
+def imitation_gap(
+    checkpoint: str, num_envs: int, duration_s: float, seed: int, before_fall_s: float, driver: str = "student"
+) -> dict:
+    """Roll ``driver`` (student or teacher) out under the protocol, comparing their mean actions; see the module."""
     train_cfg, data = load_train_cfg(checkpoint)
     if not get_method(train_cfg.method).is_student:
         raise SystemExit(f"{checkpoint!r} is a {train_cfg.method!r} checkpoint; the imitation gap needs a student")
@@ -97,6 +156,7 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
     window = max(1, int(round(before_fall_s / env.dt)))
     sq = torch.zeros(steps, n, env.num_actions, device=dev)  # (a_S - a_T)^2 of every step
     alive_at = torch.zeros(steps, n, dtype=torch.bool, device=dev)
+    cmd_x = torch.zeros(steps, n, device=dev)  # each step's commanded forward speed (m/s, base frame)
     alive = torch.ones(n, dtype=torch.bool, device=dev)
     fell_at = torch.full((n,), -1, dtype=torch.long, device=dev)
     decodes = getattr(alg.student, "height_map_decoder", None) is not None
@@ -111,7 +171,8 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
                 for key, v in height_map_errors(alg.student.decode_height_map(), obs["height_map"], hm_under).items():
                     hm.setdefault(key, torch.zeros(steps, n, device=dev))[t] = v
             alive_at[t] = alive
-            obs, _, dones, _ = env.step(a_s)
+            cmd_x[t] = env.commands[:, 0]
+            obs, _, dones, _ = env.step(a_s if driver == "student" else a_t)
             alg.student.reset(dones)
             alg.teacher.reset(dones)
             fell_at[alive & dones] = t
@@ -120,7 +181,7 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
                 steps = t + 1
                 break
     env.close()
-    sq, alive_at = sq[:steps], alive_at[:steps]
+    sq, alive_at, cls = sq[:steps], alive_at[:steps], command_classes(cmd_x[:steps])
     hm = {key: v[:steps] for key, v in hm.items()}
     fell = fell_at >= 0
     near, far = fall_windows(alive_at, fell_at, window)
@@ -143,6 +204,7 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
             "joint_rmse": [round(float(v), 4) for v in per_joint.sqrt()],
             "action_mse_before_fall": mse(near & robots[None]),
             "action_mse_far_from_fall": mse(far & robots[None]),
+            "by_command": by_command(sq.mean(dim=2), cls, m, steady, fell_at, env.dt),
         }
         if decodes:
             count = steady.sum().clamp(min=1)
@@ -157,7 +219,13 @@ def imitation_gap(checkpoint: str, num_envs: int, duration_s: float, seed: int, 
             out[name] = report(types == k)
     return {
         "checkpoint": checkpoint,
-        "settings": {"num_envs": num_envs, "duration_s": duration_s, "seed": seed, "before_fall_s": before_fall_s},
+        "settings": {
+            "num_envs": num_envs,
+            "duration_s": duration_s,
+            "seed": seed,
+            "before_fall_s": before_fall_s,
+            "driver": driver,
+        },
         "machine": machine_info(),
         "per_terrain_type": out,
     }
@@ -170,6 +238,13 @@ def main() -> None:
     ap.add_argument("--duration-s", type=float, default=20.0)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--before-fall-s", type=float, default=0.5, help="seconds before a fall counted as its run-up")
+    ap.add_argument(
+        "--driver",
+        choices=("student", "teacher"),
+        default="student",
+        help="who moves the robots (the other labels the same states): the student, as in distillation, "
+        "or its teacher, whose falls and directions then compare with the student's",
+    )
     ap.add_argument("--out", default="", help="write the JSON here as well")
     args = ap.parse_args()
     if args.num_envs < 1 or args.duration_s <= 0 or args.before_fall_s <= 0:
@@ -177,8 +252,11 @@ def main() -> None:
             f"--num-envs must be >= 1 and --duration-s, --before-fall-s > 0, got {args.num_envs}, "
             f"{args.duration_s}, {args.before_fall_s}"
         )
-    result = imitation_gap(args.checkpoint, args.num_envs, args.duration_s, args.seed, args.before_fall_s)
-    print(f"{args.checkpoint}: {args.num_envs} robots x {args.duration_s:g} s, seed {args.seed}")
+    result = imitation_gap(args.checkpoint, args.num_envs, args.duration_s, args.seed, args.before_fall_s, args.driver)
+    print(
+        f"{args.checkpoint}: {args.num_envs} robots x {args.duration_s:g} s, seed {args.seed}, "
+        f"driven by the {args.driver}"
+    )
     print(
         f"{'terrain':<12} {'robots':>6} {'fell':>5} {'survival s':>10} {'MSE':>7} {'MSE steady':>10} "
         f"{'MSE pre-fall':>12} {'MSE earlier':>11}  joint RMSE (steady)"
@@ -201,6 +279,13 @@ def main() -> None:
                 else ""
             )
         )
+    print(f"by the commanded v_x (beyond +-{DIRECTION_MPS} m/s): share of the time, steady MSE, falls per robot-minute")
+    for name, row in result["per_terrain_type"].items():
+        cells = []
+        for cls_name, c in row["by_command"].items():
+            rate = "-" if c["falls_per_robot_minute"] is None else f"{c['falls_per_robot_minute']:.2f}"
+            cells.append(f"{cls_name} {c['time_share']:.2f} / {fmt(c['action_mse_outside_falls'])} / {rate}")
+        print(f"{name:<12} " + "; ".join(cells))
     print(f"machine: {result['machine']}")
     if args.out:
         atomic_write_text(Path(args.out), json.dumps(result, indent=1) + "\n")

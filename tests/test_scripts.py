@@ -84,6 +84,29 @@ def test_imitation_gap_scores_a_decoded_height_map_by_hand(monkeypatch):
     assert e["flat_under_"].tolist() == pytest.approx([0.25, 0.25])
 
 
+def test_imitation_gap_splits_time_gap_and_falls_by_the_commanded_direction(monkeypatch):
+    """Robot 0 walks forward 2 steps, backward 2 and falls there; robot 1 stands (v_x 0.05) 4 steps. dt 0.5 s."""
+    import torch
+
+    ig = load_script(ROOT / "analysis" / "imitation_gap.py", monkeypatch)
+    cmd_x = torch.tensor([[0.3, 0.05], [0.3, 0.05], [-0.3, 0.05], [-0.3, 0.05]])
+    cls = ig.command_classes(cmd_x)
+    assert cls.tolist() == [[0, 2], [0, 2], [1, 2], [1, 2]]
+    alive_at = torch.ones(4, 2, dtype=torch.bool)
+    steady = alive_at.clone()
+    steady[3, 0] = False  # robot 0's run-up to its fall at step 3
+    sq = torch.tensor([[0.1, 0.2], [0.3, 0.2], [0.5, 0.2], [0.9, 0.2]])
+    out = ig.by_command(sq, cls, alive_at, steady, torch.tensor([3, -1]), dt=0.5)
+    assert out["forward"] == pytest.approx(
+        {"time_share": 0.25, "action_mse_outside_falls": 0.2, "falls": 0, "falls_per_robot_minute": 0.0}
+    )
+    # backward: 2 steps = 1 s = 1/60 min, one fall; its steady step is step 2 alone
+    assert out["backward"] == pytest.approx(
+        {"time_share": 0.25, "action_mse_outside_falls": 0.5, "falls": 1, "falls_per_robot_minute": 60.0}
+    )
+    assert out["other"]["time_share"] == 0.5 and out["other"]["falls"] == 0
+
+
 def test_protocol_table_weights_survival_to_the_first_mix(monkeypatch):
     """A teacher's per-type survival, weighted to its student's robots: hand-computed."""
     table_script = load_script(ROOT / "analysis" / "protocol_table.py", monkeypatch)
