@@ -182,6 +182,7 @@ def imitation_gap(
                 break
     env.close()
     sq, alive_at, cls = sq[:steps], alive_at[:steps], command_classes(cmd_x[:steps])
+    sq_mean = sq.mean(dim=2)  # [T, N] each step's gap, averaged over the joints
     hm = {key: v[:steps] for key, v in hm.items()}
     fell = fell_at >= 0
     near, far = fall_windows(alive_at, fell_at, window)
@@ -189,7 +190,7 @@ def imitation_gap(
 
     def mse(mask: torch.Tensor) -> float | None:
         count = mask.sum()
-        return None if count == 0 else float((sq.mean(dim=2) * mask).sum() / count)
+        return None if count == 0 else float((sq_mean * mask).sum() / count)
 
     def report(robots: torch.Tensor) -> dict:
         m = alive_at & robots[None]
@@ -204,7 +205,7 @@ def imitation_gap(
             "joint_rmse": [round(float(v), 4) for v in per_joint.sqrt()],
             "action_mse_before_fall": mse(near & robots[None]),
             "action_mse_far_from_fall": mse(far & robots[None]),
-            "by_command": by_command(sq.mean(dim=2), cls, m, steady, fell_at, env.dt),
+            "by_command": by_command(sq_mean, cls, m, steady, fell_at, env.dt),
         }
         if decodes:
             count = steady.sum().clamp(min=1)
