@@ -9,7 +9,8 @@ a camera ``--course flat`` with ``--blank-depth-s 2 4`` (2 s without a single va
 ``table.md``: per course, in how many trials each obstacle was crossed, the falls, and the mean
 distance, velocity error, foot clearance and swing apexes over the trials, beside the per-trial
 JSONs. ``--invalid-pixel-prob P`` runs every course again with that share of each frame's pixels sent
-as 0; ``--covered`` again with no depth at all (a camera policy as a blind one).
+as 0; ``--covered`` again with no depth at all (a camera policy as a blind one), or for a teacher
+with a height map of flat ground (``--teacher-map flat``). A teacher walks on the scene's truth.
 """
 
 from __future__ import annotations
@@ -63,7 +64,11 @@ def main() -> None:
     ap.add_argument("--video", action="store_true", help="also write the videos (large)")
     ap.add_argument("--policies", nargs="+", default=POLICIES, help="LABEL=CHECKPOINT pairs")
     ap.add_argument("--invalid-pixel-prob", type=float, default=0.0, help="camera policies: also every course so")
-    ap.add_argument("--covered", action="store_true", help="camera policies: also every course with no depth at all")
+    ap.add_argument(
+        "--covered",
+        action="store_true",
+        help="also every course with no depth at all (camera policies) or a map of flat ground (teachers)",
+    )
     args = ap.parse_args()
     policies = dict(p.split("=", 1) for p in args.policies)
     t0 = time.perf_counter()
@@ -78,7 +83,8 @@ def main() -> None:
         subprocess.run(
             [*VMTS, "export", "--checkpoint", ckpt, "--output", str(export)], check=True, capture_output=True
         )
-        has_camera = json.loads((export / "policy.json").read_text()).get("depth") is not None
+        meta = json.loads((export / "policy.json").read_text())
+        has_camera = meta.get("depth") is not None
         # (actuator, courses, extra options, subfolder, what the row's label adds)
         sittings = [(a, "all", (), "", "") for a in ACTUATORS]
         if has_camera:
@@ -91,6 +97,9 @@ def main() -> None:
             if args.covered:
                 covered = ("--blank-depth-s", "0", "1000")
                 sittings += [(a, "all", covered, "covered", ", camera covered") for a in ACTUATORS]
+        if args.covered and "height_map" in meta.get("privileged", {}):  # a teacher: its map of flat ground
+            flat = ("--teacher-map", "flat")
+            sittings += [(a, "all", flat, "flat_map", ", map flat") for a in ACTUATORS]
         for actuator, courses, extra, sub, suffix in sittings:
             where = folder / sub if sub else folder
             cmd = [*VMTS, "sim2sim", "--policy", str(export), "--course", courses, "--actuator", actuator]

@@ -148,10 +148,10 @@ def test_invalid_pixels_reach_the_policy_as_zeros(policy_exports, tmp_path, monk
     seen = []
     step = PolicyRunner.step
 
-    def spy(self, state, frame=None):
+    def spy(self, state, frame=None, privileged=None):
         if frame is not None:
             seen.append(frame.copy())
-        return step(self, state, frame)
+        return step(self, state, frame, privileged)
 
     monkeypatch.setattr(PolicyRunner, "step", spy)
     _, folder = policy_exports["vmts_student"]
@@ -189,9 +189,6 @@ def test_sim2sim_bad_options_are_one_line(policy_exports, capsys):
     assert "--actuator 'hydraulic'" in capsys.readouterr().err
     assert main(["sim2sim", "--policy", str(folder), "--course", "moon"]) == 2
     assert "nor a shipped course" in capsys.readouterr().err
-    _, teacher = policy_exports["vmts_teacher"]
-    assert main(["sim2sim", "--policy", str(teacher)]) == 2
-    assert "privileged inputs" in capsys.readouterr().err
 
 
 def test_an_obstacle_passed_just_before_a_fall_is_not_crossed():

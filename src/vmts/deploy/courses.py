@@ -81,6 +81,8 @@ class Obstacle:
     label: str
     start_m: float
     end_m: float
+    rise_m: float = 0.0
+    """Height gained over the obstacle (m; negative: it goes down)."""
 
 
 @dataclass(frozen=True)
@@ -165,7 +167,7 @@ def parse_course(raw: dict, where: str = "course") -> Course:
                 f"{w} ({kind}): unknown key(s) {sorted(extra)} / missing {sorted(missing)}; "
                 f"expected {sorted(SEGMENT_KEYS[kind])}"
             )
-        start = x
+        start, z_start = x, z
         if kind == "flat":
             length = _number(seg, "length_m", w, 0.05, LIMITS["length_m"])
             pieces.append(Piece(x, x + length, z, z))
@@ -195,7 +197,7 @@ def parse_course(raw: dict, where: str = "course") -> Course:
                     pieces.append(Piece(x, x + tread, z, z))
                     x += tread
             label = f"stairs {'up' if rise > 0 else 'down'} {count} x {abs(rise) * 100:.0f} cm"
-        obstacles.append(Obstacle(i, kind, label, start, x))
+        obstacles.append(Obstacle(i, kind, label, start, x, z - z_start))
     if x > LIMITS["total_m"]:
         raise CourseError(f"{where}: the course is {x:.1f} m long, more than {LIMITS['total_m']} m")
     reach = math.hypot(*command) * duration

@@ -181,7 +181,67 @@ def deployment_metadata(env, train_cfg, module: Any, data: dict) -> dict:
     }
     if method.depth_frames:
         meta |= _vision_doc(env, module)
+    if any(g not in ("policy", "proprio_history", "depth") for g in method.actor_groups):
+        meta["privileged"] = _privileged_doc(env)
     return meta
+
+
+def _privileged_doc(env) -> dict:
+    """``privileged``: how a simulator computes a teacher's privileged inputs (never a robot: simulation only)."""
+    from vmts.terrain.categories import CATEGORY_MAPS, CATEGORY_NAMES
+    from vmts.terrain.tile_types import TERRAIN_TYPES
+
+    c = env.cfg
+    hm = c.height_map
+    names = CATEGORY_NAMES[c.terrain_categories]
+    return {
+        "use": "simulation only: the simulator's truth, which no robot measures (vmts sim2sim feeds it)",
+        "base_lin_vel": {
+            "scale": c.obs_scales.lin_vel,
+            "formula": "R(quat)^T v_world * scale: the base's linear velocity (m/s) in the base frame",
+        },
+        "physics_params": {
+            "terms": [
+                "payload_kg",
+                "com_shift_x",
+                "com_shift_y",
+                "com_shift_z",
+                "friction",
+                "kp_factor",
+                "kd_factor",
+                "delay_substeps",
+            ],
+            "formula": "[payload (kg), 10 * CoM shift (m, base frame), contact friction, kp and kd factors, "
+            "action delay (physics steps)]",
+            "nominal": [0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0],
+        },
+        "foot_contact": {
+            "threshold_n": c.rewards.contact_force_threshold_n,
+            "formula": "1 where the foot's normal force, highest over the policy step's physics steps, "
+            "exceeds threshold_n, else 0; (left, right)",
+        },
+        "height_map": {
+            "size_x": hm.size_x,
+            "size_y": hm.size_y,
+            "resolution_m": hm.resolution_m,
+            "offset_m": hm.offset_m,
+            "clip_m": hm.clip_m,
+            "scale": hm.scale,
+            "points": "point k = i * size_y + j at (x_i, y_j) = ((i - (size_x - 1) / 2), (j - (size_y - 1) / 2)) "
+            "* resolution_m in the base's yaw frame (x forward, y left), turned by the base's yaw only",
+            "formula": "clip(base_z - offset_m - h_k, -clip_m, clip_m) * scale, h_k the ground's height (m) "
+            "under point k",
+            "trained_noise_m": hm.noise_m,
+            "trained_shift_m": hm.shift_m,
+        },
+        "terrain_type": {
+            "categories": list(names),
+            "type_category": {
+                t: names[i] for t, i in zip(TERRAIN_TYPES, CATEGORY_MAPS[c.terrain_categories], strict=True)
+            },
+            "formula": "one-hot, in categories order, of the category of the ground's tile type",
+        },
+    }
 
 
 def _observation_doc(env, method) -> dict:

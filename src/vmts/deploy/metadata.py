@@ -97,6 +97,9 @@ class PolicyMetadata:
     depth: DepthSpec | None
     actor_groups: tuple[str, ...]
     raw: dict
+    privileged_terms: tuple[tuple[str, int], ...] = ()
+    """(term, size) of each input of ``obs`` after o_t that no robot measures (a teacher's
+    ``privileged``, ``height_map`` and ``terrain_type`` terms), in order; () for a deployable policy."""
 
     @property
     def is_deployable(self) -> bool:
@@ -219,6 +222,22 @@ def read_policy_metadata(
     obs_size = sum(k for _, k in layout)
     if measured and shapes.get("obs") != [1, obs_size]:
         raise MetadataError(f"{where}.inputs[obs].shape is {shapes.get('obs')}, expected [1, {obs_size}]")
+    privileged: tuple[tuple[str, int], ...] = ()
+    if not measured:  # a teacher: o_t first, then what the simulator alone knows
+        entry = next((i for i in inputs if i.get("name") == "obs"), {})
+        full = _get(entry, "layout", f"{where}.inputs[obs]", list)
+        rows = [
+            (_get(t, "group", "layout", str), _get(t, "term", "layout", str), _get(t, "size", "layout", int))
+            for t in full
+        ]
+        head = tuple((t, k) for g, t, k in rows if g == "policy")
+        if head != PROPRIO_TERMS or [g for g, _, _ in rows[: len(head)]] != ["policy"] * len(head):
+            want = [list(t) for t in PROPRIO_TERMS]
+            raise MetadataError(f"{where}.inputs[obs].layout must start with o_t's terms {want}")
+        privileged = tuple((t, k) for g, t, k in rows[len(head) :])
+        total = sum(k for _, _, k in rows)
+        if shapes.get("obs") != [1, total]:
+            raise MetadataError(f"{where}.inputs[obs].shape is {shapes.get('obs')}, expected [1, {total}] (its layout)")
     gait = _get(raw, "gait", where, dict)
     if not _get(gait, "period_s", f"{where}.gait", float) > 0:
         raise MetadataError(f"{where}.gait.period_s must be > 0, got {gait['period_s']!r}")
@@ -299,4 +318,5 @@ def read_policy_metadata(
         depth=depth,
         actor_groups=groups,
         raw=raw,
+        privileged_terms=privileged,
     )

@@ -57,17 +57,19 @@ class PolicyRunner:
     Args:
         policy: The export folder (``policy.onnx`` + ``policy.json``) or ``policy.json``.
         joint_names: The robot's joint order; a policy of another order is refused.
+        simulated: The robot is a simulation, which can hand a teacher its privileged inputs
+            (:mod:`vmts.deploy.privileged`); a real robot cannot.
 
     Raises:
         MetadataError: ``policy.json`` is invalid, or the policy reads privileged inputs a robot
-            does not measure (a teacher).
+            does not measure (a teacher) and ``simulated`` is False.
     """
 
-    def __init__(self, policy: str | Path, joint_names: tuple[str, ...] | None = None) -> None:
+    def __init__(self, policy: str | Path, joint_names: tuple[str, ...] | None = None, simulated: bool = False) -> None:
         import onnxruntime as ort
 
         self.meta: PolicyMetadata = read_policy_metadata(policy, joint_names=joint_names)
-        if not self.meta.is_deployable:
+        if not (self.meta.is_deployable or simulated):
             raise MetadataError(
                 f"policy.json method {self.meta.method!r} reads privileged inputs a robot does not measure; "
                 "deploy a student, PIE or Blind"
@@ -128,7 +130,12 @@ class PolicyRunner:
         ]
         return np.concatenate(parts).astype(np.float32)
 
-    def step(self, state: RobotState, depth_m: np.ndarray | None = None) -> np.ndarray:
+    def step(
+        self,
+        state: RobotState,
+        depth_m: np.ndarray | None = None,
+        privileged: dict[str, np.ndarray] | None = None,
+    ) -> np.ndarray:
         """[6] joint targets (rad) for one policy step.
 
         Args:
@@ -136,9 +143,12 @@ class PolicyRunner:
             depth_m: [H, W] z-depth (m, 0 = no return) on the policy's pinhole, captured now
                 (:func:`vmts.deploy.depth.resample_depth` maps a sensor's frame); needed when
                 :attr:`needs_depth`, ignored otherwise.
+            privileged: A teacher's privileged terms by name (``meta.privileged_terms``), from a
+                simulation (:func:`vmts.deploy.privileged.privileged_inputs`); ignored otherwise.
 
         Raises:
-            ValueError: a non-finite state or action, or a due depth frame missing or of another size.
+            ValueError: a non-finite state or action, a due depth frame missing or of another size,
+                or a teacher's privileged term missing, of another size or not finite.
         """
         for name in ("joint_pos_rad", "joint_vel_rad_s", "imu_quat_wxyz", "gyro_rad_s", "command"):
             value = np.asarray(getattr(state, name), dtype=np.float64)
@@ -147,6 +157,8 @@ class PolicyRunner:
         m = self.meta
         o = self.observation(state)
         feed: dict[str, np.ndarray] = {"obs": o[None]}
+        if m.privileged_terms:
+            feed["obs"] = np.concatenate([o, *self._privileged(privileged or {})])[None]
         if "proprio_history" in m.input_names:
             self.history = np.concatenate([self.history[:, 1:], o[None, None]], axis=1)
             feed["proprio_history"] = self.history
@@ -165,3 +177,15 @@ class PolicyRunner:
         self.last_action = action
         self.k += 1
         return self.default_q + m.action_scale * action
+
+    def _privileged(self, given: dict[str, np.ndarray]) -> list[np.ndarray]:
+        """A teacher's privileged terms in ``policy.json`` order, each checked."""
+        out = []
+        for term, size in self.meta.privileged_terms:
+            if term not in given:
+                raise ConfigError(f"privileged input {term!r} missing: this teacher reads {self.meta.privileged_terms}")
+            value = np.asarray(given[term], dtype=np.float32).reshape(-1)
+            if value.shape != (size,) or not np.isfinite(value).all():
+                raise ConfigError(f"privileged input {term!r} must be {size} finite numbers, got {value.tolist()}")
+            out.append(value)
+        return out

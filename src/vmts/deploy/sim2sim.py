@@ -4,7 +4,9 @@ The scene is built from nothing the training env uses but the robot's MJCF: the 
 boxes and ramps (:mod:`vmts.deploy.courses`), and a camera at the mount ``policy.json`` names,
 rendered by MuJoCo's own OpenGL renderer (``--depth renderer``; ``--depth raycast`` casts MuJoCo's
 rays instead, for machines without OpenGL). The policy runs from its export folder alone
-(:class:`vmts.deploy.runner.PolicyRunner`). Two actuator models:
+(:class:`vmts.deploy.runner.PolicyRunner`). A teacher walks too, on the scene's truth as its
+privileged inputs (:mod:`vmts.deploy.privileged`): the courses then tell a student's failures from
+its teacher's. Two actuator models:
 
 - ``servo``: the training's, MuJoCo position servos (kp, kd from ``policy.json``), implicitfast, 5 ms;
 - ``pd_1khz``: what a motor driver does, and LimX's own simulator: explicit PD torques
@@ -34,6 +36,7 @@ import numpy as np
 from vmts.deploy.courses import SHIPPED, Course, Obstacle, add_course_to_spec, load_course
 from vmts.deploy.depth import Intrinsics
 from vmts.deploy.metadata import PolicyMetadata
+from vmts.deploy.privileged import PrivilegedSpec, contact_friction, privileged_inputs
 from vmts.deploy.runner import PolicyRunner, RobotState
 from vmts.errors import ConfigError
 from vmts.evaluation.video import make_renderer, render_following, write_video
@@ -41,6 +44,7 @@ from vmts.outputs import atomic_write, atomic_write_text, check_folder
 
 ACTUATORS = ("servo", "pd_1khz")
 DEPTH_SOURCES = ("renderer", "raycast")
+TEACHER_MAPS = ("course", "flat")
 SPAWN_CLEARANCE_M = 0.02
 """The robot spawns this far above its zero-pose standing height."""
 CONTACT_N = 1.0
@@ -94,6 +98,13 @@ class Sim2SimCfg:
     invalid_pixel_prob: float = 0.0
     """Share of each depth frame's pixels sent without a return (0), drawn anew per frame (``seed``,
     trial): what a D435i gives on dark, shiny or sunlit surfaces."""
+    shadow: str = ""
+    """Export folder of a second policy without a camera (a student's teacher) fed the states the
+    policy meets, its last action the policy's (DAgger's labels): each step's mean squared
+    difference of the two actions goes into the JSON, the imitation gap along the course. Empty: none."""
+    teacher_map: str = "course"
+    """A teacher's height map: ``course`` (the ground's heights under its grid) or ``flat`` (level
+    ground at the height under the base everywhere: the teacher's map ablated, as a camera covered)."""
 
 
 def check_sim2sim_cfg(cfg: Sim2SimCfg) -> list[Course]:
@@ -111,6 +122,8 @@ def check_sim2sim_cfg(cfg: Sim2SimCfg) -> list[Course]:
         raise ConfigError(f"--blank-depth-s {start!r} {end!r}: expected a window 0 <= start <= end (s)")
     if not 0.0 <= cfg.invalid_pixel_prob <= 1.0:
         raise ConfigError(f"--invalid-pixel-prob {cfg.invalid_pixel_prob!r}: expected a probability in [0, 1]")
+    if cfg.teacher_map not in TEACHER_MAPS:
+        raise ConfigError(f"--teacher-map {cfg.teacher_map!r}: expected one of {list(TEACHER_MAPS)}")
     names = SHIPPED if cfg.course == "all" else (cfg.course,)
     return [load_course(n) for n in names]
 
@@ -251,8 +264,13 @@ def write_depth_strip(path: Path, base_x_m: list[float], columns_m: list[np.ndar
     return path.name
 
 
-def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path, trial: int = 0) -> dict:
-    """Walk one course once; the summary dict (also written as ``<course>_<actuator>[_t<trial>].json``)."""
+def run_course(
+    cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path, trial: int = 0, shadow: PolicyRunner | None = None
+) -> dict:
+    """Walk one course once; the summary dict (also written as ``<course>_<actuator>[_t<trial>].json``).
+
+    ``shadow`` (``cfg.shadow``'s runner) acts on the same states beside the policy without moving the robot.
+    """
     from vmts.robots.p1 import FOOT_NAMES, P1
 
     meta = runner.meta
@@ -279,7 +297,14 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
     yaw_range = meta.command_ranges["ang_vel_yaw"]
     stiffness = float(meta.raw["commands"].get("heading_stiffness", 0.5))
     kp, kd, effort = meta.kp, meta.kd, meta.effort_limit_n_m
+    teacher = PrivilegedSpec.of_policy(meta) if meta.privileged_terms else None
+    shadow_teacher = PrivilegedSpec.of_policy(shadow.meta) if shadow and shadow.meta.privileged_terms else None
+    friction = contact_friction(model)
+    foot_force = np.zeros(2)  # the feet's highest normal force over the last policy step (N)
     runner.reset()
+    if shadow is not None:
+        shadow.reset()
+    gaps: list[tuple[float, float]] = []  # (base x (m), the two policies' mean squared action difference)
     errors, clear_now, apex_x, apexes = [], np.zeros(2), np.zeros(2), []
     blank_from, blank_to = cfg.blank_depth_s
     blank_frames = 0
@@ -314,7 +339,18 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
                     frame[pixel_rng.random(frame.shape) < cfg.invalid_pixel_prob] = 0.0
             strip_x.append(round(float(data.qpos[0]), 3))
             strip.append(frame[:, frame.shape[1] // 2].copy())
-        target = runner.step(state, frame)
+        inputs = None
+        if teacher is not None:
+            inputs = privileged_inputs(teacher, course, data, foot_force, friction, cfg.teacher_map == "flat")
+        target = runner.step(state, frame, inputs)
+        if shadow is not None:
+            extra = None
+            if shadow_teacher is not None:
+                extra = privileged_inputs(shadow_teacher, course, data, foot_force, friction, cfg.teacher_map == "flat")
+            label = shadow.step(state, None, extra)
+            shadow.last_action = runner.last_action.copy()  # its o_t next step: the action the robot got
+            gaps.append((float(data.qpos[0]), float(np.mean(((target - label) / meta.action_scale) ** 2))))
+        foot_force[:] = 0.0
         for _ in range(substeps):
             if cfg.actuator == "pd_1khz":
                 q, dq = data.qpos[joint_adr], data.qvel[dof_adr]
@@ -322,6 +358,9 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
             else:
                 data.ctrl[:] = target
             mujoco.mj_step(model, data)
+            if teacher is not None:
+                forces = [_sensor(model, data, f"{foot}_force")[0] for foot in FOOT_NAMES]
+                foot_force[:] = np.maximum(foot_force, forces)
         t = (k + 1) * meta.control_dt_s
         # tracking: base velocity in the yaw frame against the command
         c, s = math.cos(yaw), math.sin(yaw)
@@ -352,6 +391,7 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
     if video_renderer is not None:
         video_renderer.close()
     crossed = held_crossings(passed, t if fall else None)
+    obstacles = course.obstacles
     summary = {
         "course": course.name,
         "trial": trial,
@@ -383,7 +423,10 @@ def run_course(cfg: Sim2SimCfg, course: Course, runner: PolicyRunner, out: Path,
         "blank_depth_s": list(cfg.blank_depth_s),
         "blank_depth_frames": blank_frames,
         "invalid_pixel_prob": cfg.invalid_pixel_prob,
+        "teacher_map": cfg.teacher_map if teacher is not None else None,
         "swing_apexes": [[round(x, 3), round(a, 4)] for x, a in apexes],
+        "shadow": None if shadow is None else {"policy": str(shadow.meta.path.parent), **gap_split(gaps, obstacles)},
+        "shadow_gap": [[round(x, 3), round(g, 5)] for x, g in gaps],
         "depth_strip": None,
     }
     stem = f"{course.name}_{cfg.actuator}" + (f"_t{trial}" if cfg.trials > 1 else "")
@@ -401,24 +444,49 @@ AWAY_M = 1.0
 """A swing is "away" (flat ground) when its apex lies this far or farther from every obstacle."""
 
 
+def split_by_obstacles(
+    points: list[tuple[float, float]], obstacles: Sequence[Obstacle]
+) -> tuple[list[float], list[float]]:
+    """The values of (x (m), value) pairs whose x lies before an obstacle, and those away from all.
+
+    Before: x in [start - ``APPROACH_M``, start) of an obstacle; away: at least ``AWAY_M`` from
+    every obstacle's extent (flat ground).
+    """
+    before = [v for x, v in points if any(ob.start_m - APPROACH_M <= x < ob.start_m for ob in obstacles)]
+    away = [v for x, v in points if all(x < ob.start_m - AWAY_M or x > ob.end_m + AWAY_M for ob in obstacles)]
+    return before, away
+
+
+def _mean(v: list[float], digits: int = 4) -> float | None:
+    return round(float(np.mean(v)), digits) if v else None
+
+
 def swing_clearance(apexes: list[tuple[float, float]], obstacles: Sequence[Obstacle]) -> dict:
     """Mean swing apex (m) before the obstacles and away from them, from (apex x, apex height) pairs.
 
     The paper's figure of a student that raises its feet when it sees an obstacle: a swing whose
-    apex lies in [start - ``APPROACH_M``, start) of an obstacle is before it; one at least
-    ``AWAY_M`` from every obstacle's extent is on flat ground. Either is None without such swings.
+    apex lies before an obstacle against one on flat ground (:func:`split_by_obstacles`). Either
+    is None without such swings.
     """
-    before = [a for x, a in apexes if any(ob.start_m - APPROACH_M <= x < ob.start_m for ob in obstacles)]
-    away = [a for x, a in apexes if all(x < ob.start_m - AWAY_M or x > ob.end_m + AWAY_M for ob in obstacles)]
-
-    def mean(v: list[float]) -> float | None:
-        return round(float(np.mean(v)), 4) if v else None
-
+    before, away = split_by_obstacles(apexes, obstacles)
     return {
-        "foot_clearance_before_obstacles_m": mean(before),
+        "foot_clearance_before_obstacles_m": _mean(before),
         "swings_before_obstacles": len(before),
-        "foot_clearance_away_m": mean(away),
+        "foot_clearance_away_m": _mean(away),
         "swings_away": len(away),
+    }
+
+
+def gap_split(gaps: list[tuple[float, float]], obstacles: Sequence[Obstacle]) -> dict:
+    """The mean imitation gap over the whole run, before the obstacles and away from them.
+
+    ``gaps``: (base x (m), mean squared action difference) per policy step; a part without steps is None.
+    """
+    before, away = split_by_obstacles(gaps, obstacles)
+    return {
+        "gap": _mean([g for _, g in gaps], 5),
+        "gap_before_obstacles": _mean(before, 5),
+        "gap_away": _mean(away, 5),
     }
 
 
@@ -449,15 +517,21 @@ def sim2sim(cfg: Sim2SimCfg) -> list[dict]:
     Each run's JSON (and video) goes to the output folder, and the list of them to ``summary_<actuator>.json``.
     """
     courses = check_sim2sim_cfg(cfg)
-    runner = PolicyRunner(cfg.policy)
+    runner = PolicyRunner(cfg.policy, simulated=True)  # a teacher walks on the scene's truth
     if cfg.blank_depth_s[1] > cfg.blank_depth_s[0] and runner.meta.depth is None:
         raise ConfigError(f"--blank-depth-s: the policy in {cfg.policy!r} sees no depth; there is nothing to blank")
     if cfg.invalid_pixel_prob > 0 and runner.meta.depth is None:
         raise ConfigError(f"--invalid-pixel-prob: the policy in {cfg.policy!r} sees no depth; it has no pixels")
+    shadow = PolicyRunner(cfg.shadow, simulated=True) if cfg.shadow else None
+    if shadow is not None and shadow.meta.depth is not None:
+        raise ConfigError(f"--shadow {cfg.shadow!r} reads a camera; a shadow must see without one (a teacher, Blind)")
+    maps = [r for r in (runner, shadow) if r is not None and "height_map" in dict(r.meta.privileged_terms)]
+    if cfg.teacher_map != "course" and not maps:
+        raise ConfigError(f"--teacher-map {cfg.teacher_map!r}: the policy in {cfg.policy!r} reads no height map")
     out = output_folder(cfg)
     check_folder(out, "--output")
     out.mkdir(parents=True, exist_ok=True)
-    results = [run_course(cfg, c, runner, out, t) for c in courses for t in range(cfg.trials)]
+    results = [run_course(cfg, c, runner, out, t, shadow) for c in courses for t in range(cfg.trials)]
     atomic_write_text(out / f"summary_{cfg.actuator}.json", json.dumps(results, indent=2) + "\n")
     return results
 
@@ -468,9 +542,10 @@ def summary_line(r: dict) -> str:
     fell = f"fell at {r['time_s']:.1f} s ({r['fall_cause']})" if r["fell"] else f"walked {r['time_s']:.0f} s"
     err = r["lin_vel_error_m_s"]
     clear = r["foot_clearance_m"]
+    gap = f", gap to the shadow {r['shadow']['gap']:.4f}" if r.get("shadow") else ""
     return (
         f"{r['course']:<11} {r['actuator']:<8} t{r['trial']} {r['distance_m']:6.2f} m, {crossed}, {fell}, "
-        f"vel. error {err:.3f} m/s, clearance {clear * 100 if clear else 0:.1f} cm"
+        f"vel. error {err:.3f} m/s, clearance {clear * 100 if clear else 0:.1f} cm{gap}"
     )
 
 
