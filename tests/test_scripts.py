@@ -135,3 +135,14 @@ def test_protocol_table_share_of_a_reference_is_paired_by_seed(monkeypatch):
     assert paired and share == pytest.approx(0.85) and half == pytest.approx(12.706 * 0.05)
     share, half, paired = table_script.paired_share(ev([40.0, 90.0], robots=5), ev([50.0, 100.0]))
     assert not paired and share == pytest.approx(65.0 / 75.0) and half is None  # other worlds: means only
+
+
+def test_shadow_gap_bins_the_steps_by_the_distance_to_the_first_obstacle(monkeypatch):
+    import numpy as np
+
+    sg = load_script(ROOT / "analysis" / "shadow_gap.py", monkeypatch)
+    # the obstacle starts at 2.0 m: steps at 0.5 (-1.5), 1.2 and 1.3 (-0.8, -0.7), 1.9 (-0.1), 2.1 (+0.1), 5.0 (none)
+    gaps = np.array([[0.5, 0.01], [1.2, 0.02], [1.3, 0.04], [1.9, 0.5], [2.1, 1.0], [5.0, 9.0]])
+    bins = sg.binned_gap(gaps, 2.0)
+    assert [b["steps"] for b in bins] == [1, 2, 0, 1, 1]
+    assert [b["gap"] for b in bins] == pytest.approx([0.01, 0.03, None, 0.5, 1.0])
