@@ -182,3 +182,21 @@ def test_a_shadow_of_the_policy_itself_has_no_gap_and_a_teacher_one(policy_expor
     _, student = policy_exports["vmts_student"]
     bad = [*args, "--policy", str(blind), "--shadow", str(student), "--output", str(tmp_path / "bad")]
     assert main(bad) == 2
+
+
+def test_a_teacher_shadow_feels_the_feet_of_the_policys_robot(policy_exports, tmp_path, monkeypatch):
+    import vmts.deploy.sim2sim as s2s
+
+    forces = []
+    real = s2s.privileged_inputs
+
+    def spy(spec, course, data, foot_force_n, *args):
+        forces.append(np.array(foot_force_n))
+        return real(spec, course, data, foot_force_n, *args)
+
+    monkeypatch.setattr(s2s, "privileged_inputs", spy)
+    _, teacher = policy_exports["vmts_teacher"]
+    _, blind = policy_exports["blind"]
+    args = ["sim2sim", "--policy", str(blind), "--shadow", str(teacher), "--course", "flat", "--duration-s", "0.5"]
+    assert main([*args, "--no-video", "--output", str(tmp_path)]) == 0
+    assert len(forces) == 25 and np.stack(forces).max() > 20.0  # the robot stands on its feet

@@ -358,7 +358,7 @@ def run_course(
             else:
                 data.ctrl[:] = target
             mujoco.mj_step(model, data)
-            if teacher is not None:
+            if teacher is not None or shadow_teacher is not None:
                 forces = [_sensor(model, data, f"{foot}_force")[0] for foot in FOOT_NAMES]
                 foot_force[:] = np.maximum(foot_force, forces)
         t = (k + 1) * meta.control_dt_s
