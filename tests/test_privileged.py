@@ -14,6 +14,7 @@ from vmts.cli import main
 from vmts.deploy.courses import load_course
 from vmts.deploy.metadata import MetadataError, read_policy_metadata
 from vmts.deploy.privileged import (
+    HeldMap,
     PrivilegedSpec,
     contact_friction,
     course_terrain_type,
@@ -159,7 +160,7 @@ def test_sim2sim_walks_a_teacher_and_ablates_its_map(policy_exports, tmp_path, c
     capsys.readouterr()
     bad = ["sim2sim", "--policy", str(blind), "--teacher-map", "flat", "--no-video", "--output", str(tmp_path / "b")]
     assert main(bad) == 2
-    assert "--teacher-map 'flat': the policy" in capsys.readouterr().err
+    assert "neither the policy" in capsys.readouterr().err
     assert main([*args, "--teacher-map", "blurry", "--output", str(tmp_path / "c")]) == 2
     assert "expected one of ['course', 'flat']" in capsys.readouterr().err
 
@@ -200,3 +201,23 @@ def test_a_teacher_shadow_feels_the_feet_of_the_policys_robot(policy_exports, tm
     args = ["sim2sim", "--policy", str(blind), "--shadow", str(teacher), "--course", "flat", "--duration-s", "0.5"]
     assert main([*args, "--no-video", "--output", str(tmp_path)]) == 0
     assert len(forces) == 25 and np.stack(forces).max() > 20.0  # the robot stands on its feet
+
+
+def test_a_held_map_ages_as_a_students_depth_frames():
+    maps = [np.full(2, float(k)) for k in range(12)]  # the map of step k reads k
+    fresh = HeldMap(1, 0)
+    assert [fresh.update(k, m)[0] for k, m in enumerate(maps)] == list(range(12))
+    camera = HeldMap(5, 1)  # a new map every 5 steps, a period old: step 0's until 9, step 5's from 10
+    assert [camera.update(k, m)[0] for k, m in enumerate(maps)] == [0] * 10 + [5, 5]
+    now = HeldMap(5, 0)
+    assert [now.update(k, m)[0] for k, m in enumerate(maps)] == [0] * 5 + [5] * 5 + [10] * 2
+
+
+def test_sim2sim_ages_a_teachers_map_and_refuses_a_bad_timing(policy_exports, tmp_path, capsys):
+    _, folder = policy_exports["vmts_teacher"]
+    args = ["sim2sim", "--policy", str(folder), "--course", "flat", "--duration-s", "0.2", "--no-video"]
+    assert main([*args, "--teacher-map-timing", "5", "1", "--output", str(tmp_path)]) == 0
+    assert json.loads((tmp_path / "flat_servo.json").read_text())["teacher_map_timing"] == [5, 1]
+    capsys.readouterr()
+    assert main([*args, "--teacher-map-timing", "0", "1", "--output", str(tmp_path)]) == 2
+    assert "expected a period >= 1" in capsys.readouterr().err

@@ -147,3 +147,26 @@ def privileged_inputs(
         "height_map": height_map(spec, course, data.qpos[0:3], yaw, flat_map),
         "terrain_type": np.eye(len(spec.categories), dtype=np.float32)[spec.categories.index(category)],
     }
+
+
+class HeldMap:
+    """A teacher's height map refreshed as a camera's frames reach a student (:class:`vmts.deploy.depth.DepthInput`).
+
+    At step 0 the map of step 0; then at each step k with k % ``period_steps`` == 0 the map of
+    that step (``latency_periods`` 0) or of a period earlier (1), held in between. (1, 0): every
+    step's own map, as the teacher trained; a student's camera (``policy.json`` depth) is (5, 1).
+    """
+
+    def __init__(self, period_steps: int, latency_periods: int) -> None:
+        self.period, self.latency = period_steps, latency_periods
+        self.latest: np.ndarray | None = None
+        self.shown: np.ndarray | None = None
+
+    def update(self, k: int, fresh: np.ndarray) -> np.ndarray:
+        """The map the teacher reads at policy step ``k`` (0 first) given this step's ``fresh`` one."""
+        if k == 0 or self.shown is None:
+            self.latest = self.shown = fresh
+        elif k % self.period == 0:
+            self.shown = self.latest if self.latency == 1 else fresh
+            self.latest = fresh
+        return self.shown

@@ -36,7 +36,7 @@ import numpy as np
 from vmts.deploy.courses import SHIPPED, Course, Obstacle, add_course_to_spec, load_course
 from vmts.deploy.depth import Intrinsics
 from vmts.deploy.metadata import PolicyMetadata
-from vmts.deploy.privileged import PrivilegedSpec, contact_friction, privileged_inputs
+from vmts.deploy.privileged import HeldMap, PrivilegedSpec, contact_friction, privileged_inputs
 from vmts.deploy.runner import PolicyRunner, RobotState
 from vmts.errors import ConfigError
 from vmts.evaluation.video import make_renderer, render_following, write_video
@@ -102,6 +102,10 @@ class Sim2SimCfg:
     """Export folder of a second policy without a camera (a student's teacher) fed the states the
     policy meets, its last action the policy's (DAgger's labels): each step's mean squared
     difference of the two actions goes into the JSON, the imitation gap along the course. Empty: none."""
+    teacher_map_timing: tuple[int, int] = (1, 0)
+    """A teacher's map refreshed as a camera's frames: (period, latency), a new map every ``period``
+    policy steps, each ``latency`` (0 or 1) periods old, held in between. (1, 0): fresh every step,
+    as it trained; (5, 1): the age of a student's depth image."""
     teacher_map: str = "course"
     """A teacher's height map: ``course`` (the ground's heights under its grid) or ``flat`` (level
     ground at the height under the base everywhere: the teacher's map ablated, as a camera covered)."""
@@ -122,6 +126,11 @@ def check_sim2sim_cfg(cfg: Sim2SimCfg) -> list[Course]:
         raise ConfigError(f"--blank-depth-s {start!r} {end!r}: expected a window 0 <= start <= end (s)")
     if not 0.0 <= cfg.invalid_pixel_prob <= 1.0:
         raise ConfigError(f"--invalid-pixel-prob {cfg.invalid_pixel_prob!r}: expected a probability in [0, 1]")
+    period, latency = cfg.teacher_map_timing
+    if not (isinstance(period, int) and period >= 1 and latency in (0, 1)):
+        raise ConfigError(
+            f"--teacher-map-timing {period!r} {latency!r}: expected a period >= 1 (policy steps) and 0 or 1"
+        )
     if cfg.teacher_map not in TEACHER_MAPS:
         raise ConfigError(f"--teacher-map {cfg.teacher_map!r}: expected one of {list(TEACHER_MAPS)}")
     names = SHIPPED if cfg.course == "all" else (cfg.course,)
@@ -300,6 +309,7 @@ def run_course(
     teacher = PrivilegedSpec.of_policy(meta) if meta.privileged_terms else None
     shadow_teacher = PrivilegedSpec.of_policy(shadow.meta) if shadow and shadow.meta.privileged_terms else None
     friction = contact_friction(model)
+    held_map, shadow_map = HeldMap(*cfg.teacher_map_timing), HeldMap(*cfg.teacher_map_timing)
     foot_force = np.zeros(2)  # the feet's highest normal force over the last policy step (N)
     runner.reset()
     if shadow is not None:
@@ -342,11 +352,13 @@ def run_course(
         inputs = None
         if teacher is not None:
             inputs = privileged_inputs(teacher, course, data, foot_force, friction, cfg.teacher_map == "flat")
+            inputs["height_map"] = held_map.update(k, inputs["height_map"])
         target = runner.step(state, frame, inputs)
         if shadow is not None:
             extra = None
             if shadow_teacher is not None:
                 extra = privileged_inputs(shadow_teacher, course, data, foot_force, friction, cfg.teacher_map == "flat")
+                extra["height_map"] = shadow_map.update(k, extra["height_map"])
             label = shadow.step(state, None, extra)
             shadow.last_action = runner.last_action.copy()  # its o_t next step: the action the robot got
             gaps.append((float(data.qpos[0]), float(np.mean(((target - label) / meta.action_scale) ** 2))))
@@ -424,6 +436,7 @@ def run_course(
         "blank_depth_frames": blank_frames,
         "invalid_pixel_prob": cfg.invalid_pixel_prob,
         "teacher_map": cfg.teacher_map if teacher is not None else None,
+        "teacher_map_timing": list(cfg.teacher_map_timing) if teacher is not None else None,
         "swing_apexes": [[round(x, 3), round(a, 4)] for x, a in apexes],
         "shadow": None if shadow is None else {"policy": str(shadow.meta.path.parent), **gap_split(gaps, obstacles)},
         "shadow_gap": [[round(x, 3), round(g, 5)] for x, g in gaps],
@@ -526,8 +539,11 @@ def sim2sim(cfg: Sim2SimCfg) -> list[dict]:
     if shadow is not None and shadow.meta.depth is not None:
         raise ConfigError(f"--shadow {cfg.shadow!r} reads a camera; a shadow must see without one (a teacher, Blind)")
     maps = [r for r in (runner, shadow) if r is not None and "height_map" in dict(r.meta.privileged_terms)]
-    if cfg.teacher_map != "course" and not maps:
-        raise ConfigError(f"--teacher-map {cfg.teacher_map!r}: the policy in {cfg.policy!r} reads no height map")
+    if (cfg.teacher_map != "course" or cfg.teacher_map_timing != (1, 0)) and not maps:
+        raise ConfigError(
+            f"--teacher-map {cfg.teacher_map!r} --teacher-map-timing {list(cfg.teacher_map_timing)}: "
+            f"neither the policy in {cfg.policy!r} nor a shadow reads a height map"
+        )
     out = output_folder(cfg)
     check_folder(out, "--output")
     out.mkdir(parents=True, exist_ok=True)
