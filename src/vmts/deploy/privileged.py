@@ -11,7 +11,8 @@ course's ground profile under the grid points (the env reads its terrain's heigh
 ray casting), without the training's map noise or grid shift; the physics parameters nominal (no
 payload or CoM shift, the scene's contact friction, unit gain factors, no delay: what the course
 scene simulates); the terrain type that of the obstacle nearest the base (a training tile has one
-type over its whole area, its flat platform included).
+type over its whole area, its flat platform included). :class:`HeldMap` ages the map as a
+student's depth frames are aged, to ask what a teacher loses with a student's view of time.
 """
 
 from __future__ import annotations
@@ -164,7 +165,7 @@ class HeldMap:
 
     def update(self, k: int, fresh: np.ndarray) -> np.ndarray:
         """The map the teacher reads at policy step ``k`` (0 first) given this step's ``fresh`` one."""
-        if k == 0 or self.shown is None:
+        if k == 0 or self.shown is None or self.latest is None:
             self.latest = self.shown = fresh
         elif k % self.period == 0:
             self.shown = self.latest if self.latency == 1 else fresh
