@@ -311,6 +311,17 @@ def run_course(
     friction = contact_friction(model)
     held_map, shadow_map = HeldMap(*cfg.teacher_map_timing), HeldMap(*cfg.teacher_map_timing)
     foot_force = np.zeros(2)  # the feet's highest normal force over the last policy step (N)
+    force_adr = [model.sensor(f"{foot}_force").adr[0] for foot in FOOT_NAMES]
+    feels_feet = teacher is not None or shadow_teacher is not None
+
+    def teacher_inputs(spec: PrivilegedSpec | None, held: HeldMap, k: int) -> dict[str, np.ndarray] | None:
+        """A teacher's privileged inputs now, its map aged by ``held`` (None for a policy without any)."""
+        if spec is None:
+            return None
+        got = privileged_inputs(spec, course, data, foot_force, friction, cfg.teacher_map == "flat")
+        got["height_map"] = held.update(k, got["height_map"])
+        return got
+
     runner.reset()
     if shadow is not None:
         shadow.reset()
@@ -349,17 +360,9 @@ def run_course(
                     frame[pixel_rng.random(frame.shape) < cfg.invalid_pixel_prob] = 0.0
             strip_x.append(round(float(data.qpos[0]), 3))
             strip.append(frame[:, frame.shape[1] // 2].copy())
-        inputs = None
-        if teacher is not None:
-            inputs = privileged_inputs(teacher, course, data, foot_force, friction, cfg.teacher_map == "flat")
-            inputs["height_map"] = held_map.update(k, inputs["height_map"])
-        target = runner.step(state, frame, inputs)
+        target = runner.step(state, frame, teacher_inputs(teacher, held_map, k))
         if shadow is not None:
-            extra = None
-            if shadow_teacher is not None:
-                extra = privileged_inputs(shadow_teacher, course, data, foot_force, friction, cfg.teacher_map == "flat")
-                extra["height_map"] = shadow_map.update(k, extra["height_map"])
-            label = shadow.step(state, None, extra)
+            label = shadow.step(state, None, teacher_inputs(shadow_teacher, shadow_map, k))
             shadow.last_action = runner.last_action.copy()  # its o_t next step: the action the robot got
             gaps.append((float(data.qpos[0]), float(np.mean(((target - label) / meta.action_scale) ** 2))))
         foot_force[:] = 0.0
@@ -370,9 +373,8 @@ def run_course(
             else:
                 data.ctrl[:] = target
             mujoco.mj_step(model, data)
-            if teacher is not None or shadow_teacher is not None:
-                forces = [_sensor(model, data, f"{foot}_force")[0] for foot in FOOT_NAMES]
-                foot_force[:] = np.maximum(foot_force, forces)
+            if feels_feet:
+                np.maximum(foot_force, data.sensordata[force_adr], out=foot_force)
         t = (k + 1) * meta.control_dt_s
         # tracking: base velocity in the yaw frame against the command
         c, s = math.cos(yaw), math.sin(yaw)
