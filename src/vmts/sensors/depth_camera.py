@@ -13,8 +13,9 @@ The field feeds students small images: extreme-parkour renders 106 x 60 and resi
 student env above 3k policy steps/s (``benchmarks/depth.py``).
 
 The pipeline of a real student: refresh every ``update_period_steps`` policy steps (5 -> 10 Hz at
-50 Hz control), a latency of ``latency_frames`` frames (the policy sees the previous frame),
-Gaussian noise, clipping to [near, far] (misses read as far), and normalisation to [-0.5, 0.5];
+50 Hz control), a latency of ``latency_frames`` frames (0 by default: the frame of the refresh step;
+1: the frame of the previous refresh, 100 ms older), Gaussian noise, clipping to [near, far] (misses
+read as far), and normalisation to [-0.5, 0.5];
 optionally what a real D435i adds (``artifacts``: pixels without a return, holes, noise growing with
 distance, dropped and blank frames; :mod:`vmts.sensors.depth_artifacts`).
 """
@@ -62,8 +63,14 @@ class DepthCameraCfg:
     """Gaussian depth noise (m)."""
     update_period_steps: int = 5
     """Refresh every this many policy steps (5 -> 10 Hz)."""
-    latency_frames: int = 1
-    """Frames between capture and use (0 or 1)."""
+    latency_frames: int = 0
+    """Refresh periods between capture and use (0 or 1). extreme-parkour holds the previous frame (1);
+    0 is the default here because it is what a D435i gives: at 60 fps a new frame is ready within
+    17 ms of any control step, well inside the 100 ms refresh period. Measured (``docs/students.md``):
+    distilled with 0, three seeds of the student cross the 15 cm step under both actuator models (with
+    1: two of three), and two of three meet every course goal (with 1: one of three); their protocol
+    survival is the same (83% of the teacher's, against 83%). Checkpoints keep the value they were
+    trained with."""
     randomize: bool = True
     """Per-env camera randomization (paper Table "Domain Randomization")."""
     pos_range_mm: tuple[float, float] = (5.0, 10.0)
