@@ -28,6 +28,7 @@ def teachers(tmp_path_factory):
     for method in ("ts_teacher", "vmts_teacher"):
         cfg = _small(preset("smoke"))
         cfg.method, cfg.max_iterations = method, 1
+        cfg.env.depth_camera.latency_frames, cfg.env.depth_camera.width = 1, 8  # unused by a teacher
         t = Trainer(cfg, run_dir=tmp_path_factory.mktemp(method))
         out[method] = str(t.learn())
         t.close()
@@ -63,9 +64,10 @@ def test_teacher_stays_frozen_and_bit_identical(student_run):
 
 def test_a_student_run_trains_for_the_robot(teachers):
     from vmts.sensors.depth_artifacts import D435I
+    from vmts.sensors.depth_camera import DepthCameraCfg
 
     cfg = student_train_cfg("vmts_student", teachers["vmts_teacher"])
-    assert cfg.env.depth_camera.enabled and cfg.env.depth_camera.artifacts == D435I
+    assert cfg.env.depth_camera == DepthCameraCfg(enabled=True, artifacts=D435I)  # not the teacher's camera
     assert cfg.env.depth_camera.artifacts is not D435I  # a copy: flags never edit the module's set
     assert cfg.env.randomization.explicit_pd_prob == 0.5
     assert cfg.env.terrain.max_init_level == cfg.env.terrain.num_levels - 1 == 1

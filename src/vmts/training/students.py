@@ -5,7 +5,8 @@ A student trains on its teacher's env (terrain, rewards, commands, randomization
 that the teacher's weights load strictly and its action head fits the student. Three settings
 differ from the teacher's, for the robot's sake (each flag overrides them):
 
-- the depth camera is on and gives what a real D435i gives (``depth_artifacts.D435I``: invalid
+- the depth camera is on, with the camera's own defaults (a teacher's checkpoint holds camera
+  settings it never used), and gives what a real D435i gives (``depth_artifacts.D435I``: invalid
   pixels, holes, noise growing with depth, late frames, blank stretches of up to 3 s);
 - half of the robots have the motor drivers' explicit PD law (``STUDENT_EXPLICIT_PD_PROB``);
 - robots are spread evenly over every row of the grid and stay there (no curriculum): DAgger
@@ -25,6 +26,7 @@ from typing import TYPE_CHECKING, cast
 
 from vmts.errors import ConfigError
 from vmts.sensors.depth_artifacts import D435I
+from vmts.sensors.depth_camera import DepthCameraCfg
 from vmts.training.checkpoint import (
     CheckpointError,
     check_compatible,
@@ -69,8 +71,8 @@ def student_train_cfg(method: str, teacher_checkpoint: str) -> TrainCfg:
     cfg = TrainCfg(method=method)
     cfg.env = copy.deepcopy(theirs.env)
     cfg.env.num_envs = STUDENT_NUM_ENVS
-    cfg.env.depth_camera.enabled = True
-    cfg.env.depth_camera.artifacts = copy.deepcopy(D435I)
+    # the camera's defaults, not the teacher's unused settings (saved with whatever default its run had)
+    cfg.env.depth_camera = DepthCameraCfg(enabled=True, artifacts=copy.deepcopy(D435I))
     cfg.env.terrain.max_init_level = cfg.env.terrain.num_levels - 1
     cfg.env.terrain.curriculum = False
     if cfg.env.sim.backend == "mujoco_cpu":
