@@ -11,7 +11,7 @@ from vmts.sensors.height_map import HeightMapCfg, grid_points, height_map, scan_
 from vmts.sim.scene import build_tile_models
 from vmts.sim.worlds import array_names, layout_key
 from vmts.terrain import TERRAIN_TYPES, TerrainCfg, TileTerrain, validate_terrain_cfg
-from vmts.terrain.curriculum import update_levels
+from vmts.terrain.curriculum import initial_levels, update_levels
 from vmts.terrain.generator import column_types, generate_tiles
 from vmts.terrain.tile import MIN_Z_RANGE_M
 
@@ -198,6 +198,8 @@ def test_bad_terrain_values():
         validate_terrain_cfg(rough)
     with pytest.raises(ValueError, match="unknown terrain kind 'moon'"):
         validate_terrain_cfg(TerrainCfg(kind="moon"))
+    with pytest.raises(ValueError, match=r"init_levels must be one of \('random', 'even'\), got 'sorted'"):
+        validate_terrain_cfg(TerrainCfg(init_levels="sorted"))
 
 
 def test_physics_collides_with_every_tile_where_the_height_query_says(world):
@@ -424,3 +426,32 @@ def test_height_noise_is_the_actors_only_and_within_its_half_width():
 def test_negative_or_nan_height_map_noise_is_refused(field, value):
     with pytest.raises(ValueError, match=rf"env.height_map.{field} must be a half-width >= 0 m, got {value}"):
         _slope_env(**{field: value})
+
+
+def test_initial_levels_even_deals_each_type_over_the_rows():
+    types = torch.tensor([0, 0, 0, 1, 1, 0, 1])  # type 0: robots 0, 1, 2, 5; type 1: robots 3, 4, 6
+    offsets = torch.randint(0, 3, (2,), generator=torch.Generator().manual_seed(5))
+    got = initial_levels(types, 2, "even", torch.Generator().manual_seed(5))
+    a, b = offsets.tolist()  # each type's first row; then in turn over rows 0, 1, 2
+    assert got.tolist() == [a, (a + 1) % 3, (a + 2) % 3, b, (b + 1) % 3, a, (b + 2) % 3]
+    with pytest.raises(ValueError, match="init_levels must be one of .*, got 'sorted'"):
+        initial_levels(types, 2, "sorted", torch.Generator())
+
+
+def test_initial_levels_even_balances_rows_and_random_is_legged_gyms_draw():
+    types = torch.arange(256) * 20 // 256 % 7  # ~36 robots per type, in runs of ~13 (a column each)
+    even = initial_levels(types, 9, "even", torch.Generator().manual_seed(2))
+    for t in range(7):
+        counts = torch.bincount(even[types == t], minlength=10)
+        assert int(counts.max() - counts.min()) <= 1, (t, counts.tolist())
+    drawn = initial_levels(types, 9, "random", torch.Generator().manual_seed(2))
+    assert torch.equal(drawn, torch.randint(0, 10, (256,), generator=torch.Generator().manual_seed(2)))
+    spread = [torch.bincount(drawn[types == t], minlength=10) for t in range(7)]
+    assert max(int(c.max() - c.min()) for c in spread) >= 3  # at random, rows of one type differ by several
+
+
+def test_tile_terrain_places_robots_evenly():
+    cfg = small_cfg(proportions={"plane": 1.0, "stairs_up": 1.0}, init_levels="even", max_init_level=2)
+    terrain = TileTerrain(cfg, 12, "cpu", torch.Generator().manual_seed(0))
+    for t in terrain.terrain_type().unique():
+        assert torch.bincount(terrain.levels[terrain.terrain_type() == t], minlength=3).tolist() == [2, 2, 2]

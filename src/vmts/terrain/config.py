@@ -9,6 +9,9 @@ from vmts.errors import ConfigError
 from vmts.terrain.tile_types import TERRAIN_TYPES, TileTypesCfg
 from vmts.validation import check_once
 
+INIT_LEVELS = ("random", "even")
+"""How robots are first placed on the rows (``TerrainCfg.init_levels``)."""
+
 DEFAULT_SHARES: dict[str, float] = {
     "plane": 0.1,
     "slope_up": 0.1,
@@ -75,6 +78,11 @@ class TerrainCfg:
     max_init_level: int | None = None
     """Initial levels are drawn from 0 .. max_init_level; None = min(5, num_levels - 1) (legged_gym
     starts robots on the lower 6 of its 10 rows)."""
+
+    init_levels: str = "random"
+    """How robots are first placed on rows 0 .. ``init_level_cap``: ``random`` (each row drawn
+    uniformly, legged_gym) or ``even`` (each type's robots dealt out over the rows in turn: counts
+    per row differ by at most one; the student runs', whose robots stay on their rows)."""
 
     @property
     def init_level_cap(self) -> int:
@@ -153,6 +161,8 @@ def validate_terrain_cfg(cfg: TerrainCfg) -> TerrainCfg:
             f"terrain.max_init_level must be None or an integer in [0, num_levels - 1 = {cfg.num_levels - 1}], "
             f"got {cfg.max_init_level!r}"
         )
+    if cfg.init_levels not in INIT_LEVELS:
+        raise ConfigError(f"terrain.init_levels must be one of {INIT_LEVELS}, got {cfg.init_levels!r}")
     if cfg.difficulties and (
         len(cfg.difficulties) != cfg.num_levels
         or not all(isinstance(d, int | float) and 0.0 <= d <= 1.0 for d in cfg.difficulties)

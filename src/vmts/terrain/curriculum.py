@@ -37,6 +37,8 @@ from __future__ import annotations
 
 import torch
 
+from vmts.terrain.config import INIT_LEVELS
+
 
 def command_progress(delta_xy_w: torch.Tensor, yaw: torch.Tensor, command_xy_b: torch.Tensor) -> torch.Tensor:
     """[N] progress (m) of one step along the commanded direction.
@@ -121,3 +123,36 @@ def update_levels(
         random = torch.randint(0, num_levels, new.shape, generator=generator, device=new.device)
         new = torch.where(solved, random, new)
     return torch.clamp(new, min=0)
+
+
+def initial_levels(
+    types: torch.Tensor, top: int, how: str, generator: torch.Generator, num_types: int | None = None
+) -> torch.Tensor:
+    """[N] the robots' first rows, each in 0 .. ``top``.
+
+    - ``random``: each robot's row drawn uniformly and independently (legged_gym);
+    - ``even``: the robots of each terrain type dealt out over the rows in turn, in env order, from
+      a row drawn per type: a type's rows then hold counts that differ by at most one. A run whose
+      robots stay on their rows (no curriculum) trains on every row alike; drawn at random, 26
+      robots of a type over 10 rows leave some rows empty and others with five or six.
+
+    Args:
+        types: [N] terrain type index of each robot's column (env order).
+        top: the highest initial row (``TerrainCfg.init_level_cap``).
+        how: one of ``INIT_LEVELS``.
+        generator: the draws (rows, or each type's first row).
+        num_types: types the offsets are drawn for (default: ``types.max() + 1``).
+
+    Raises:
+        ValueError: ``how`` is not one of ``INIT_LEVELS``.
+    """
+    rows = top + 1
+    if how == "random":
+        return torch.randint(0, rows, types.shape, generator=generator, device=types.device)
+    if how != "even":
+        raise ValueError(f"init_levels must be one of {INIT_LEVELS}, got {how!r}")
+    n_types = int(types.max()) + 1 if num_types is None else num_types
+    offsets = torch.randint(0, rows, (n_types,), generator=generator, device=types.device)
+    one_hot = torch.nn.functional.one_hot(types, n_types)
+    rank = (one_hot.cumsum(0) * one_hot).sum(1) - 1  # the robot's index among its type's robots
+    return (rank + offsets[types]) % rows

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from vmts.terrain.config import TERRAIN_TYPES, TerrainCfg, validate_terrain_cfg
-from vmts.terrain.curriculum import update_levels
+from vmts.terrain.curriculum import initial_levels, update_levels
 from vmts.terrain.generator import column_types, generate_tiles
 from vmts.terrain.heights import TileHeights, box_raster
 from vmts.terrain.mesh import tile_mesh
@@ -49,8 +49,9 @@ class TileTerrain:
         self.col_types = torch.tensor(column_types(cfg), device=self.device)
         ids = torch.arange(num_envs, device=self.device)
         self.cols = torch.div(ids * cfg.num_cols, num_envs, rounding_mode="floor")
-        top = cfg.init_level_cap
-        self.levels = torch.randint(0, top + 1, (num_envs,), generator=generator, device=self.device)
+        self.levels = initial_levels(
+            self.terrain_type(), cfg.init_level_cap, cfg.init_levels, generator, num_types=self.num_types
+        )
 
     # ------------------------------------------------------------------ MuJoCo
     def add_to_spec(self, spec: mujoco.MjSpec, tile_id: int = 0) -> None:
