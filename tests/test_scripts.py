@@ -1,5 +1,6 @@
 """Every script of benchmarks/ and analysis/ imports against today's package (its main is not run)."""
 
+import argparse
 import importlib.util
 import sys
 from pathlib import Path
@@ -146,3 +147,9 @@ def test_shadow_gap_bins_the_steps_by_the_distance_to_the_first_obstacle(monkeyp
     bins = sg.binned_gap(gaps, 2.0)
     assert [b["steps"] for b in bins] == [1, 2, 0, 1, 1]
     assert [b["gap"] for b in bins] == pytest.approx([0.01, 0.03, None, 0.5, 1.0])
+    along = sg.binned_gap(gaps, 2.0, sg.parse_bins("0:0.5,0.5:3.5"))  # on the obstacle and past it
+    assert [(b["from_m"], b["to_m"], b["steps"]) for b in along] == [(0.0, 0.5, 1), (0.5, 3.5, 1)]
+    assert [b["gap"] for b in along] == pytest.approx([1.0, 9.0])
+    for bad in ("0:0.5,1", "1:0", "a:b"):
+        with pytest.raises(argparse.ArgumentTypeError, match="a bin"):
+            sg.parse_bins(bad)
