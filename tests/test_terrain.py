@@ -431,20 +431,20 @@ def test_negative_or_nan_height_map_noise_is_refused(field, value):
 def test_initial_levels_even_deals_each_type_over_the_rows():
     types = torch.tensor([0, 0, 0, 1, 1, 0, 1])  # type 0: robots 0, 1, 2, 5; type 1: robots 3, 4, 6
     offsets = torch.randint(0, 3, (2,), generator=torch.Generator().manual_seed(5))
-    got = initial_levels(types, 2, "even", torch.Generator().manual_seed(5))
+    got = initial_levels(types, 2, "even", torch.Generator().manual_seed(5), 2)
     a, b = offsets.tolist()  # each type's first row; then in turn over rows 0, 1, 2
     assert got.tolist() == [a, (a + 1) % 3, (a + 2) % 3, b, (b + 1) % 3, a, (b + 2) % 3]
     with pytest.raises(ValueError, match="init_levels must be one of .*, got 'sorted'"):
-        initial_levels(types, 2, "sorted", torch.Generator())
+        initial_levels(types, 2, "sorted", torch.Generator(), 2)
 
 
 def test_initial_levels_even_balances_rows_and_random_is_legged_gyms_draw():
     types = torch.arange(256) * 20 // 256 % 7  # ~36 robots per type, in runs of ~13 (a column each)
-    even = initial_levels(types, 9, "even", torch.Generator().manual_seed(2))
+    even = initial_levels(types, 9, "even", torch.Generator().manual_seed(2), 7)
     for t in range(7):
         counts = torch.bincount(even[types == t], minlength=10)
         assert int(counts.max() - counts.min()) <= 1, (t, counts.tolist())
-    drawn = initial_levels(types, 9, "random", torch.Generator().manual_seed(2))
+    drawn = initial_levels(types, 9, "random", torch.Generator().manual_seed(2), 7)
     assert torch.equal(drawn, torch.randint(0, 10, (256,), generator=torch.Generator().manual_seed(2)))
     spread = [torch.bincount(drawn[types == t], minlength=10) for t in range(7)]
     assert max(int(c.max() - c.min()) for c in spread) >= 3  # at random, rows of one type differ by several

@@ -125,9 +125,7 @@ def update_levels(
     return torch.clamp(new, min=0)
 
 
-def initial_levels(
-    types: torch.Tensor, top: int, how: str, generator: torch.Generator, num_types: int | None = None
-) -> torch.Tensor:
+def initial_levels(types: torch.Tensor, top: int, how: str, generator: torch.Generator, num_types: int) -> torch.Tensor:
     """[N] the robots' first rows, each in 0 .. ``top``.
 
     - ``random``: each robot's row drawn uniformly and independently (legged_gym);
@@ -141,7 +139,7 @@ def initial_levels(
         top: the highest initial row (``TerrainCfg.init_level_cap``).
         how: one of ``INIT_LEVELS``.
         generator: the draws (rows, or each type's first row).
-        num_types: types the offsets are drawn for (default: ``types.max() + 1``).
+        num_types: types the offsets are drawn for (every index of ``types`` is below it).
 
     Raises:
         ValueError: ``how`` is not one of ``INIT_LEVELS``.
@@ -151,8 +149,7 @@ def initial_levels(
         return torch.randint(0, rows, types.shape, generator=generator, device=types.device)
     if how != "even":
         raise ValueError(f"init_levels must be one of {INIT_LEVELS}, got {how!r}")
-    n_types = int(types.max()) + 1 if num_types is None else num_types
-    offsets = torch.randint(0, rows, (n_types,), generator=generator, device=types.device)
-    one_hot = torch.nn.functional.one_hot(types, n_types)
+    offsets = torch.randint(0, rows, (num_types,), generator=generator, device=types.device)
+    one_hot = torch.nn.functional.one_hot(types, num_types)
     rank = (one_hot.cumsum(0) * one_hot).sum(1) - 1  # the robot's index among its type's robots
     return (rank + offsets[types]) % rows

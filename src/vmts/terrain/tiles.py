@@ -50,7 +50,7 @@ class TileTerrain:
         ids = torch.arange(num_envs, device=self.device)
         self.cols = torch.div(ids * cfg.num_cols, num_envs, rounding_mode="floor")
         self.levels = initial_levels(
-            self.terrain_type(), cfg.init_level_cap, cfg.init_levels, generator, num_types=self.num_types
+            self.terrain_type(), cfg.init_level_cap, cfg.init_levels, generator, self.num_types
         )
 
     # ------------------------------------------------------------------ MuJoCo
