@@ -14,10 +14,18 @@
 #   METHOD=vmts_student TEACHER=... ARGS="--student.num-learning-epochs 2" \
 #     OUT=results/students/recipe/vmts_student_e2 EXPERIMENT=vmts_student_e2 \
 #     experiments/background.sh vmts_student_e2 experiments/recipe.sh
+# ITERATIONS: train to that many iterations instead of for MINUTES (a run given another's samples on a
+# machine of another speed); sittings stopped early go on to it.
+#   ITERATIONS=1290 ARGS="--env.seed 1" OUT=... EXPERIMENT=... experiments/background.sh ... experiments/recipe.sh
 set -eu
 cd "$(dirname "$0")/.."
 METHOD=${METHOD:-vmts_teacher}
-MINUTES=${MINUTES:-120}
+ITERATIONS=${ITERATIONS:-}
+case $ITERATIONS in
+  "") MINUTES=${MINUTES:-120} ;;
+  *[!0-9]* | 0*) echo "recipe.sh: ITERATIONS must be a positive whole number, got '$ITERATIONS'" >&2; exit 2 ;;
+  *) MINUTES=${MINUTES:-0} ;;
+esac
 TEACHER=${TEACHER:-}
 INIT=${INIT:-}
 EXPERIMENT=${EXPERIMENT:-$METHOD}
@@ -38,7 +46,7 @@ last=$(newest)
 if [ -z "$last" ]; then
   before=$(ls -d logs/recipe/"$EXPERIMENT"/*/ 2> /dev/null || true)
   status=0
-  $VMTS train "${START[@]}" ${EXTRA[@]+"${EXTRA[@]}"} --max-iterations 100000 --max-minutes "$MINUTES" \
+  $VMTS train "${START[@]}" ${EXTRA[@]+"${EXTRA[@]}"} --max-iterations "${ITERATIONS:-100000}" --max-minutes "$MINUTES" \
     --log-root logs/recipe --experiment "$EXPERIMENT" || status=$?
   # a run stopped by a signal (experiments/stop.sh: 143; Ctrl-C: 130; SIGHUP: 129) is kept, and the next
   # sitting resumes it; any other failure ends here
@@ -48,6 +56,11 @@ if [ -z "$last" ]; then
   mkdir -p "$OUT"
   cp -r "$run"/* "$OUT"/
   [ "$status" = 0 ] || exit "$status"
+elif [ -n "$ITERATIONS" ]; then
+  reached=$(basename "$last" .pt | sed 's/model_//')
+  if [ "$reached" -lt "$ITERATIONS" ]; then
+    $VMTS train --resume "$last" --max-iterations "$ITERATIONS" --max-minutes 0
+  fi
 else
   # the minutes left: the run's own clock is the last wall_s of its metrics.csv
   spent=$(python3 -c "
