@@ -221,3 +221,32 @@ def test_sim2sim_ages_a_teachers_map_and_refuses_a_bad_timing(policy_exports, tm
     capsys.readouterr()
     assert main([*args, "--teacher-map-timing", "0", "1", "--output", str(tmp_path)]) == 2
     assert "expected a period >= 1" in capsys.readouterr().err
+
+
+def test_sim2sim_tells_a_teacher_another_friction_and_refuses_a_bad_one(policy_exports, tmp_path, monkeypatch, capsys):
+    import vmts.deploy.sim2sim as s2s
+
+    told = []
+    real = s2s.privileged_inputs
+
+    def spy(spec, course, data, foot_force_n, friction, *args):
+        got = real(spec, course, data, foot_force_n, friction, *args)
+        told.append(float(got["physics_params"][4]))  # the friction term of the teacher's input
+        return got
+
+    monkeypatch.setattr(s2s, "privileged_inputs", spy)
+    _, folder = policy_exports["vmts_teacher"]
+    args = ["sim2sim", "--policy", str(folder), "--course", "flat", "--duration-s", "0.2", "--no-video"]
+    assert main([*args, "--output", str(tmp_path / "scene")]) == 0
+    assert json.loads((tmp_path / "scene" / "flat_servo.json").read_text())["teacher_friction"] == told[0] == 1.0
+    told.clear()
+    assert main([*args, "--teacher-friction", "0.3", "--output", str(tmp_path / "told")]) == 0
+    assert told == pytest.approx([0.3] * 10)
+    assert json.loads((tmp_path / "told" / "flat_servo.json").read_text())["teacher_friction"] == 0.3
+    capsys.readouterr()
+    assert main([*args, "--teacher-friction", "-0.5", "--output", str(tmp_path / "bad")]) == 2
+    assert "--teacher-friction -0.5: expected a friction coefficient" in capsys.readouterr().err
+    _, blind = policy_exports["blind"]
+    bad = ["sim2sim", "--policy", str(blind), "--teacher-friction", "0.3", "--no-video", "--output", str(tmp_path / "b")]
+    assert main(bad) == 2
+    assert "is a teacher" in capsys.readouterr().err

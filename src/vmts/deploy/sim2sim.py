@@ -109,6 +109,10 @@ class Sim2SimCfg:
     teacher_map: str = "course"
     """A teacher's height map: ``course`` (the ground's heights under its grid) or ``flat`` (level
     ground at the height under the base everywhere: the teacher's map ablated, as a camera covered)."""
+    teacher_friction: float = 0.0
+    """The friction coefficient a teacher is told (its ``physics_params`` input), the scene's physics
+    unchanged; 0: the scene's own (the feet's contact friction). Asks what a teacher does on ground it
+    believes more or less slippery than it is: the behaviours a student, which is never told, averages."""
 
 
 def check_sim2sim_cfg(cfg: Sim2SimCfg) -> list[Course]:
@@ -133,6 +137,10 @@ def check_sim2sim_cfg(cfg: Sim2SimCfg) -> list[Course]:
         )
     if cfg.teacher_map not in TEACHER_MAPS:
         raise ConfigError(f"--teacher-map {cfg.teacher_map!r}: expected one of {list(TEACHER_MAPS)}")
+    if not (math.isfinite(cfg.teacher_friction) and cfg.teacher_friction >= 0):
+        raise ConfigError(
+            f"--teacher-friction {cfg.teacher_friction!r}: expected a friction coefficient > 0 (0 = the scene's)"
+        )
     names = SHIPPED if cfg.course == "all" else (cfg.course,)
     return [load_course(n) for n in names]
 
@@ -308,7 +316,7 @@ def run_course(
     kp, kd, effort = meta.kp, meta.kd, meta.effort_limit_n_m
     teacher = PrivilegedSpec.of_policy(meta) if meta.privileged_terms else None
     shadow_teacher = PrivilegedSpec.of_policy(shadow.meta) if shadow and shadow.meta.privileged_terms else None
-    friction = contact_friction(model)
+    friction = cfg.teacher_friction or contact_friction(model)
     held_map, shadow_map = HeldMap(*cfg.teacher_map_timing), HeldMap(*cfg.teacher_map_timing)
     foot_force = np.zeros(2)  # the feet's highest normal force over the last policy step (N)
     force_adr = [model.sensor(f"{foot}_force").adr[0] for foot in FOOT_NAMES]
@@ -439,6 +447,7 @@ def run_course(
         "invalid_pixel_prob": cfg.invalid_pixel_prob,
         "teacher_map": cfg.teacher_map if teacher is not None else None,
         "teacher_map_timing": list(cfg.teacher_map_timing) if teacher is not None else None,
+        "teacher_friction": friction if teacher is not None or shadow_teacher is not None else None,
         "swing_apexes": [[round(x, 3), round(a, 4)] for x, a in apexes],
         "shadow": None if shadow is None else {"policy": str(shadow.meta.path.parent), **gap_split(gaps, obstacles)},
         "shadow_gap": [[round(x, 3), round(g, 5)] for x, g in gaps],
@@ -545,6 +554,11 @@ def sim2sim(cfg: Sim2SimCfg) -> list[dict]:
         raise ConfigError(
             f"--teacher-map {cfg.teacher_map!r} --teacher-map-timing {list(cfg.teacher_map_timing)}: "
             f"neither the policy in {cfg.policy!r} nor a shadow reads a height map"
+        )
+    if cfg.teacher_friction and not any(r is not None and r.meta.privileged_terms for r in (runner, shadow)):
+        raise ConfigError(
+            f"--teacher-friction {cfg.teacher_friction!r}: neither the policy in {cfg.policy!r} nor a shadow "
+            "is a teacher (none is told the friction)"
         )
     out = output_folder(cfg)
     check_folder(out, "--output")
