@@ -247,6 +247,5 @@ def test_sim2sim_tells_a_teacher_another_friction_and_refuses_a_bad_one(policy_e
     assert main([*args, "--teacher-friction", "-0.5", "--output", str(tmp_path / "bad")]) == 2
     assert "--teacher-friction -0.5: expected a friction coefficient" in capsys.readouterr().err
     _, blind = policy_exports["blind"]
-    bad = ["sim2sim", "--policy", str(blind), "--teacher-friction", "0.3", "--no-video", "--output", str(tmp_path / "b")]
-    assert main(bad) == 2
+    assert main(["sim2sim", "--policy", str(blind), "--teacher-friction", "0.3", "--output", str(tmp_path / "b")]) == 2
     assert "is a teacher" in capsys.readouterr().err
