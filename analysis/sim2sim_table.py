@@ -1,7 +1,7 @@
 """``vmts sim2sim`` of policies on every shipped course, both actuator models, and a blank depth stream.
 
 Run:  python analysis/sim2sim_table.py [--policies "LABEL=model_N.pt" ...] [--trials 3] [--out DIR]
-          [--invalid-pixel-prob P] [--covered]
+          [--invalid-pixel-prob P] [--covered] [--course NAME] [--teacher-frictions F ...]
 
 Exports each checkpoint, runs ``vmts sim2sim --course all --actuator A --trials T`` for A in servo
 and pd_1khz (depth from MuJoCo's renderer; ``--depth raycast`` without OpenGL), and for a policy with
@@ -10,7 +10,10 @@ a camera ``--course flat`` with ``--blank-depth-s 2 4`` (2 s without a single va
 distance, velocity error, foot clearance and swing apexes over the trials, beside the per-trial
 JSONs. ``--invalid-pixel-prob P`` runs every course again with that share of each frame's pixels sent
 as 0; ``--covered`` again with no depth at all (a camera policy as a blind one), or for a teacher
-with a height map of flat ground (``--teacher-map flat``). A teacher walks on the scene's truth.
+with a height map of flat ground (``--teacher-map flat``). A teacher walks on the scene's truth;
+``--teacher-frictions F ...`` runs it again told each friction coefficient F instead of the scene's
+(``--teacher-friction``: what it does on ground it believes more or less slippery). ``--course``: one
+course instead of all.
 """
 
 from __future__ import annotations
@@ -69,6 +72,14 @@ def main() -> None:
         action="store_true",
         help="also every course with no depth at all (camera policies) or a map of flat ground (teachers)",
     )
+    ap.add_argument("--course", default="all", help="a shipped course, or all of them")
+    ap.add_argument(
+        "--teacher-frictions",
+        type=float,
+        nargs="*",
+        default=[],
+        help="teachers: also each course told each of these friction coefficients",
+    )
     args = ap.parse_args()
     policies = dict(p.split("=", 1) for p in args.policies)
     t0 = time.perf_counter()
@@ -86,20 +97,24 @@ def main() -> None:
         meta = json.loads((export / "policy.json").read_text())
         has_camera = meta.get("depth") is not None
         # (actuator, courses, extra options, subfolder, what the row's label adds)
-        sittings = [(a, "all", (), "", "") for a in ACTUATORS]
+        sittings = [(a, args.course, (), "", "") for a in ACTUATORS]
         if has_camera:
             blank = ("--blank-depth-s", *BLANK_S)
             sittings += [(a, "flat", blank, "blank", f", no depth {BLANK_S[0]}-{BLANK_S[1]} s") for a in ACTUATORS]
             if args.invalid_pixel_prob > 0:
                 bad = ("--invalid-pixel-prob", str(args.invalid_pixel_prob))
                 what = f", {args.invalid_pixel_prob:.0%} invalid px"
-                sittings += [(a, "all", bad, "invalid", what) for a in ACTUATORS]
+                sittings += [(a, args.course, bad, "invalid", what) for a in ACTUATORS]
             if args.covered:
                 covered = ("--blank-depth-s", "0", "1000")
-                sittings += [(a, "all", covered, "covered", ", camera covered") for a in ACTUATORS]
+                sittings += [(a, args.course, covered, "covered", ", camera covered") for a in ACTUATORS]
         if args.covered and "height_map" in meta.get("privileged", {}):  # a teacher: its map of flat ground
             flat = ("--teacher-map", "flat")
-            sittings += [(a, "all", flat, "flat_map", ", map flat") for a in ACTUATORS]
+            sittings += [(a, args.course, flat, "flat_map", ", map flat") for a in ACTUATORS]
+        if meta.get("privileged"):  # a teacher: told other frictions than the scene's
+            for f in args.teacher_frictions:
+                told = ("--teacher-friction", str(f))
+                sittings += [(a, args.course, told, f"friction_{f:g}", f", told friction {f:g}") for a in ACTUATORS]
         for actuator, courses, extra, sub, suffix in sittings:
             where = folder / sub if sub else folder
             cmd = [*VMTS, "sim2sim", "--policy", str(export), "--course", courses, "--actuator", actuator]
