@@ -24,7 +24,7 @@ ITERATIONS=${ITERATIONS:-}
 case $ITERATIONS in
   "") MINUTES=${MINUTES:-120} ;;
   *[!0-9]* | 0*) echo "recipe.sh: ITERATIONS must be a positive whole number, got '$ITERATIONS'" >&2; exit 2 ;;
-  *) MINUTES=${MINUTES:-0} ;;
+  *) MINUTES=0 ;; # every sitting goes on to ITERATIONS, however long it takes
 esac
 TEACHER=${TEACHER:-}
 INIT=${INIT:-}
