@@ -16,6 +16,9 @@ Also not the paper's and off by default: ``terrain_loss_weights`` weighs each ro
 its terrain category t_p, the weights normalised to a mean of 1 over the step's robots, so that
 the gradient leans towards the terrains it names at the same loss scale; the logged behaviour loss
 stays the unweighted MSE, comparable across runs.
+Also not the paper's and off by default (``rl_coef`` = 0): the student's own return, PPO's clipped
+surrogate on its sampled actions with a critic on the privileged observations started from the
+teacher's (:mod:`vmts.algorithms.student_rl`), added as ``rl_coef`` x L_clip.
 Gradients are accumulated over ``gradient_length`` steps (truncated backpropagation through time),
 as in rsl_rl. The teacher never receives a gradient and is never updated.
 
@@ -32,10 +35,13 @@ from typing import Any, cast
 
 import torch
 from rsl_rl.algorithms import Distillation
+from rsl_rl.env import VecEnv
+from rsl_rl.models import MLPModel
 from tensordict import TensorDict
 from torch import nn
 
 from vmts.algorithms.barlow_twins import DEFAULT_LAMBDA, barlow_twins_loss
+from vmts.algorithms.student_rl import StudentReturns
 from vmts.errors import ConfigError
 from vmts.policies.held_frames import encode_held_frames
 
@@ -58,6 +64,12 @@ class BarlowTwinsDistillation(Distillation):
         terrain_loss_weights: the weight of the behaviour loss of a robot on each terrain category,
             in category order (None: every robot alike); each >= 0 and not all 0.
         terrain_group: the observation group of the one-hot terrain category [B, C] they index.
+        rl_coef: weight of the student's PPO surrogate (0: none, the paper's loss); > 0 needs
+            ``rollout_noise``, no teacher-driven robots, and a critic (:meth:`attach_critic`, which
+            :meth:`construct_algorithm` does from a ``critic`` block).
+        rl_gamma: its discount per step.
+        rl_lam: its GAE lambda.
+        rl_clip: its ratio clipping range.
         *args, **kwargs: rsl_rl's ``Distillation`` arguments.
     """
 
@@ -78,10 +90,27 @@ class BarlowTwinsDistillation(Distillation):
         height_map_group: str = "height_map",
         terrain_loss_weights: Sequence[float] | None = None,
         terrain_group: str = "terrain_type",
+        rl_coef: float = 0.0,
+        rl_gamma: float = 0.99,
+        rl_lam: float = 0.95,
+        rl_clip: float = 0.2,
         **kwargs,
     ) -> None:
         super().__init__(*args, **kwargs)
         self.rollout_noise = bool(rollout_noise)
+        if not rl_coef >= 0:
+            raise ConfigError(f"rl_coef must be >= 0, got {rl_coef!r}")
+        if rl_coef > 0 and not rollout_noise:
+            raise ConfigError(f"rl_coef {rl_coef!r} needs the student to sample its actions (rollout_noise)")
+        if rl_coef > 0 and teacher_rollout_fraction > 0:
+            raise ConfigError(
+                f"rl_coef {rl_coef!r} needs the student to drive every robot, got teacher_rollout_fraction "
+                f"{teacher_rollout_fraction!r}"
+            )
+        self.rl_coef = float(rl_coef)
+        self.rl_settings = {"gamma": rl_gamma, "lam": rl_lam, "clip": rl_clip}
+        self.returns: StudentReturns | None = None
+        """The critic and rollout buffers of the RL term (None without it)."""
         if not 0.0 <= teacher_rollout_fraction <= 1.0:
             raise ConfigError(f"teacher_rollout_fraction must be in [0, 1], got {teacher_rollout_fraction!r}")
         self.teacher_rollout_fraction = float(teacher_rollout_fraction)
@@ -114,6 +143,50 @@ class BarlowTwinsDistillation(Distillation):
         for p in self.teacher.parameters():
             p.requires_grad_(False)
 
+    @staticmethod
+    def construct_algorithm(obs: TensorDict, env: VecEnv, cfg: dict, device: str) -> BarlowTwinsDistillation:
+        """rsl_rl's construction, then the critic of a ``critic`` block (its ``obs_groups`` and ``MLPModel`` settings).
+
+        Raises:
+            ConfigError: ``rl_coef`` > 0 without a ``critic`` block, or a block without it.
+        """
+        critic_cfg = dict(cfg.pop("critic", None) or {})
+        alg = cast("BarlowTwinsDistillation", Distillation.construct_algorithm(obs, env, cfg, device))
+        if bool(critic_cfg) != (alg.rl_coef > 0):
+            raise ConfigError(
+                f"a critic block goes with rl_coef > 0 and only then; got rl_coef {alg.rl_coef!r} and "
+                f"{'a' if critic_cfg else 'no'} critic block"
+            )
+        if critic_cfg:
+            groups = {"critic": list(critic_cfg.pop("obs_groups", ["critic"]))}
+            alg.attach_critic(MLPModel(obs, groups, "critic", 1, **critic_cfg), env.num_envs, env.num_actions)
+        return alg
+
+    def attach_critic(self, critic: nn.Module, num_envs: int, num_actions: int) -> None:
+        """Give the RL term its critic V(o) (one output) and buffers for rollouts of ``num_envs`` robots."""
+        self.returns = StudentReturns(
+            critic,
+            self.storage.num_transitions_per_env,
+            num_envs,
+            num_actions,
+            learning_rate=self.learning_rate,
+            max_grad_norm=self.max_grad_norm or 0.0,
+            device=self.device,
+            **self.rl_settings,
+        )
+
+    def init_critic_from(self, teacher_checkpoint: dict) -> None:
+        """Start the RL term's critic from the teacher checkpoint's (``critic_state_dict``; a no-op without the term).
+
+        Raises:
+            ConfigError: the checkpoint holds no critic.
+        """
+        if self.returns is None:
+            return
+        if "critic_state_dict" not in teacher_checkpoint:
+            raise ConfigError("the student's RL term starts its critic from the teacher's; the checkpoint has none")
+        self.returns.critic.load_state_dict(teacher_checkpoint["critic_state_dict"], strict=True)
+
     def act(self, obs: TensorDict) -> torch.Tensor:
         """[B, A] the actions that move the robots: the student's, or the teacher's where it drives.
 
@@ -122,6 +195,8 @@ class BarlowTwinsDistillation(Distillation):
         on every robot, so its memory follows the path of each, the teacher's included.
         """
         student = self.student(obs, stochastic_output=self.rollout_noise).detach()
+        if self.returns is not None:
+            self.returns.record_action(obs, student, self.student.output_mean, self.student.output_std)
         teacher = self.teacher(obs).detach()
         if self.teacher_rollout_fraction > 0:
             student = torch.where(self._teacher_drives(student.shape[0], student.device)[:, None], teacher, student)
@@ -140,10 +215,30 @@ class BarlowTwinsDistillation(Distillation):
             self.teacher_drives = mask.to(device)
         return self.teacher_drives
 
+    def process_env_step(
+        self, obs: TensorDict, rewards: torch.Tensor, dones: torch.Tensor, extras: dict[str, torch.Tensor]
+    ) -> None:
+        """rsl_rl's, and the step's rewards and ends for the RL term."""
+        if self.returns is not None:
+            self.returns.record_step(rewards, dones, extras)
+        super().process_env_step(obs, rewards, dones, extras)
+
+    def compute_returns(self, obs: TensorDict) -> None:
+        """The RL term's advantages (rsl_rl's distillation has none to compute)."""
+        if self.returns is not None:
+            self.returns.compute_returns(obs)
+
     def update(self) -> dict[str, float]:
-        """One pass over the rollout; returns the mean behaviour loss and Barlow Twins parts."""
+        """One pass over the rollout; returns the mean behaviour loss and the other terms' parts."""
         self.num_updates += 1
-        sums = {"behavior": 0.0, "barlow_twins": 0.0, "bt_on_diagonal": 0.0, "bt_off_diagonal": 0.0, "height_map": 0.0}
+        sums = {
+            "behavior": 0.0,
+            "barlow_twins": 0.0,
+            "bt_on_diagonal": 0.0,
+            "bt_off_diagonal": 0.0,
+            "height_map": 0.0,
+            "rl_surrogate": 0.0,
+        }
         count = 0
         loss: torch.Tensor | float = 0.0
         for _ in range(self.num_learning_epochs):
@@ -178,6 +273,10 @@ class BarlowTwinsDistillation(Distillation):
                         recon = nn.functional.mse_loss(self.student.decode_height_map(), target)
                         step_loss = step_loss + self.height_map_coef * recon
                         sums["height_map"] += recon.item()
+                    if self.returns is not None:
+                        surrogate = self.returns.surrogate(i, storage.actions[i], actions)
+                        step_loss = step_loss + self.rl_coef * surrogate
+                        sums["rl_surrogate"] += surrogate.item()
                     loss = loss + step_loss
                     sums["behavior"] += behavior.item()
                     count += 1
@@ -190,13 +289,42 @@ class BarlowTwinsDistillation(Distillation):
         self.last_hidden_states = (self.student.get_hidden_state(), self.teacher.get_hidden_state())
         self.student.detach_hidden_state()
         self.student.update_normalization(self.storage.observations.flatten(0, 1))
+        value_loss = None if self.returns is None else self.returns.update_critic(self.storage.observations)
         self.storage.clear()
         out = {k: v / max(count, 1) for k, v in sums.items()}
+        if value_loss is None:
+            out.pop("rl_surrogate")
+        else:
+            out["value_function"] = value_loss
         if self.bt_coef == 0:
             for k in ("barlow_twins", "bt_on_diagonal", "bt_off_diagonal"):
                 out.pop(k)
         if self.height_map_coef == 0:
             out.pop("height_map")
+        return out
+
+    def save(self) -> dict:
+        """rsl_rl's parts, and the RL term's critic and its optimizer."""
+        saved = super().save()
+        if self.returns is not None:
+            saved["critic_state_dict"] = self.returns.critic.state_dict()
+            saved["critic_optimizer_state_dict"] = self.returns.optimizer.state_dict()
+        return saved
+
+    def load(self, loaded_dict: dict, load_cfg: dict | None, strict: bool) -> bool:
+        """rsl_rl's, and the RL term's critic wherever the student loads (its optimizer with the student's).
+
+        Raises:
+            ConfigError: the student loads from a checkpoint without the term's critic.
+        """
+        out = super().load(loaded_dict, load_cfg, strict)
+        loads_student = "student_state_dict" in loaded_dict if load_cfg is None else load_cfg.get("student")
+        if self.returns is not None and loads_student:
+            if "critic_state_dict" not in loaded_dict:
+                raise ConfigError("this run has the student's RL term (rl_coef > 0); its checkpoint has no critic")
+            self.returns.critic.load_state_dict(loaded_dict["critic_state_dict"], strict=strict)
+            if (load_cfg is None or load_cfg.get("optimizer")) and "critic_optimizer_state_dict" in loaded_dict:
+                self.returns.optimizer.load_state_dict(loaded_dict["critic_optimizer_state_dict"])
         return out
 
     def _terrain_weighted_mse(self, actions: torch.Tensor, labels: torch.Tensor, obs: TensorDict) -> torch.Tensor:

@@ -33,8 +33,9 @@ def save_checkpoint(path: str | Path, payload: dict) -> None:
     os.replace(tmp, path)
 
 
-SLIM_DROPS = ("optimizer_state_dict",)
-"""What :func:`slim_checkpoint` removes: what only resuming a run needs (Adam's moments are 2/3 of a file)."""
+SLIM_DROPS = ("optimizer_state_dict", "critic_optimizer_state_dict")
+"""What :func:`slim_checkpoint` removes: what only resuming a run needs (Adam's moments are 2/3 of a file;
+the second is the optimizer of a student's RL critic)."""
 
 
 def slim_checkpoint(path: str | Path, output: str | Path | None = None) -> tuple[int, int]:

@@ -125,6 +125,13 @@ class StudentCfg:
     the states where the teacher's path goes, further up the stairs than its own falls let it. Every
     state is labelled by the teacher and learned from alike. 0 (the default): the student drives every
     robot; a 60-min student at 0.25 survived the protocol less (51.4 s against 59.8, docs/students.md)."""
+    rl_coef: float = 0.0
+    """Weight of the student's own PPO surrogate beside the imitation loss: its sampled actions scored
+    by their advantages under the rewards of its teacher's env, with a critic on the privileged
+    observations started from the teacher's (DAPG's and teacher-guided RL's mixture of imitation and
+    policy gradient; ``vmts.algorithms.student_rl``). Not the paper's; 0 (the default): imitation only.
+    Needs ``rollout_noise`` and ``teacher_rollout_fraction`` 0; the discount, lambda and clip range
+    are the teacher's PPO settings."""
     terrain_loss_weights: dict[str, float] = field(default_factory=dict)
     """Weight of the action-imitation loss of the robots on each terrain category, by its name in
     ``env.terrain_categories``' map (``paper``: plane, slope, rough, stairs, the last with the
@@ -367,6 +374,14 @@ def _check_student(st: StudentCfg) -> None:
             raise ConfigError(f"student.{name} must be >= 0, got {getattr(st, name)!r}")
     if not 0 <= st.teacher_rollout_fraction <= 1:
         raise ConfigError(f"student.teacher_rollout_fraction must be in [0, 1], got {st.teacher_rollout_fraction!r}")
+    if not st.rl_coef >= 0:
+        raise ConfigError(f"student.rl_coef must be >= 0, got {st.rl_coef!r}")
+    if st.rl_coef > 0 and (not st.rollout_noise or st.teacher_rollout_fraction > 0):
+        raise ConfigError(
+            f"student.rl_coef {st.rl_coef!r} scores the student's own sampled actions: it needs "
+            f"student.rollout_noise (got {st.rollout_noise!r}) and student.teacher_rollout_fraction 0 "
+            f"(got {st.teacher_rollout_fraction!r})"
+        )
     if not st.learning_rate > 0:
         raise ConfigError(f"student.learning_rate must be > 0, got {st.learning_rate!r}")
     if st.lr_schedule not in LR_SCHEDULES:

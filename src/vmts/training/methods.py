@@ -222,6 +222,15 @@ def get_method(name: str) -> Method:
     return METHODS[name]
 
 
+def observed_groups(cfg: TrainCfg) -> tuple[str, ...]:
+    """The observation groups a run of ``cfg`` reads: its method's, and a student's RL critic's (``rl_coef``)."""
+    method = get_method(cfg.method)
+    groups = method.observed_groups
+    if method.is_student and cfg.student.rl_coef > 0:
+        groups = tuple(dict.fromkeys((*groups, *get_method(method.teacher_method).critic_groups)))
+    return groups
+
+
 def apply_method(cfg: TrainCfg) -> TrainCfg:
     """Turn the depth camera on, with the method's frames, for a method whose actor sees depth (in place)."""
     method = get_method(cfg.method)
@@ -264,7 +273,7 @@ def _terrain_loss_weights(cfg: TrainCfg) -> list[float] | None:
 
 def _distillation_cfg(cfg: TrainCfg, method: Method) -> dict:
     st, teacher = cfg.student, get_method(method.teacher_method)
-    return {
+    block: dict = {
         "algorithm": {
             "class_name": method.algorithm,
             "bt_coef": st.bt_coef if method.barlow_twins else 0.0,
@@ -278,6 +287,10 @@ def _distillation_cfg(cfg: TrainCfg, method: Method) -> dict:
             "teacher_rollout_seed": cfg.env.seed,
             "height_map_coef": st.height_map_coef,
             "terrain_loss_weights": _terrain_loss_weights(cfg),
+            "rl_coef": st.rl_coef,
+            "rl_gamma": cfg.ppo.gamma,
+            "rl_lam": cfg.ppo.lam,
+            "rl_clip": cfg.ppo.clip_param,
             "loss_type": "mse",
         },
         "student": method.actor_cfg(cfg),
@@ -286,3 +299,11 @@ def _distillation_cfg(cfg: TrainCfg, method: Method) -> dict:
         "num_steps_per_env": cfg.num_steps_per_env,
         "multi_gpu": None,
     }
+    if st.rl_coef > 0:  # the RL term's critic, the teacher's (sizes and inputs) to start from its weights
+        block["critic"] = {
+            "obs_groups": list(teacher.critic_groups),
+            "hidden_dims": list(cfg.critic_hidden_dims),
+            "activation": "elu",
+            "obs_normalization": cfg.obs_normalization,
+        }
+    return block

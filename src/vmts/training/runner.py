@@ -36,7 +36,7 @@ from vmts.training.code_state import record_code_state
 from vmts.training.config import TrainCfg, validate_train_cfg
 from vmts.training.gate_stats import GateStats
 from vmts.training.lr_schedule import scheduled_learning_rate
-from vmts.training.methods import apply_method, get_method
+from vmts.training.methods import apply_method, get_method, observed_groups
 from vmts.training.metrics_csv import MetricsCsv, metrics_file
 from vmts.training.students import load_teacher
 
@@ -91,7 +91,7 @@ class Trainer:
         resume_data = self._resume_checkpoint(cfg.resume) if cfg.resume else None
         init_data = self._checkpoint_of_method(cfg.init_from) if cfg.init_from and not cfg.resume else None
         env_cfg = cfg.env if rank == 0 else dataclasses.replace(cfg.env, seed=cfg.env.seed + rank)
-        self.env = LocomotionEnv(env_cfg, device=cfg.device, observed_groups=self.method.observed_groups)
+        self.env = LocomotionEnv(env_cfg, device=cfg.device, observed_groups=observed_groups(cfg))
         self.alg = build_algorithm_for(self.env, cfg, self.dist)
         self.iteration = 0
         if resume_data is not None:

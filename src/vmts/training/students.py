@@ -52,8 +52,16 @@ STUDENT_EXPLICIT_PD_PROB = 0.5
 """Share of a student run's robots whose PD law is evaluated explicitly (the motor drivers' law), the
 others' implicitly (the teacher's training): the exported policy is checked under both."""
 
-COPIED_FROM_TEACHER = ("teacher", "actor_hidden_dims", "obs_normalization", "init_noise_std")
-"""Settings a student takes from its teacher's config (so the teacher loads and its head fits)."""
+COPIED_FROM_TEACHER = (
+    "teacher",
+    "actor_hidden_dims",
+    "obs_normalization",
+    "init_noise_std",
+    "critic_hidden_dims",
+    "ppo",
+)
+"""Settings a student takes from its teacher's config (so the teacher loads and its head fits, and the
+critic of the RL term, ``student.rl_coef``, starts from the teacher's with its discount)."""
 
 
 def student_methods() -> list[str]:
@@ -111,6 +119,7 @@ def load_teacher(alg: BarlowTwinsDistillation, env: LocomotionEnv, cfg: TrainCfg
         raise CheckpointError(f"the student's teacher networks differ from {path!r}: {diffs}")
     check_compatible(data, path, m.teacher_method, env, get_method(m.teacher_method).actor_groups)
     alg.load(data, {"teacher": True}, strict=True)
+    alg.init_critic_from(data)  # the RL term's critic, where there is one
     if cfg.student.init_from_teacher:
         cast("DepthStudent", alg.get_policy()).init_head_from(alg.teacher)  # rsl_rl types it as an MLPModel
 
