@@ -14,7 +14,10 @@ Pinto et al. 2018) and starts from the teacher's critic, trained on the same rew
 with r_b = pi(a_b | o_b) / pi_old(a_b | o_b) the ratio of the student's Gaussian at update and at
 collection, and A_b the generalised advantage estimate (Schulman et al. 2016) of the collected
 rollout, normalised over its valid steps. The Gaussian's std is the one the student collected
-with (its teacher's): the surrogate moves the mean only, as the imitation loss does.
+with (its teacher's): the surrogate moves the mean only, as the imitation loss does. With one pass
+over a rollout and one window per rollout (the student's defaults) the update is taken at ratio 1,
+so the surrogate's value is 0, the clip never binds, and its gradient is the policy gradient
+mean_b A_b grad log pi(a_b | o_b); the clip matters from a second pass or window on.
 
 This module holds the pure functions (tested against hand-computed values) and the rollout
 buffers; :class:`~vmts.algorithms.distillation.BarlowTwinsDistillation` calls them.

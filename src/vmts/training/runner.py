@@ -393,6 +393,8 @@ class Trainer:
                 extra += f" BT {losses['barlow_twins']:.3f} (on {on:.3f}, off {off:.2f})"
             if "height_map" in losses:
                 extra += f" height map {losses['height_map']:.3f}"
+            if "rl_surrogate" in losses:
+                extra += f" RL value loss {losses['value_function']:.3f}"  # the surrogate is 0 at ratio 1
         if "Curriculum/terrain_level" in row:
             extra += f" | level {row['Curriculum/terrain_level']:4.2f}"
         ended = not math.isnan(row["mean_reward"])  # no episode ended yet (the first iterations, after --resume)
