@@ -184,3 +184,20 @@ def test_a_student_run_with_the_rl_term_starts_from_the_teachers_critic_logs_and
     slim_checkpoint(tmp_path / "run" / "model_3.pt")
     slim = load_checkpoint(tmp_path / "run" / "model_3.pt")
     assert "critic_optimizer_state_dict" not in slim and "critic_state_dict" in slim
+
+
+def test_a_student_distilled_without_the_term_fine_tunes_with_it_from_the_teachers_critic(teacher, tmp_path):
+    cfg = _student_cfg(teacher, 0.0)
+    cfg.max_iterations = 1
+    t = Trainer(cfg, run_dir=tmp_path / "plain")
+    plain = t.learn()
+    t.close()
+    assert "critic_state_dict" not in load_checkpoint(plain)
+    cfg.student.rl_coef, cfg.init_from = 0.5, str(plain)
+    t = Trainer(cfg, run_dir=tmp_path / "fine_tune")
+    theirs = load_checkpoint(teacher)["critic_state_dict"]
+    assert t.alg.returns is not None
+    for k, v in t.alg.returns.critic.state_dict().items():
+        torch.testing.assert_close(v, theirs[k])
+    t.learn()
+    t.close()

@@ -314,14 +314,19 @@ class BarlowTwinsDistillation(Distillation):
     def load(self, loaded_dict: dict, load_cfg: dict | None, strict: bool) -> bool:
         """rsl_rl's, and the RL term's critic wherever the student loads (its optimizer with the student's).
 
+        A student checkpoint without the term's critic (one distilled without it, fine-tuned with it)
+        leaves the critic as it is: the trainer starts it from the teacher's.
+
         Raises:
-            ConfigError: the student loads from a checkpoint without the term's critic.
+            ConfigError: a whole run's checkpoint (``load_cfg`` None: a resume) without the term's critic.
         """
         out = super().load(loaded_dict, load_cfg, strict)
         loads_student = "student_state_dict" in loaded_dict if load_cfg is None else load_cfg.get("student")
         if self.returns is not None and loads_student:
             if "critic_state_dict" not in loaded_dict:
-                raise ConfigError("this run has the student's RL term (rl_coef > 0); its checkpoint has no critic")
+                if load_cfg is None:
+                    raise ConfigError("this run has the student's RL term (rl_coef > 0); its checkpoint has no critic")
+                return out
             self.returns.critic.load_state_dict(loaded_dict["critic_state_dict"], strict=strict)
             if (load_cfg is None or load_cfg.get("optimizer")) and "critic_optimizer_state_dict" in loaded_dict:
                 self.returns.optimizer.load_state_dict(loaded_dict["critic_optimizer_state_dict"])

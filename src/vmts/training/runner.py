@@ -10,7 +10,7 @@ import threading
 import time
 from datetime import datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import torch
 from torch.utils.tensorboard import SummaryWriter
@@ -39,6 +39,9 @@ from vmts.training.lr_schedule import scheduled_learning_rate
 from vmts.training.methods import apply_method, get_method, observed_groups
 from vmts.training.metrics_csv import MetricsCsv, metrics_file
 from vmts.training.students import load_teacher
+
+if TYPE_CHECKING:
+    from vmts.algorithms.distillation import BarlowTwinsDistillation
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 """Signals after which training saves a checkpoint, flushes its logs and stops (Ctrl-C, preemption)."""
@@ -220,6 +223,9 @@ class Trainer:
         parts = dict.fromkeys(networks, True)
         parts["optimizer"] = "optimizer_state_dict" in data  # a slimmed checkpoint has none: Adam starts afresh
         self._load_networks(path, data, parts)
+        if self.method.is_student and self.cfg.student.rl_coef > 0 and "critic_state_dict" not in data:
+            # a student distilled without the RL term: its critic starts from the teacher's
+            cast("BarlowTwinsDistillation", self.alg).init_critic_from(load_checkpoint(self.cfg.teacher_checkpoint))
 
     def _load_networks(self, path: str | Path, data: dict, parts: dict[str, bool] | None) -> None:
         """Load ``parts`` of a checkpoint into the algorithm (rsl_rl's ``load_cfg``; None: every part).
