@@ -183,9 +183,17 @@ class BarlowTwinsDistillation(Distillation):
         """
         if self.returns is None:
             return
-        if "critic_state_dict" not in teacher_checkpoint:
+        theirs = teacher_checkpoint.get("critic_state_dict")
+        if theirs is None:
             raise ConfigError("the student's RL term starts its critic from the teacher's; the checkpoint has none")
-        self.returns.critic.load_state_dict(teacher_checkpoint["critic_state_dict"], strict=True)
+        mine = self.returns.critic.state_dict()
+        shapes = {k: list(v.shape) for k, v in theirs.items() if k.endswith("weight")}
+        if shapes != {k: list(v.shape) for k, v in mine.items() if k.endswith("weight")}:
+            raise ConfigError(
+                f"the student's RL critic must have its teacher's sizes to start from its weights: the teacher's "
+                f"layers are {shapes}; set --critic-hidden-dims to its hidden sizes"
+            )
+        self.returns.critic.load_state_dict(theirs, strict=True)
 
     def act(self, obs: TensorDict) -> torch.Tensor:
         """[B, A] the actions that move the robots: the student's, or the teacher's where it drives.
