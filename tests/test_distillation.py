@@ -72,7 +72,7 @@ def test_a_student_run_trains_for_the_robot(teachers):
     assert cfg.env.randomization.explicit_pd_prob == 0.5
     assert cfg.env.terrain.max_init_level == cfg.env.terrain.num_levels - 1 == 1
     assert not cfg.env.terrain.curriculum  # robots stay on the rows they were spread over
-    assert cfg.env.terrain.init_levels == "even"  # each type's robots dealt out over the rows
+    assert cfg.env.terrain.init_levels == "random"  # each robot's row drawn at random, whatever its teacher's
 
 
 def test_teacher_gets_no_gradient(teachers):

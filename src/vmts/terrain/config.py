@@ -82,7 +82,7 @@ class TerrainCfg:
     init_levels: str = "random"
     """How robots are first placed on rows 0 .. ``init_level_cap``: ``random`` (each row drawn
     uniformly, legged_gym) or ``even`` (each type's robots dealt out over the rows in turn: counts
-    per row differ by at most one; the student runs', whose robots stay on their rows)."""
+    per row differ by at most one, for runs whose robots stay on their rows)."""
 
     @property
     def init_level_cap(self) -> int:

@@ -13,10 +13,12 @@ differ from the teacher's, for the robot's sake (each flag overrides them):
   labels the states the student visits, and the rows it must learn are the hard ones. On the
   curriculum a fresh student never gets there: 600 iterations left the earlier students on rows
   0.4-0.5 on average, and robots started on every row were demoted from a mean row of 4.5 to 0.55
-  within 24 iterations (a student that falls within 2 s is demoted at each reset). Each type's
-  robots are dealt out over the rows in turn (``init_levels = "even"``); the students distilled
-  before drew each robot's row at random, which left rows with no robot of a type and others
-  with five or six (``--env.terrain.init-levels random`` reproduces them).
+  within 24 iterations (a student that falls within 2 s is demoted at each reset). Each robot's
+  row is drawn at random (``init_levels = "random"``), which can leave a row with no robot of a
+  type and another with five or six; ``--env.terrain.init-levels even`` deals each type's robots
+  out over the rows in turn instead. Measured over three distillation seeds each (docs/students.md),
+  the even rows kept 79.0-82.8% of the teacher's protocol survival against 77.9-89.5% for random
+  rows, and no even-rows seed met every course goal where two random-rows seeds did.
 
 Everything a student needs is then in its own config: a student checkpoint is evaluated,
 played and exported without the teacher file.
@@ -86,7 +88,7 @@ def student_train_cfg(method: str, teacher_checkpoint: str) -> TrainCfg:
     cfg.env.depth_camera = DepthCameraCfg(enabled=True, artifacts=copy.deepcopy(D435I))
     cfg.env.terrain.max_init_level = cfg.env.terrain.num_levels - 1
     cfg.env.terrain.curriculum = False
-    cfg.env.terrain.init_levels = "even"
+    cfg.env.terrain.init_levels = "random"
     if cfg.env.sim.backend == "mujoco_cpu":
         cfg.env.randomization.explicit_pd_prob = STUDENT_EXPLICIT_PD_PROB
     for name in COPIED_FROM_TEACHER:
