@@ -163,7 +163,13 @@ class BarlowTwinsDistillation(Distillation):
         return alg
 
     def attach_critic(self, critic: nn.Module, num_envs: int, num_actions: int) -> None:
-        """Give the RL term its critic V(o) (one output) and buffers for rollouts of ``num_envs`` robots."""
+        """Give the RL term its critic V(o) (one output) and buffers for rollouts of ``num_envs`` robots.
+
+        Raises:
+            ConfigError: a data-parallel run (the critic's gradients are not averaged over processes).
+        """
+        if self.is_multi_gpu:
+            raise ConfigError("the student's RL term (rl_coef > 0) trains its critic in one process, not in torchrun")
         self.returns = StudentReturns(
             critic,
             self.storage.num_transitions_per_env,
