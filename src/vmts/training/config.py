@@ -131,7 +131,9 @@ class StudentCfg:
     observations started from the teacher's (DAPG's and teacher-guided RL's mixture of imitation and
     policy gradient; ``vmts.algorithms.student_rl``). Not the paper's; 0 (the default): imitation only.
     Needs ``rollout_noise`` and ``teacher_rollout_fraction`` 0; the discount, lambda and clip range
-    are the teacher's PPO settings."""
+    are the teacher's PPO settings. A 60-min student at 0.2 (its gradient about 40% of the imitation
+    loss's) kept 79.8% of its teacher's protocol survival, inside the latency-0 seeds' 77.9-89.5%,
+    and lost the 30 deg ramp of the sim2sim courses (docs/students.md)."""
     terrain_loss_weights: dict[str, float] = field(default_factory=dict)
     """Weight of the action-imitation loss of the robots on each terrain category, by its name in
     ``env.terrain_categories``' map (``paper``: plane, slope, rough, stairs, the last with the
