@@ -25,6 +25,8 @@ buffers; :class:`~vmts.algorithms.distillation.BarlowTwinsDistillation` calls th
 
 from __future__ import annotations
 
+import math
+
 import torch
 from tensordict import TensorDict
 from torch import nn
@@ -88,7 +90,7 @@ def clipped_surrogate(
 def gaussian_log_prob(actions: torch.Tensor, mean: torch.Tensor, std: torch.Tensor) -> torch.Tensor:
     """[B] log-density of ``actions`` [B, A] under independent Gaussians N(mean, std^2) [B, A], summed over A."""
     var = std.square()
-    return (-(actions - mean).square() / (2 * var) - std.log() - 0.5 * torch.log(torch.tensor(2 * torch.pi))).sum(-1)
+    return (-(actions - mean).square() / (2 * var) - std.log() - 0.5 * math.log(2 * math.pi)).sum(-1)
 
 
 class StudentReturns:
