@@ -30,6 +30,10 @@ over the steps each robot is alive until its first fall:
   points within 0.1 m of the base along its heading (``..._under``: the ground under the feet, which
   the camera lost from view, from 0.11 m ahead, before the robot reached it).
 
+- ``edge_share``: the share of the alive steps outside the run-ups whose next footholds cross an edge
+  of the ground (``vmts.sensors.height_map.foothold_edge_m`` of the clean map >= ``--edge-height-m``,
+  what ``--student.edge-loss-weight`` weighs), with ``action_mse_at_edges`` and ``action_mse_off_edges``
+  over those steps and the others;
 - ``by_command``: the same robots' alive steps split by the commanded forward speed v_x (base
   frame) of the step: ``forward`` (v_x > ``DIRECTION_MPS``: into the camera's view), ``backward``
   (v_x < -``DIRECTION_MPS``: onto ground the forward camera may never have seen, which the teacher's
@@ -55,7 +59,7 @@ from vmts.evaluation.evaluate import EvalCfg, make_eval_env
 from vmts.evaluation.policy import load_train_cfg
 from vmts.measurements import machine_info
 from vmts.outputs import atomic_write_text
-from vmts.sensors.height_map import grid_points
+from vmts.sensors.height_map import foothold_edge_m, grid_points
 from vmts.training.build import build_algorithm_for
 from vmts.training.methods import get_method
 
@@ -141,7 +145,13 @@ def height_map_errors(decoded: torch.Tensor, true: torch.Tensor, under: torch.Te
 
 
 def imitation_gap(
-    checkpoint: str, num_envs: int, duration_s: float, seed: int, before_fall_s: float, driver: str = "student"
+    checkpoint: str,
+    num_envs: int,
+    duration_s: float,
+    seed: int,
+    before_fall_s: float,
+    driver: str = "student",
+    edge_height_m: float = 0.05,
 ) -> dict:
     """Roll ``driver`` (student or teacher) out under the protocol, comparing their mean actions; see the module."""
     train_cfg, data = load_train_cfg(checkpoint)
@@ -156,6 +166,7 @@ def imitation_gap(
     window = max(1, int(round(before_fall_s / env.dt)))
     sq = torch.zeros(steps, n, env.num_actions, device=dev)  # (a_S - a_T)^2 of every step
     alive_at = torch.zeros(steps, n, dtype=torch.bool, device=dev)
+    at_edge = torch.zeros(steps, n, dtype=torch.bool, device=dev)  # an edge under the next footholds
     cmd_x = torch.zeros(steps, n, device=dev)  # each step's commanded forward speed (m/s, base frame)
     alive = torch.ones(n, dtype=torch.bool, device=dev)
     fell_at = torch.full((n,), -1, dtype=torch.long, device=dev)
@@ -171,6 +182,7 @@ def imitation_gap(
                 for key, v in height_map_errors(alg.student.decode_height_map(), obs["height_map"], hm_under).items():
                     hm.setdefault(key, torch.zeros(steps, n, device=dev))[t] = v
             alive_at[t] = alive
+            at_edge[t] = foothold_edge_m(train_cfg.env.height_map, env.height_map_clean) >= edge_height_m
             cmd_x[t] = env.commands[:, 0]
             obs, _, dones, _ = env.step(a_s if driver == "student" else a_t)
             alg.student.reset(dones)
@@ -181,7 +193,7 @@ def imitation_gap(
                 steps = t + 1
                 break
     env.close()
-    sq, alive_at, cls = sq[:steps], alive_at[:steps], command_classes(cmd_x[:steps])
+    sq, alive_at, at_edge, cls = sq[:steps], alive_at[:steps], at_edge[:steps], command_classes(cmd_x[:steps])
     sq_mean = sq.mean(dim=2)  # [T, N] each step's gap, averaged over the joints
     hm = {key: v[:steps] for key, v in hm.items()}
     fell = fell_at >= 0
@@ -205,6 +217,9 @@ def imitation_gap(
             "joint_rmse": [round(float(v), 4) for v in per_joint.sqrt()],
             "action_mse_before_fall": mse(near & robots[None]),
             "action_mse_far_from_fall": mse(far & robots[None]),
+            "edge_share": float((steady & at_edge).sum() / steady.sum().clamp(min=1)),
+            "action_mse_at_edges": mse(steady & at_edge),
+            "action_mse_off_edges": mse(steady & ~at_edge),
             "by_command": by_command(sq_mean, cls, m, steady, fell_at, env.dt),
         }
         if decodes:
@@ -226,6 +241,7 @@ def imitation_gap(
             "seed": seed,
             "before_fall_s": before_fall_s,
             "driver": driver,
+            "edge_height_m": edge_height_m,
         },
         "machine": machine_info(),
         "per_terrain_type": out,
@@ -246,14 +262,25 @@ def main() -> None:
         help="who moves the robots (the other labels the same states): the student, as in distillation, "
         "or its teacher, whose falls and directions then compare with the student's",
     )
+    ap.add_argument(
+        "--edge-height-m", type=float, default=0.05, help="the smallest break of the ground that is an edge (m)"
+    )
     ap.add_argument("--out", default="", help="write the JSON here as well")
     args = ap.parse_args()
-    if args.num_envs < 1 or args.duration_s <= 0 or args.before_fall_s <= 0:
+    if args.num_envs < 1 or args.duration_s <= 0 or args.before_fall_s <= 0 or not args.edge_height_m > 0:
         raise SystemExit(
-            f"--num-envs must be >= 1 and --duration-s, --before-fall-s > 0, got {args.num_envs}, "
-            f"{args.duration_s}, {args.before_fall_s}"
+            f"--num-envs must be >= 1 and --duration-s, --before-fall-s, --edge-height-m > 0, got {args.num_envs}, "
+            f"{args.duration_s}, {args.before_fall_s}, {args.edge_height_m}"
         )
-    result = imitation_gap(args.checkpoint, args.num_envs, args.duration_s, args.seed, args.before_fall_s, args.driver)
+    result = imitation_gap(
+        args.checkpoint,
+        args.num_envs,
+        args.duration_s,
+        args.seed,
+        args.before_fall_s,
+        args.driver,
+        args.edge_height_m,
+    )
     print(
         f"{args.checkpoint}: {args.num_envs} robots x {args.duration_s:g} s, seed {args.seed}, "
         f"driven by the {args.driver}"
@@ -280,6 +307,10 @@ def main() -> None:
                 else ""
             )
         )
+    print(f"an edge of >= {args.edge_height_m:g} m under the next footholds: share of the steady steps, MSE at / off")
+    for name, row in result["per_terrain_type"].items():
+        at, off = fmt(row["action_mse_at_edges"]), fmt(row["action_mse_off_edges"])
+        print(f"{name:<12} {row['edge_share']:.3f}  {at} / {off}")
     print(f"by the commanded v_x (beyond +-{DIRECTION_MPS} m/s): share of the time, steady MSE, falls per robot-minute")
     for name, row in result["per_terrain_type"].items():
         cells = []

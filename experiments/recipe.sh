@@ -17,6 +17,7 @@
 # ITERATIONS: train to that many iterations instead of for MINUTES (a run given another's samples on a
 # machine of another speed); sittings stopped early go on to it.
 #   ITERATIONS=1290 ARGS="--env.seed 1" OUT=... EXPERIMENT=... experiments/background.sh ... experiments/recipe.sh
+# EVAL=0: train and plot only (the evaluation is then another command's, e.g. on other worlds).
 set -eu
 cd "$(dirname "$0")/.."
 METHOD=${METHOD:-vmts_teacher}
@@ -76,4 +77,5 @@ print(list(csv.DictReader(f))[-1]['wall_s'])" "$OUT")
 fi
 last=$(newest)
 $VMTS plot --run "$OUT"
+[ "${EVAL:-1}" = 0 ] && exit 0
 $VMTS eval --checkpoint "$last" --protocol paper --output "$OUT/eval_paper.json"

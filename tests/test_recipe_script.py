@@ -52,3 +52,9 @@ def test_iterations_must_be_a_positive_whole_number(tmp_path, bad):
     run, calls = sitting(tmp_path, [10], ITERATIONS=bad)
     assert run.returncode == 2 and calls == []
     assert f"ITERATIONS must be a positive whole number, got '{bad}'" in run.stderr
+
+
+def test_eval_0_trains_and_plots_only(tmp_path):
+    run, calls = sitting(tmp_path, [1178], ITERATIONS="1178", EVAL="0")
+    assert run.returncode == 0, run.stderr
+    assert [c.split()[0] for c in calls] == ["plot"]

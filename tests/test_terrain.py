@@ -7,7 +7,14 @@ import torch
 
 from vmts.envs import EnvCfg, LocomotionEnv
 from vmts.rotations import yaw_quat
-from vmts.sensors.height_map import HeightMapCfg, grid_points, height_map, scan_points_w
+from vmts.sensors.height_map import (
+    HeightMapCfg,
+    foothold_edge_m,
+    grid_points,
+    height_map,
+    height_map_from_ground,
+    scan_points_w,
+)
 from vmts.sim.scene import build_tile_models
 from vmts.sim.worlds import array_names, layout_key
 from vmts.terrain import TERRAIN_TYPES, TerrainCfg, TileTerrain, validate_terrain_cfg
@@ -181,6 +188,39 @@ def test_height_map_layout_and_yaw_on_a_hand_built_slope():
     torch.testing.assert_close(m[0], torch.tensor([0.35, 0.35, 0.3, 0.3, 0.25, 0.25]))
     # yaw 90 deg: forward = world +y, left = world -x: heights vary with the grid's y index only
     torch.testing.assert_close(m[1], torch.tensor([0.275, 0.325, 0.275, 0.325, 0.275, 0.325]))
+
+
+def _map_of(ground, cfg=None, base_z=0.66):
+    """[1, P] the clean map of the default 11 x 11 grid over ground h(x, y) (m, the grid's frame)."""
+    cfg = cfg or HeightMapCfg()
+    pts = grid_points(cfg)
+    return height_map_from_ground(cfg, torch.tensor([base_z]), ground(pts[:, 0], pts[:, 1])[None], noisy=False)
+
+
+def test_the_edge_under_the_next_footholds_by_hand():
+    cfg = HeightMapCfg()  # 11 x 11 at 0.1 m: the strip x in [-0.1, 0.3], |y| <= 0.1 is rows 4-8, columns 4-6
+    edge = lambda ground: foothold_edge_m(cfg, _map_of(ground)).item()  # noqa: E731
+    assert edge(lambda x, y: torch.zeros_like(x)) == pytest.approx(0.0, abs=1e-6)
+    # a 15 cm riser between x = 0.1 and 0.2: the second difference is +-0.15 m at both points beside it
+    assert edge(lambda x, y: 0.15 * (x > 0.15).float()) == pytest.approx(0.15, abs=1e-5)
+    # a constant 30 deg slope has no break; its foot at x = 0 breaks by 0.1 tan(30 deg) = 0.0577 m
+    assert edge(lambda x, y: math.tan(math.radians(30)) * x) == pytest.approx(0.0, abs=1e-5)
+    kink = edge(lambda x, y: math.tan(math.radians(30)) * x.clamp(min=0))
+    assert kink == pytest.approx(0.1 * math.tan(math.radians(30)), abs=1e-5)
+    # a riser between x = 0.4 and 0.5 only the unscored neighbour row sees; one beside the strip none
+    assert edge(lambda x, y: 0.15 * (x > 0.45).float()) == pytest.approx(0.0, abs=1e-6)
+    assert edge(lambda x, y: 0.15 * ((x > 0.15) & (y.abs() > 0.15)).float()) == pytest.approx(0.0, abs=1e-6)
+    # a riser behind the base at x = -0.15 is under the hind foot: scored
+    assert edge(lambda x, y: 0.12 * (x > -0.15).float()) == pytest.approx(0.12, abs=1e-5)
+
+
+def test_a_bad_map_for_the_foothold_edge_is_refused():
+    from vmts.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="a height map of 11 x 11 points has 121 values, got 120"):
+        foothold_edge_m(HeightMapCfg(), torch.zeros(1, 120))
+    with pytest.raises(ConfigError, match="holds no point of the 2 x 11 map"):
+        foothold_edge_m(HeightMapCfg(size_x=2), torch.zeros(1, 22))
 
 
 def test_bad_terrain_values():

@@ -124,3 +124,52 @@ def height_map(
     """
     ground = height_fn(scan_points_w(base_pos_w, base_quat_w, points_b))
     return height_map_from_ground(cfg, base_pos_w[:, 2], ground, generator)
+
+
+FOOTHOLD_X_M: tuple[float, float] = (-0.1, 0.3)
+"""Where the next footholds lie along the heading (m, yaw frame): from just behind the base to the
+ground a point foot reaches within a step or two at walking speed."""
+FOOTHOLD_HALF_WIDTH_M: float = 0.1
+"""Half-width of the foothold strip across the heading (m): the P1's feet are about 0.2 m apart."""
+
+
+def foothold_edge_m(
+    cfg: HeightMapCfg,
+    map_values: torch.Tensor,
+    x_range_m: tuple[float, float] = FOOTHOLD_X_M,
+    half_width_m: float = FOOTHOLD_HALF_WIDTH_M,
+) -> torch.Tensor:
+    """[N] the largest break of the ground along the heading in the foothold strip (m).
+
+    The break at a grid point is the second difference of the ground heights along x,
+    |h(x + r) - 2 h(x) + h(x - r)| with r the grid spacing: 0 on a plane and on any constant slope,
+    the riser's height at the points beside a step's edge, r tan(theta) at the foot of a ramp of
+    angle theta. Points whose x lies in ``x_range_m`` and |y| <= ``half_width_m`` are scored;
+    their neighbours along x may lie outside it, never outside the grid.
+
+    Args:
+        cfg: The map's layout and transform (``map_values`` = clip(base_z - offset - h) x scale).
+        map_values: [N, P] maps on the true grid without noise (the critic's ``height_map``), x-major.
+        x_range_m: [min, max] x of the scored points (m).
+        half_width_m: The strip's half-width across the heading (m).
+
+    Raises:
+        ConfigError: the map's width is not ``size_x x size_y``, or no grid point with neighbours on
+            both sides along x lies in the strip.
+    """
+    nx, ny = cfg.size_x, cfg.size_y
+    if map_values.shape[-1] != nx * ny:
+        raise ConfigError(f"a height map of {nx} x {ny} points has {nx * ny} values, got {map_values.shape[-1]}")
+    xs = (torch.arange(nx, dtype=torch.float64) - (nx - 1) / 2) * cfg.resolution_m
+    ys = (torch.arange(ny, dtype=torch.float64) - (ny - 1) / 2) * cfg.resolution_m
+    eps = 1e-6 * cfg.resolution_m
+    rows = [i for i in range(1, nx - 1) if x_range_m[0] - eps <= xs[i] <= x_range_m[1] + eps]
+    cols = [j for j in range(ny) if abs(ys[j]) <= half_width_m + eps]
+    if not rows or not cols:
+        raise ConfigError(
+            f"the foothold strip x in {list(x_range_m)} m, |y| <= {half_width_m} m holds no point of the "
+            f"{nx} x {ny} map at {cfg.resolution_m} m with neighbours on both sides along x"
+        )
+    v = map_values.reshape(*map_values.shape[:-1], nx, ny)[..., rows[0] - 1 : rows[-1] + 2, cols[0] : cols[-1] + 1]
+    second = v[..., 2:, :] - 2 * v[..., 1:-1, :] + v[..., :-2, :]  # of base_z - offset - h, x scale
+    return second.abs().flatten(-2).amax(dim=-1) / cfg.scale
