@@ -31,9 +31,8 @@ over the steps each robot is alive until its first fall:
   the camera lost from view, from 0.11 m ahead, before the robot reached it).
 
 - ``edge_share``: the share of the alive steps outside the run-ups whose next footholds cross an edge
-  of the ground (``vmts.sensors.height_map.foothold_edge_m`` of the clean map >= ``--edge-height-m``,
-  what ``--student.edge-loss-weight`` weighs), with ``action_mse_at_edges`` and ``action_mse_off_edges``
-  over those steps and the others;
+  of the ground (``vmts.sensors.height_map.foothold_edge_m`` of the clean map >= ``--edge-height-m``),
+  with ``action_mse_at_edges`` and ``action_mse_off_edges`` over those steps and the others;
 - ``by_command``: the same robots' alive steps split by the commanded forward speed v_x (base
   frame) of the step: ``forward`` (v_x > ``DIRECTION_MPS``: into the camera's view), ``backward``
   (v_x < -``DIRECTION_MPS``: onto ground the forward camera may never have seen, which the teacher's

@@ -130,7 +130,8 @@ FOOTHOLD_X_M: tuple[float, float] = (-0.1, 0.3)
 """Where the next footholds lie along the heading (m, yaw frame): from just behind the base to the
 ground a point foot reaches within a step or two at walking speed."""
 FOOTHOLD_HALF_WIDTH_M: float = 0.1
-"""Half-width of the foothold strip across the heading (m): the P1's feet are about 0.2 m apart."""
+"""Half-width of the foothold strip across the heading (m): on the default 0.1 m grid its three
+middle columns."""
 
 
 def foothold_edge_m(
