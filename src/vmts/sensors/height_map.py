@@ -161,8 +161,8 @@ def foothold_edge_m(
     nx, ny = cfg.size_x, cfg.size_y
     if map_values.shape[-1] != nx * ny:
         raise ConfigError(f"a height map of {nx} x {ny} points has {nx * ny} values, got {map_values.shape[-1]}")
-    xs = (torch.arange(nx, dtype=torch.float64) - (nx - 1) / 2) * cfg.resolution_m
-    ys = (torch.arange(ny, dtype=torch.float64) - (ny - 1) / 2) * cfg.resolution_m
+    grid = grid_points(cfg).view(nx, ny, 3)
+    xs, ys = grid[:, 0, 0].tolist(), grid[0, :, 1].tolist()
     eps = 1e-6 * cfg.resolution_m
     rows = [i for i in range(1, nx - 1) if x_range_m[0] - eps <= xs[i] <= x_range_m[1] + eps]
     cols = [j for j in range(ny) if abs(ys[j]) <= half_width_m + eps]
