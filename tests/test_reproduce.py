@@ -230,6 +230,35 @@ def test_a_preset_never_measured_says_so_instead_of_guessing():
     assert lines[-1].startswith("the paper's GPU: trainings ~6480 min (108.0 h) at its own rates")
 
 
+def test_the_dry_run_times_what_has_run_and_counts_a_cut_training_at_its_own_rate(tmp_path):
+    from vmts.reproduce import run as rr
+    from vmts.reproduce.budget import CPU_COSTS, describe
+
+    cpu = REPRODUCE_PRESETS["cpu"]
+    plan = stages(cpu, 100)  # Blind and PIE: 200 iterations
+    blind = {"inputs": {"iterations": 200}, "outputs": {}, "wall_s": 5.0}
+    state = {"preset": "cpu", "iterations": 100, "stages": {"train:blind": blind}}
+    for method, rows in (("blind", "1,10.0\n200,1800.0\n"), ("pie", "1,9.0\n50,400.0\n51,480.0\n")):
+        run = tmp_path / "runs" / method
+        run.mkdir(parents=True)
+        (run / "metrics.csv").write_text("iteration,wall_s\n" + rows)
+        (run / rr.STAGE_INPUTS_FILE).write_text(json.dumps({"iterations": 200}))
+    (tmp_path / "runs" / "pie" / "model_50.pt").write_bytes(b"x")  # cut after 50 of 200 (metrics ran on to 51)
+    progress = rr._progress(plan, state, tmp_path, {"train:blind"})
+    assert set(progress) == {"train:blind", "train:pie"}
+    assert (progress["train:blind"].wall_s, progress["train:pie"].wall_s) == (1800.0, 400.0)
+    lines = describe(plan, {"train:blind"}, cpu, progress)
+    by_stage = {line.split()[1]: line for line in lines[: len(plan)]}
+    assert "; took 30 min; estimated ~" in by_stage["train:blind"]  # its run's clock, not the record's 5 s
+    # PIE: 400 s for 50 iterations = 8 s/it, so its 150 iterations left take 20 min
+    assert "50 done in 7 min, 8.00 s/it: ~20 min left at that rate" in by_stage["train:pie"]
+    estimated = sum(CPU_COSTS[s.name].low_s * (s.iterations or 1) for s in plan if s.name in CPU_COSTS)
+    estimated -= sum(CPU_COSTS[n].low_s * 200 for n in ("train:blind", "train:pie"))
+    total = next(line for line in lines if line.startswith("wall time left"))
+    assert total.startswith(f"wall time left: ~{(estimated + 1200) / 60:.0f}-")
+    assert f"all stages: ~{(estimated + 1800 + 1600) / 60:.0f}-" in total
+
+
 def test_the_totals_name_the_stages_never_measured(monkeypatch):
     from vmts.reproduce import budget
 

@@ -3,6 +3,9 @@
 ``vmts reproduce --dry-run`` prints, for every stage, its budget, its robots and its wall time
 estimated from what runs of the same config measured on the machine the preset is sized for (a
 range where several runs were measured), and the totals: what is left and what the whole takes.
+Once a stage has run, the line says beside its estimate what it took on its own clock; a training
+stage cut part-way (a stop between sessions) says how far it got and what its remaining iterations
+take at the rate it has run at, which is what the time left then counts.
 A preset without measurements (the GPU preset: no GPU has measured it here yet) prints its budgets,
 says that its times are unknown here, and beside them what its trainings would take at the rates the
 paper reports for its own GPU (:data:`PAPER_GPU`): a line, not a promise.
@@ -10,6 +13,7 @@ paper reports for its own GPU (:data:`PAPER_GPU`): a line, not a promise.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 from vmts.reproduce.plan import ReproducePreset, Stage, stage_robots
@@ -26,9 +30,10 @@ class Cost:
 
 
 _STUDENTS = Cost(
-    2.07,
-    2.25,
-    "results/students/recipe/vmts_student, _mean, _slopes: 1601-1742 iterations of 256 robots in 60 min",
+    2.79,
+    3.21,
+    "results/students/recipe/vmts_student_latency0, _s1, _s2: 1121-1291 iterations of 256 robots in 60 min"
+    " (the students' recipe)",
 )
 _STUDENT_EVAL = Cost(594.0, 594.0, "results/students/recipe/vmts_student_bt025: its protocol evaluation, 9.9 min")
 
@@ -39,10 +44,9 @@ CPU_COSTS: dict[str, Cost] = {
     "train:ts_teacher": Cost(1.92, 1.92, "results/teachers/recipe/ts_teacher: 3760 its of 1024 robots in 120 min"),
     "train:blind": Cost(1.67, 1.67, "results/teachers/recipe/blind: 4307 its of 1024 robots in 120 min"),
     "train:pie": Cost(
-        4.55,
-        5.19,
-        "results/reproduce_budget.json: PIE 4.55 s/it over its first 8 iterations (x 1.14 at most over a long run,"
-        " as the students' 1.97 s/it there against 2.07-2.25 over 60 min)",
+        6.0,
+        7.7,
+        "results/paper_v2/runs/pie: 6.0-7.7 s/it (means of 200-iteration stretches) over its first 1418 iterations",
     ),
     "train:vmts_student": _STUDENTS,
     "train:vmts_student_no_bt": _STUDENTS,
@@ -111,6 +115,16 @@ def stage_seconds(s: Stage, preset: ReproducePreset) -> tuple[float, float] | No
     return cost.low_s * units, cost.high_s * units
 
 
+@dataclass(frozen=True)
+class Progress:
+    """How far a stage that has run got, on its own clock."""
+
+    wall_s: float
+    """Wall seconds it ran (a training: its run's clock, summed over the sessions it was resumed in)."""
+    iterations: int | None = None
+    """Training iterations done (None for the other stages)."""
+
+
 def _span(low: float, high: float, digits: int = 0) -> str:
     a, b = f"{low:.{digits}f}", f"{high:.{digits}f}"
     return a if a == b else f"{a}-{b}"
@@ -124,29 +138,50 @@ def _hours(low_s: float, high_s: float) -> str:
     return f"{minutes} ({_span(low_s / 3600, high_s / 3600, 1)} h)" if high_s >= 90 * 60 else minutes
 
 
-def describe(plan: list[Stage], done: set[str], preset: ReproducePreset) -> list[str]:
+def describe(
+    plan: list[Stage], done: set[str], preset: ReproducePreset, progress: Mapping[str, Progress] | None = None
+) -> list[str]:
     """The dry run's lines: each stage (done or todo, budget, robots, estimated wall time) and the totals.
 
+    ``progress`` holds what the stages that have run took (finished ones, and trainings cut part-way):
+    a finished stage's line adds its time, a cut training's how far it got, and the time left counts
+    that training's remaining iterations at its own rate, and the whole counts what has run as it ran.
     Stages never measured are named, and the totals are then of the measured stages only.
     """
+    progress = progress or {}
     lines, unknown = [], []
     left, whole = (0.0, 0.0), (0.0, 0.0)
     for s in plan:
         est = stage_seconds(s, preset)
+        ran = progress.get(s.name)
         what = f"{s.iterations} iterations of {stage_robots(s, preset)} robots" if s.iterations else ""
         if s.teacher:
             what += f", from the {s.teacher} stage's checkpoint"
         if est is None:
             unknown.append(s.name)
-            when = "time not measured"
+            estimate = "time not measured"
             paper_s = paper_gpu_seconds(s) if preset.train_preset == "gpu" else None
             if paper_s is not None:
-                when += f" (the paper's GPU: ~{_hours(paper_s, paper_s)})"
+                estimate += f" (the paper's GPU: ~{_hours(paper_s, paper_s)})"
         else:
-            when = "~" + _hours(*est)
-            whole = (whole[0] + est[0], whole[1] + est[1])
-            if s.name not in done:
-                left = (left[0] + est[0], left[1] + est[1])
+            estimate = "~" + _hours(*est)
+        when, took = estimate, est
+        if s.name in done:
+            if ran is not None:
+                when, took = f"took {_hours(ran.wall_s, ran.wall_s)}; estimated {estimate}", (ran.wall_s, ran.wall_s)
+        elif ran is not None and ran.iterations and s.iterations > ran.iterations:  # a training cut part-way
+            rate = ran.wall_s / ran.iterations
+            rest = rate * (s.iterations - ran.iterations)
+            left = (left[0] + rest, left[1] + rest)
+            took = (ran.wall_s + rest, ran.wall_s + rest)
+            when = (
+                f"{ran.iterations} done in {_hours(ran.wall_s, ran.wall_s)}, {rate:.2f} s/it: ~{_hours(rest, rest)} "
+                f"left at that rate; estimated {estimate} for all"
+            )
+        elif est is not None:
+            left = (left[0] + est[0], left[1] + est[1])
+        if took is not None:
+            whole = (whole[0] + took[0], whole[1] + took[1])
         lines.append(f"{'done' if s.name in done else 'todo'}  {s.name:<30} {what + '; ' if what else ''}{when}")
     costs = COSTS.get(preset.name, {})
     if not costs:

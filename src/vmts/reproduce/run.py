@@ -21,7 +21,7 @@ from pathlib import Path
 
 from vmts.errors import ConfigError
 from vmts.outputs import atomic_write_text, check_folder
-from vmts.reproduce.budget import describe
+from vmts.reproduce.budget import Progress, describe
 from vmts.reproduce.plan import REPRODUCE_PRESETS, ReproducePreset, Stage, stages, train_cfg_for
 
 STATE_FILE = "reproduce.json"
@@ -101,7 +101,7 @@ def reproduce(cfg: ReproduceCfg) -> dict:
     plan = stages(p, n)
     if cfg.dry_run:
         done = {s.name for s in plan if state["stages"].get(s.name, {}).get("inputs") == _inputs(s, state, root)}
-        print("\n".join(describe(plan, done, p)))
+        print("\n".join(describe(plan, done, p, _progress(plan, state, root, done))))
         return state
     for s in plan:
         inputs = _inputs(s, state, root)
@@ -115,6 +115,37 @@ def reproduce(cfg: ReproduceCfg) -> dict:
         root.mkdir(parents=True, exist_ok=True)
         atomic_write_text(root / STATE_FILE, json.dumps(state, indent=2) + "\n")
     return state
+
+
+def _progress(plan: list[Stage], state: dict, root: Path, done: set[str]) -> dict[str, Progress]:
+    """What the stages that have run took, for the dry run.
+
+    Each finished stage (a training on its run's own clock) and each training cut part-way (its
+    newest checkpoint, and its clock up to that iteration; not one that would start over).
+    """
+    from vmts.evaluation.curves import read_metrics
+    from vmts.reproduce.report import stage_wall_s
+
+    out: dict[str, Progress] = {}
+    for s in plan:
+        if s.name in done:
+            out[s.name] = Progress(stage_wall_s(root, s.name, state["stages"][s.name]), s.iterations or None)
+            continue
+        run = root / "runs" / s.method
+        made_from, last = run / STAGE_INPUTS_FILE, _newest(run)
+        if not s.name.startswith("train:") or last is None or not made_from.is_file():
+            continue
+        if json.loads(made_from.read_text()) != _inputs(s, state, root):  # it would start over
+            continue
+        iterations = int(last.stem.split("_")[1])
+        try:
+            metrics = read_metrics(run)
+        except ConfigError:  # no metrics (pruned): nothing to time it by
+            continue
+        clock = [w for i, w in zip(metrics["iteration"], metrics["wall_s"], strict=True) if i <= iterations]
+        if clock:
+            out[s.name] = Progress(clock[-1], iterations)
+    return out
 
 
 def _inputs(s: Stage, state: dict, root: Path) -> dict:
