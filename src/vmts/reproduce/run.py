@@ -43,7 +43,8 @@ class ReproduceCfg:
     """N, iterations per phase (default: the preset's; single-phase methods get 2N)."""
     dry_run: bool = False
     """Print each stage (finished or not, its budget and robots, its wall time as measured runs of it
-    took) and the wall time left, and run nothing."""
+    took; what it took itself once it has run, how far a cut training got) and the wall time left,
+    and run nothing."""
 
 
 class StageInterruptedError(RuntimeError):
