@@ -31,8 +31,8 @@ class Cost:
 
 _STUDENTS = Cost(
     2.79,
-    3.21,
-    "results/students/recipe/vmts_student_latency0, _s1, _s2: 1121-1291 iterations of 256 robots in 60 min"
+    3.22,
+    "results/students/recipe/vmts_student_latency0, _s1, _s2: 1120-1290 iterations of 256 robots in 60 min"
     " (the students' recipe)",
 )
 _STUDENT_EVAL = Cost(594.0, 594.0, "results/students/recipe/vmts_student_bt025: its protocol evaluation, 9.9 min")

@@ -20,7 +20,7 @@ ramp from what they see.
 
 The CPU preset's N is what the recipe's VMTS teacher needed to reach its goal (>= 80 s under the
 paper's protocol: 2731 iterations in 118 min on 2 cores); the students then get 2700 iterations too,
-more than twice the 60 min (1121-1291 iterations) of the students' recipe. The first CPU reproduction
+more than twice the 60 min (1120-1290 iterations) of the students' recipe. The first CPU reproduction
 (``results/paper``) used N = 1000 under the earlier curriculum, which left every method on the easy
 rows. ``vmts reproduce --dry-run`` prints each stage's wall time as measured runs took it
 (``vmts.reproduce.budget``).
