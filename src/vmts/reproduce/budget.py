@@ -158,7 +158,6 @@ def describe(
         if s.teacher:
             what += f", from the {s.teacher} stage's checkpoint"
         if est is None:
-            unknown.append(s.name)
             estimate = "time not measured"
             paper_s = paper_gpu_seconds(s) if preset.train_preset == "gpu" else None
             if paper_s is not None:
@@ -180,7 +179,9 @@ def describe(
             )
         elif est is not None:
             left = (left[0] + est[0], left[1] + est[1])
-        if took is not None:
+        if took is None:
+            unknown.append(s.name)
+        else:
             whole = (whole[0] + took[0], whole[1] + took[1])
         lines.append(f"{'done' if s.name in done else 'todo'}  {s.name:<30} {what + '; ' if what else ''}{when}")
     costs = COSTS.get(preset.name, {})
