@@ -133,12 +133,10 @@ def _progress(plan: list[Stage], state: dict, root: Path, done: set[str]) -> dic
             out[s.name] = Progress(stage_wall_s(root, s.name, state["stages"][s.name]), s.iterations or None)
             continue
         run = root / "runs" / s.method
-        made_from, last = run / STAGE_INPUTS_FILE, _newest(run)
-        if not s.name.startswith("train:") or last is None or not made_from.is_file():
+        last = _resumable(run, _inputs(s, state, root)) if s.name.startswith("train:") else None
+        if last is None:  # not started, or it would start over
             continue
-        if json.loads(made_from.read_text()) != _inputs(s, state, root):  # it would start over
-            continue
-        iterations = int(last.stem.split("_")[1])
+        iterations = _iteration(last)
         try:
             metrics = read_metrics(run)
         except ConfigError:  # no metrics (pruned): nothing to time it by
@@ -179,9 +177,7 @@ def _train(s: Stage, p: ReproducePreset, state: dict, root: Path, inputs: dict) 
     from vmts.training.runner import Trainer
 
     run = root / "runs" / s.method
-    made_from = run / STAGE_INPUTS_FILE
-    stale = made_from.is_file() and json.loads(made_from.read_text()) != inputs  # e.g. of an older teacher
-    last = None if stale else _newest(run)
+    last = _resumable(run, inputs)
     run.mkdir(parents=True, exist_ok=True)
     if last is not None:  # a cut run goes on from its last checkpoint
         cfg, _ = load_train_cfg(last)
@@ -192,7 +188,7 @@ def _train(s: Stage, p: ReproducePreset, state: dict, root: Path, inputs: dict) 
                 leftover.unlink()
         teacher = state["stages"][f"train:{s.teacher}"]["outputs"]["checkpoint"] if s.teacher else ""
         cfg = train_cfg_for(s, p, teacher)
-    atomic_write_text(made_from, json.dumps(inputs, indent=2) + "\n")
+    atomic_write_text(run / STAGE_INPUTS_FILE, json.dumps(inputs, indent=2) + "\n")
     trainer = Trainer(cfg, run_dir=run)
     try:
         path = trainer.learn()
@@ -221,9 +217,26 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+def _iteration(ckpt: Path) -> int:
+    """The iteration of checkpoint ``model_<N>.pt``."""
+    return int(ckpt.stem.split("_")[1])
+
+
 def _newest(run: Path) -> Path | None:
-    ckpts = sorted(run.glob("model_*.pt"), key=lambda q: int(q.stem.split("_")[1])) if run.is_dir() else []
+    ckpts = sorted(run.glob("model_*.pt"), key=_iteration) if run.is_dir() else []
     return ckpts[-1] if ckpts else None
+
+
+def _resumable(run: Path, inputs: dict) -> Path | None:
+    """The checkpoint a training stage of ``inputs`` goes on from (None: it starts afresh).
+
+    The run's newest checkpoint, unless the run was started from other inputs (e.g. an older
+    teacher) and so starts over. ``_train`` and the dry run both ask this.
+    """
+    made_from = run / STAGE_INPUTS_FILE
+    if made_from.is_file() and json.loads(made_from.read_text()) != inputs:
+        return None
+    return _newest(run)
 
 
 def _evaluate(s: Stage, p: ReproducePreset, state: dict, root: Path) -> dict:
