@@ -26,7 +26,7 @@ import argparse
 import json
 from pathlib import Path
 
-from vmts.evaluation.protocol import ci95
+from vmts.evaluation.protocol import paired_share
 
 
 def _cell(mean: dict, ci: dict) -> str:
@@ -50,22 +50,6 @@ def survival_on_mix(per_type: dict[str, dict], counts: dict[str, int]) -> float:
 
 def _robots(e: dict) -> dict[str, int]:
     return {t: m["num_robots"] for t, m in e["policy"]["per_terrain_type"].items()}
-
-
-def paired_share(e: dict, ref: dict) -> tuple[float, float | None, bool]:
-    """Survival of eval ``e`` as a share of eval ``ref``'s: (share, 95% half-width or None, paired).
-
-    Paired (same seeds, same robots per type): the mean over seeds of e's survival / ref's, with
-    the half-width of that mean. Otherwise the ratio of the two means, without an interval.
-    """
-    per_seed = "policy_per_seed" in e and "policy_per_seed" in ref
-    if not (per_seed and e.get("seeds") == ref.get("seeds") and _robots(e) == _robots(ref)):
-        return e["policy"]["survival_time_s"] / ref["policy"]["survival_time_s"], None, False
-    ratios = [
-        a["survival_time_s"] / b["survival_time_s"]
-        for a, b in zip(e["policy_per_seed"], ref["policy_per_seed"], strict=True)
-    ]
-    return sum(ratios) / len(ratios), ci95(ratios), True
 
 
 def table(evals: dict[str, dict], reference: str | None = None) -> str:

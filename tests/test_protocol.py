@@ -16,6 +16,7 @@ from vmts.evaluation.protocol import (
     aggregate_seeds,
     ci95,
     ideal_on_terrain_fraction,
+    paired_share,
     paper_placement,
     paper_terrain_cfg,
     robot_counts,
@@ -105,6 +106,27 @@ def test_aggregate_seeds_means_and_half_widths():
     assert cis["lin_vel_error_m_s"] == pytest.approx(12.706 * math.sqrt(0.02) / math.sqrt(2))
     assert means["per_terrain_type"]["plane"] == {"num_robots": 4, "lin_vel_error_m_s": pytest.approx(0.3)}
     assert "num_robots" not in cis["per_terrain_type"]["plane"]
+
+
+def test_share_of_a_reference_is_paired_by_seed():
+    """A student's survival as a share of its teacher's, seed by seed: hand-computed."""
+
+    def ev(per_seed: list[float], robots: int = 4) -> dict:
+        mean = sum(per_seed) / len(per_seed)
+        per_type = {"plane": {"num_robots": robots, "survival_time_s": mean}}
+        return {
+            "seeds": [1, 2],
+            "policy": {"survival_time_s": mean, "per_terrain_type": per_type},
+            "policy_per_seed": [{"survival_time_s": s} for s in per_seed],
+        }
+
+    share, half, paired = paired_share(ev([40.0, 90.0]), ev([50.0, 100.0]))
+    # ratios 0.8 and 0.9: mean 0.85, half-width t(1) 12.706 x stdev 0.0707 / sqrt 2 = 0.635
+    assert paired and share == pytest.approx(0.85) and half == pytest.approx(12.706 * 0.05)
+    share, half, paired = paired_share(ev([40.0, 90.0], robots=5), ev([50.0, 100.0]))
+    assert not paired and share == pytest.approx(65.0 / 75.0) and half is None  # other worlds: means only
+    one = {"seeds": [1], "policy": {"survival_time_s": 30.0, "per_terrain_type": {"plane": {"num_robots": 4}}}}
+    assert paired_share(one, {**one, "policy": {**one["policy"], "survival_time_s": 40.0}}) == (0.75, None, True)
 
 
 class ScriptedEnv:

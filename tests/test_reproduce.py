@@ -21,7 +21,9 @@ def test_budgets_follow_the_paper():
     assert plan["train:vmts_student_no_moe"].teacher == "ts_teacher" and plan["train:vmts_student"].teacher == (
         "vmts_teacher"
     )
-    assert [s.method for s in plan.values() if s.name.startswith("eval:")] == list(TABLE_METHODS)
+    evals = [s for s in plan.values() if s.name.startswith("eval:")]
+    assert [s.method for s in evals] == [*TABLE_METHODS, "vmts_teacher", "ts_teacher"]
+    assert [s.robots_from for s in evals[-2:]] == ["vmts_student", "ts_student"]  # on their students' worlds
     assert list(plan)[-1] == "report"
 
 
@@ -68,6 +70,11 @@ def test_interrupted_stage_goes_on_and_finished_stages_are_skipped(tmp_path, mon
     courses = (results / "sim2sim.md").read_text()
     assert all(f"| {name} | {a} | walks" in courses for name in ("Blind", "PIE", "Ours") for a in ("servo", "pd_1khz"))
     assert "| stairs_up (" in (results / "per_terrain.md").read_text() and courses in report
+    teachers = (results / "teachers.md").read_text()
+    assert teachers in report and "| VMTS teacher (MoE) (Ours) |" in teachers
+    teacher_eval = json.loads((results / "eval" / "ts_teacher.json").read_text())
+    assert teacher_eval["robots_from"] == state["stages"]["train:ts_student"]["outputs"]["checkpoint"]
+    assert "| Ours w/o MoE | TS teacher | " in teachers and "(paired by seed)" in teachers
     for fig in ("curves.png", "barlow_level.png", "gates.png", "depth_strip.png", "pie_estimators.png"):
         assert (results / "figures" / fig).is_file() and fig in report
     rows = json.loads((results / "table.json").read_text())

@@ -118,26 +118,6 @@ def test_protocol_table_weights_survival_to_the_first_mix(monkeypatch):
         table_script.survival_on_mix(per_type, {"rough": 2})
 
 
-def test_protocol_table_share_of_a_reference_is_paired_by_seed(monkeypatch):
-    """A student's survival as a share of its teacher's, seed by seed: hand-computed."""
-    table_script = load_script(ROOT / "analysis" / "protocol_table.py", monkeypatch)
-
-    def ev(per_seed: list[float], robots: int = 4) -> dict:
-        mean = sum(per_seed) / len(per_seed)
-        per_type = {"plane": {"num_robots": robots, "survival_time_s": mean}}
-        return {
-            "seeds": [1, 2],
-            "policy": {"survival_time_s": mean, "per_terrain_type": per_type},
-            "policy_per_seed": [{"survival_time_s": s} for s in per_seed],
-        }
-
-    share, half, paired = table_script.paired_share(ev([40.0, 90.0]), ev([50.0, 100.0]))
-    # ratios 0.8 and 0.9: mean 0.85, half-width t(1) 12.706 x stdev 0.0707 / sqrt 2 = 0.635
-    assert paired and share == pytest.approx(0.85) and half == pytest.approx(12.706 * 0.05)
-    share, half, paired = table_script.paired_share(ev([40.0, 90.0], robots=5), ev([50.0, 100.0]))
-    assert not paired and share == pytest.approx(65.0 / 75.0) and half is None  # other worlds: means only
-
-
 def test_shadow_gap_bins_the_steps_by_the_distance_to_the_first_obstacle(monkeypatch):
     import numpy as np
 

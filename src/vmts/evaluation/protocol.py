@@ -142,6 +142,29 @@ def ci95(values: list[float]) -> float | None:
     return t_quantile_975(len(values) - 1) * statistics.stdev(values) / math.sqrt(len(values))
 
 
+def _robots_per_type(e: dict) -> dict[str, int]:
+    return {t: m["num_robots"] for t, m in e["policy"]["per_terrain_type"].items()}
+
+
+def paired_share(e: dict, ref: dict) -> tuple[float, float | None, bool]:
+    """Survival of paper-protocol eval ``e`` as a share of eval ``ref``'s: (share, 95% half-width or None, paired).
+
+    Paired (the same seeds and robots per type: the same worlds, commands and spawn states, e.g. a
+    student and its teacher evaluated with ``--robots-from`` the student): the mean over seeds of
+    e's survival / ref's, with the half-width of that mean (None for one seed). Otherwise the ratio
+    of the two means, without an interval.
+    """
+    if not (e.get("seeds") == ref.get("seeds") and _robots_per_type(e) == _robots_per_type(ref)):
+        return e["policy"]["survival_time_s"] / ref["policy"]["survival_time_s"], None, False
+    ratios = [  # one seed: its run is the eval's policy (no per-seed list), and no interval
+        a["survival_time_s"] / b["survival_time_s"]
+        for a, b in zip(
+            e.get("policy_per_seed", [e["policy"]]), ref.get("policy_per_seed", [ref["policy"]]), strict=True
+        )
+    ]
+    return statistics.fmean(ratios), ci95(ratios), True
+
+
 def aggregate_seeds(runs: list[dict]) -> tuple[dict, dict]:
     """Per-seed ``rollout_metrics`` dicts -> (means, 95% half-widths), overall and per terrain type.
 

@@ -13,6 +13,10 @@ depth image per robot and step is the main cost).
 | gpu | 4000 (the paper's) | 4096 robots on CUDA | 1024 robots | the same |
 | smoke | 1 | 8 robots, tiny networks | 4 robots, 24 x 16 images | 14 robots, 0.2 s, 1 seed; 0.2 s of flat (tests) |
 
+The two teachers are evaluated too, not as rows of the table but as what their students are
+measured against: each on its students' robots per terrain type (:data:`TEACHER_WORLDS`), so that
+the report gives every student's survival as a share of its teacher's, paired by seed.
+
 After the protocol, each table method is exported and walked over the shipped ``vmts sim2sim``
 courses in plain MuJoCo under both actuator models (training's servos, explicit PD at 1 kHz), its
 depth from MuJoCo's ray casting (no OpenGL needed): which methods cross the 15 cm step and the 30 deg
@@ -56,6 +60,12 @@ PAPER_TABLE: dict[str, tuple[str, float, float, float]] = {
 
 TEACHER_OF: dict[str, str] = {name: m.teacher_method for name, m in METHODS.items() if m.is_student}
 """The teacher stage each student distils, in the registry's order (the registry says which: one place)."""
+
+TEACHER_WORLDS: dict[str, str] = {"vmts_teacher": "vmts_student", "ts_teacher": "ts_student"}
+"""Each teacher's reference evaluation runs on the robots per terrain type of this student (the
+protocol gives a policy the mix it trained on, and a student's differs from its teacher's): so
+each student's survival is a share of its teacher's on the same worlds, paired by seed. Both
+students of a teacher train on the same mix."""
 
 
 @dataclass(frozen=True)
@@ -119,15 +129,22 @@ class Stage:
     """Training stages: total iterations of the run."""
     teacher: str = ""
     """Student stages: the method of the teacher stage whose checkpoint they distil."""
+    robots_from: str = ""
+    """A teacher's evaluation: the student stage whose checkpoint's robots per type it runs on."""
 
 
 def stages(p: ReproducePreset, iterations: int | None = None) -> list[Stage]:
-    """Every stage, in the order they run: teachers, single-phase methods, students, evaluations, courses, report."""
+    """Every stage, in the order they run.
+
+    Teachers, single-phase methods, students, evaluations (the table's, then the teachers' on their
+    students' worlds), courses, report.
+    """
     n = p.iterations if iterations is None else iterations
     out = [Stage(f"train:{m}", m, n) for m in ("vmts_teacher", "ts_teacher")]
     out += [Stage(f"train:{m}", m, 2 * n) for m in ("blind", "pie")]
     out += [Stage(f"train:{m}", m, n, TEACHER_OF[m]) for m in TEACHER_OF]
     out += [Stage(f"eval:{m}", m) for m in TABLE_METHODS]
+    out += [Stage(f"eval:{t}", t, robots_from=m) for t, m in TEACHER_WORLDS.items()]
     out += [Stage(f"sim2sim:{m}", m) for m in TABLE_METHODS]
     return [*out, Stage("report")]
 

@@ -5,7 +5,8 @@ Written into the results folder: ``table.md``, ``table.csv``, ``table.json``, ``
 and terrain-level curves of every run, the Barlow Twins ablation, the MoE gate by terrain type, a
 depth strip of the VMTS student on stairs, PIE's estimator errors during training beside their
 held-out RMSE), ``pie_estimators.json`` (PIE's estimator RMSE on a held-out rollout) and
-``report.md`` with the images and the commands.
+``report.md`` with the images and the commands; ``teachers.md``: the two teachers, each on its
+students' worlds, and every student's survival as a share of its teacher's.
 """
 
 from __future__ import annotations
@@ -17,9 +18,18 @@ import math
 from pathlib import Path
 
 from vmts.evaluation.curves import _plt, plot_gates, read_metrics, save_figure
+from vmts.evaluation.protocol import paired_share
 from vmts.outputs import atomic_write_text
 from vmts.reproduce.budget import PAPER_GPU, paper_gpu_training_s
-from vmts.reproduce.plan import PAPER_TABLE, REPRODUCE_PRESETS, TABLE_METHODS, ReproducePreset, stages
+from vmts.reproduce.plan import (
+    PAPER_TABLE,
+    REPRODUCE_PRESETS,
+    TABLE_METHODS,
+    TEACHER_OF,
+    TEACHER_WORLDS,
+    ReproducePreset,
+    stages,
+)
 from vmts.reproduce.sim2sim_table import sim2sim_table
 
 METRICS = (
@@ -168,6 +178,37 @@ def per_terrain_markdown(root: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
+TEACHER_NAMES = {"vmts_teacher": "VMTS teacher (MoE)", "ts_teacher": "TS teacher"}
+
+
+def teachers_markdown(root: Path) -> str:
+    """The teachers under the protocol, each on its students' worlds, and each student's share of its teacher.
+
+    Not rows of the paper's table: what the students are measured against. A share is the mean over
+    seeds of the student's survival over its teacher's on the same worlds (paired by seed) ± its 95%
+    half-width, or the ratio of the means where the worlds differ.
+    """
+    evals = {m: json.loads((root / "eval" / f"{m}.json").read_text()) for m in (*TABLE_METHODS, *TEACHER_WORLDS)}
+    lines = [
+        "| teacher (on the worlds of) | " + " | ".join(label for _, label in METRICS) + " |",
+        "|---" * (len(METRICS) + 1) + "|",
+    ]
+    for t, worlds in TEACHER_WORLDS.items():
+        ev = evals[t]
+        cells = [
+            _cell(ev["policy"][key], ev.get("policy_ci95", {}).get(key), digits)
+            for (key, _), digits in zip(METRICS, (3, 3, 1), strict=True)
+        ]
+        lines.append(f"| {TEACHER_NAMES[t]} ({PAPER_TABLE[worlds][0]}) | " + " | ".join(cells) + " |")
+    lines += ["", "| student | its teacher | survival as a share of its teacher's |", "|---|---|---|"]
+    for student, teacher in TEACHER_OF.items():
+        share, half, paired = paired_share(evals[student], evals[teacher])
+        cell = f"{100 * share:.1f}" + (f" ± {100 * half:.1f}%" if half is not None else "%")
+        cell += " (paired by seed)" if paired else " (ratio of the means: other worlds)"
+        lines.append(f"| {PAPER_TABLE[student][0]} | {TEACHER_NAMES[teacher]} | {cell} |")
+    return "\n".join(lines) + "\n"
+
+
 def plot_runs(root: Path, state: dict, out: Path) -> Path:
     """Mean reward and terrain level against iterations for every training run (teachers dashed)."""
     plt = _plt()
@@ -249,6 +290,8 @@ def write_report(root: Path, state: dict, p: ReproducePreset) -> dict:
     atomic_write_text(root / "table.json", json.dumps(rows, indent=2) + "\n")
     terrain_md = per_terrain_markdown(root)
     atomic_write_text(root / "per_terrain.md", terrain_md)
+    teachers_md = teachers_markdown(root)
+    atomic_write_text(root / "teachers.md", teachers_md)
     courses = {m: state["stages"][f"sim2sim:{m}"]["outputs"]["summaries"] for m in TABLE_METHODS}
     courses_md = sim2sim_table(courses)
     atomic_write_text(root / "sim2sim.md", courses_md)
@@ -300,6 +343,13 @@ over seeds.
 Survival per terrain type (s of {rows[0]["duration_s"]:g}; `per_terrain.md`):
 
 {terrain_md}
+## The teachers
+
+What the students distil, under the same protocol: each teacher on the robots per terrain type of
+its students (`vmts eval --robots-from`), so that a student's survival is a share of its teacher's
+on the same worlds (`teachers.md`).
+
+{teachers_md}
 ## On the sim2sim courses
 
 Each method exported (`vmts export`) and walked over `vmts sim2sim --course {p.sim2sim_course}` in plain
@@ -340,6 +390,7 @@ at {PAPER_GPU.source} would take ~{gpu_h:.0f} h: a line, not a promise.
     return {
         "table": str(root / "table.md"),
         "per_terrain": str(root / "per_terrain.md"),
+        "teachers": str(root / "teachers.md"),
         "sim2sim": str(root / "sim2sim.md"),
         "report": str(root / "report.md"),
         "figures": [str(q) for q in (curves, barlow, gates, depth, pie_fig)],

@@ -156,7 +156,10 @@ def _inputs(s: Stage, state: dict, root: Path) -> dict:
             inputs["teacher"] = done.get(f"train:{s.teacher}", {}).get("outputs")
         return inputs
     if s.name.startswith(("eval:", "sim2sim:")):
-        return {"trained": done.get(f"train:{s.method}", {}).get("outputs")}
+        inputs = {"trained": done.get(f"train:{s.method}", {}).get("outputs")}
+        if s.robots_from:
+            inputs["robots_from"] = done.get(f"train:{s.robots_from}", {}).get("outputs")
+        return inputs
     return {k: v.get("outputs") for k, v in sorted(done.items()) if k != "report"}
 
 
@@ -243,6 +246,7 @@ def _evaluate(s: Stage, p: ReproducePreset, state: dict, root: Path) -> dict:
     from vmts.evaluation.evaluate import EvalCfg, evaluate
 
     ckpt = state["stages"][f"train:{s.method}"]["outputs"]["checkpoint"]
+    worlds = state["stages"][f"train:{s.robots_from}"]["outputs"]["checkpoint"] if s.robots_from else ""
     cfg = EvalCfg(
         checkpoint=ckpt,
         protocol="paper",
@@ -250,6 +254,7 @@ def _evaluate(s: Stage, p: ReproducePreset, state: dict, root: Path) -> dict:
         duration_s=p.eval_duration_s,
         num_seeds=p.eval_num_seeds,
         zero_action_baseline=s.method == "blind",  # one zero-action reference for the table
+        robots_from=worlds,  # a teacher: on its students' robots per terrain type
     )
     out = root / "eval" / f"{s.method}.json"
     atomic_write_text(out, json.dumps(evaluate(cfg), indent=2) + "\n")
