@@ -26,7 +26,7 @@ import argparse
 import json
 from pathlib import Path
 
-from vmts.evaluation.protocol import paired_share
+from vmts.evaluation.protocol import paired_share, robots_per_type
 
 
 def _cell(mean: dict, ci: dict) -> str:
@@ -48,16 +48,12 @@ def survival_on_mix(per_type: dict[str, dict], counts: dict[str, int]) -> float:
     return sum(per_type[t]["survival_time_s"] * n for t, n in counts.items()) / total
 
 
-def _robots(e: dict) -> dict[str, int]:
-    return {t: m["num_robots"] for t, m in e["policy"]["per_terrain_type"].items()}
-
-
 def table(evals: dict[str, dict], reference: str | None = None) -> str:
     """The markdown table of ``evals`` (name -> a paper-protocol eval JSON), with the share of
     ``reference``'s survival if named."""
     names = list(evals)
     first = evals[names[0]]["policy"]["per_terrain_type"]
-    robots = [_robots(e) for e in evals.values()]
+    robots = [robots_per_type(e) for e in evals.values()]
     same_mix = all(r == robots[0] for r in robots)
     lines = [
         "| terrain | " + " | ".join(f"{n}: survival / vel. error" for n in names) + " |",

@@ -142,7 +142,8 @@ def ci95(values: list[float]) -> float | None:
     return t_quantile_975(len(values) - 1) * statistics.stdev(values) / math.sqrt(len(values))
 
 
-def _robots_per_type(e: dict) -> dict[str, int]:
+def robots_per_type(e: dict) -> dict[str, int]:
+    """Robots of each terrain type of paper-protocol eval ``e`` (its ``policy.per_terrain_type``)."""
     return {t: m["num_robots"] for t, m in e["policy"]["per_terrain_type"].items()}
 
 
@@ -154,7 +155,7 @@ def paired_share(e: dict, ref: dict) -> tuple[float, float | None, bool]:
     e's survival / ref's, with the half-width of that mean (None for one seed). Otherwise the ratio
     of the two means, without an interval.
     """
-    if not (e.get("seeds") == ref.get("seeds") and _robots_per_type(e) == _robots_per_type(ref)):
+    if not (e.get("seeds") == ref.get("seeds") and robots_per_type(e) == robots_per_type(ref)):
         return e["policy"]["survival_time_s"] / ref["policy"]["survival_time_s"], None, False
     ratios = [  # one seed: its run is the eval's policy (no per-seed list), and no interval
         a["survival_time_s"] / b["survival_time_s"]
